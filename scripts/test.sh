@@ -1,0 +1,117 @@
+#!/usr/bin/env bash
+# The project's test command: lint, package the FMUs, run the Rust tests and the
+# third-party importer tests (FMPy, libcosim, fmu-manipulation-toolbox, xmllint).
+# Run it from any directory; it installs what is missing (Debian packages, .venv).
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+
+STAGES=()
+TIMES=()
+T_STAGE=0
+CURRENT=""
+
+heading() {
+    CURRENT="$1"
+    T_STAGE=$(date +%s)
+    printf '\n==== %s ====\n' "$1"
+}
+
+done_stage() {
+    local dt=$(($(date +%s) - T_STAGE))
+    STAGES+=("$CURRENT")
+    TIMES+=("$dt")
+    printf -- '---- %s: ok (%d s)\n' "$CURRENT" "$dt"
+}
+
+summary() {
+    local rc=$?
+    printf '\n==== summary ====\n'
+    local i
+    for i in "${!STAGES[@]}"; do
+        printf '  %-40s %5d s  ok\n' "${STAGES[$i]}" "${TIMES[$i]}"
+    done
+    if [ "$rc" -ne 0 ]; then
+        printf '  %-40s %5d s  FAILED (exit %d)\n' "$CURRENT" $(($(date +%s) - T_STAGE)) "$rc"
+        printf 'scripts/test.sh: FAILED in stage "%s"\n' "$CURRENT"
+    else
+        printf 'scripts/test.sh: all stages passed\n'
+    fi
+}
+trap summary EXIT
+
+as_root() {
+    if [ "$(id -u)" -eq 0 ]; then
+        "$@"
+    elif command -v sudo >/dev/null 2>&1; then
+        sudo "$@"
+    else
+        echo "need root (or sudo) to run: $*" >&2
+        return 1
+    fi
+}
+
+# ---------------------------------------------------------------------------
+heading "system packages"
+# libclang-dev: bindgen of fmi-sys (the `fmi` dev-dependency); libxml2-utils: xmllint.
+missing=()
+for pkg in libclang-dev libxml2-utils; do
+    if ! dpkg -s "$pkg" >/dev/null 2>&1; then
+        missing+=("$pkg")
+    fi
+done
+if [ "${#missing[@]}" -gt 0 ]; then
+    echo "installing: ${missing[*]}"
+    export DEBIAN_FRONTEND=noninteractive
+    as_root apt-get update
+    as_root apt-get install -y "${missing[@]}"
+else
+    echo "libclang-dev and libxml2-utils are installed"
+fi
+# Where bindgen cannot find clang's own headers (stddef.h), gcc's serve; harmless elsewhere.
+BINDGEN_EXTRA_CLANG_ARGS="-I$(gcc -print-file-name=include)"
+export BINDGEN_EXTRA_CLANG_ARGS
+echo "BINDGEN_EXTRA_CLANG_ARGS=$BINDGEN_EXTRA_CLANG_ARGS"
+done_stage
+
+# ---------------------------------------------------------------------------
+heading "python venv (.venv)"
+REQ=tests/python/requirements.txt
+if ! [ -x .venv/bin/python ] || ! .venv/bin/python -c 'import sys' >/dev/null 2>&1; then
+    rm -rf .venv
+    python3 -m venv .venv
+fi
+# Reinstall only when requirements.txt changed since the last install.
+req_sum="$(sha256sum "$REQ" | cut -d' ' -f1)"
+if [ "$(cat .venv/.requirements.sha256 2>/dev/null || true)" != "$req_sum" ]; then
+    .venv/bin/python -m pip install --quiet -r "$REQ"
+    echo "$req_sum" >.venv/.requirements.sha256
+fi
+.venv/bin/python -m pip list 2>/dev/null | grep -iE '^(fmpy|libcosimpy|fmu.manipulation.toolbox|pytest|numpy) '
+done_stage
+
+# ---------------------------------------------------------------------------
+heading "cargo fmt --check"
+cargo fmt --all --check
+done_stage
+
+# ---------------------------------------------------------------------------
+heading "cargo clippy --all-targets -- -D warnings"
+cargo clippy --all-targets -- -D warnings
+done_stage
+
+# ---------------------------------------------------------------------------
+heading "cargo run --release -- package"
+cargo run --release -- package
+done_stage
+
+# ---------------------------------------------------------------------------
+heading "cargo test --release"
+cargo test --release
+done_stage
+
+# ---------------------------------------------------------------------------
+heading "pytest tests/python (FMPy, libcosim, fmutool, xmllint)"
+.venv/bin/python -m pytest tests/python -q
+done_stage

@@ -1,0 +1,481 @@
+//! The modelDescription.xml, the GUID and the documentation page, all derived from a
+//! model's `ModelInfo` and variable table, plus the checks that keep a table legal.
+
+use std::collections::{HashMap, HashSet};
+use std::io::Cursor;
+
+use quick_xml::Writer;
+use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, BytesText, Event};
+
+use super::instance::LOG_CATEGORIES;
+use super::model::{
+    AUTHOR, COPYRIGHT, Causality, GENERATION_TOOL, Initial, LICENSE, Model, Start, VarType,
+    Variability, Variable,
+};
+
+/// Every unit a variable may name, with its SI base-unit exponents (kg, m, s, A, rad).
+pub const UNITS: &[(&str, [i32; 5])] = &[
+    ("m", [0, 1, 0, 0, 0]),
+    ("s", [0, 0, 1, 0, 0]),
+    ("rad", [0, 0, 0, 0, 1]),
+    ("kg", [1, 0, 0, 0, 0]),
+    ("A", [0, 0, 0, 1, 0]),
+    ("V", [1, 2, -3, -1, 0]),
+    ("Ohm", [1, 2, -3, -2, 0]),
+    ("H", [1, 2, -2, -2, 0]),
+    ("m/s", [0, 1, -1, 0, 0]),
+    ("rad/s", [0, 0, -1, 0, 1]),
+    ("N.m", [1, 2, -2, 0, 0]),
+    ("N.m/A", [1, 2, -2, -1, 0]),
+    ("N.m.s/rad", [1, 2, -1, 0, -1]),
+    ("kg.m2", [1, 2, 0, 0, 0]),
+];
+
+/// The namespace of this project's GUIDs (UUID v5 over the description).
+const GUID_NAMESPACE: uuid::Uuid = uuid::Uuid::from_u128(0x6d1f_4c2a_8b3e_4f5a_9c7d_2e1b_0a9f_8e7d);
+
+/// The GUID: a UUID v5 of the description written with an empty GUID, so that the
+/// same source always gives the same GUID and any change of the interface a new one.
+pub fn guid<M: Model>() -> String {
+    let xml = write_xml::<M>("");
+    format!(
+        "{{{}}}",
+        uuid::Uuid::new_v5(&GUID_NAMESPACE, xml.as_bytes())
+    )
+}
+
+pub fn model_description<M: Model>() -> String {
+    write_xml::<M>(&guid::<M>())
+}
+
+fn number(v: f64) -> String {
+    format!("{v}")
+}
+
+fn start_text(start: &Start) -> String {
+    match start {
+        Start::Real(v) => number(*v),
+        Start::Integer(v) => v.to_string(),
+        Start::Boolean(v) => v.to_string(),
+        Start::String(v) => v.to_string(),
+    }
+}
+
+/// The 1-based indices of the variables, as ModelStructure refers to them.
+fn indices<M>(vars: &[Variable<M>]) -> HashMap<u32, usize> {
+    vars.iter()
+        .enumerate()
+        .map(|(i, v)| (v.vr, i + 1))
+        .collect()
+}
+
+/// The variables of ModelStructure/InitialUnknowns, with their dependencies.
+pub fn initial_unknowns<M>(vars: &[Variable<M>]) -> Vec<(usize, Vec<usize>)> {
+    let index = indices(vars);
+    vars.iter()
+        .enumerate()
+        .filter(|(_, v)| {
+            (v.causality == Causality::Output
+                && matches!(v.initial, Some(Initial::Approx | Initial::Calculated)))
+                || v.causality == Causality::CalculatedParameter
+        })
+        .map(|(i, v)| {
+            let mut deps: Vec<usize> = v
+                .feedthrough
+                .iter()
+                .chain(v.initial_deps)
+                .filter_map(|vr| index.get(vr).copied())
+                .collect();
+            deps.sort_unstable();
+            deps.dedup();
+            (i + 1, deps)
+        })
+        .collect()
+}
+
+struct Xml(Writer<Cursor<Vec<u8>>>);
+
+impl Xml {
+    fn open(&mut self, name: &str, attrs: &[(&str, String)]) {
+        let el = BytesStart::new(name).with_attributes(attrs.iter().map(|(k, v)| (*k, v.as_str())));
+        self.0
+            .write_event(Event::Start(el))
+            .expect("write to memory");
+    }
+    fn empty(&mut self, name: &str, attrs: &[(&str, String)]) {
+        let el = BytesStart::new(name).with_attributes(attrs.iter().map(|(k, v)| (*k, v.as_str())));
+        self.0
+            .write_event(Event::Empty(el))
+            .expect("write to memory");
+    }
+    fn close(&mut self, name: &str) {
+        self.0
+            .write_event(Event::End(BytesEnd::new(name)))
+            .expect("write to memory");
+    }
+}
+
+fn write_xml<M: Model>(guid: &str) -> String {
+    let info = M::info();
+    let vars = M::variables();
+    let mut w = Xml(Writer::new_with_indent(Cursor::new(Vec::new()), b' ', 2));
+    w.0.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))
+        .expect("write to memory");
+    w.open(
+        "fmiModelDescription",
+        &[
+            ("fmiVersion", "2.0".into()),
+            ("modelName", info.model_name.into()),
+            ("guid", guid.into()),
+            ("description", info.description.into()),
+            ("author", AUTHOR.into()),
+            ("version", info.version.into()),
+            ("copyright", COPYRIGHT.into()),
+            ("license", LICENSE.into()),
+            ("generationTool", GENERATION_TOOL.into()),
+            ("generationDateAndTime", info.generation_date.into()),
+            ("variableNamingConvention", "flat".into()),
+            ("numberOfEventIndicators", "0".into()),
+        ],
+    );
+    let t = "true".to_string();
+    let f = "false".to_string();
+    w.empty(
+        "CoSimulation",
+        &[
+            ("modelIdentifier", info.model_identifier.into()),
+            ("needsExecutionTool", f.clone()),
+            ("canHandleVariableCommunicationStepSize", t.clone()),
+            ("canInterpolateInputs", f.clone()),
+            ("maxOutputDerivativeOrder", "0".into()),
+            ("canRunAsynchronuously", f.clone()),
+            ("canBeInstantiatedOnlyOncePerProcess", f.clone()),
+            ("canNotUseMemoryManagementFunctions", t.clone()),
+            ("canGetAndSetFMUstate", t.clone()),
+            ("canSerializeFMUstate", t),
+            ("providesDirectionalDerivative", f),
+        ],
+    );
+    let used: HashSet<&str> = vars.iter().filter_map(|v| v.unit).collect();
+    if !used.is_empty() {
+        w.open("UnitDefinitions", &[]);
+        for (name, exps) in UNITS.iter().filter(|(n, _)| used.contains(n)) {
+            w.open("Unit", &[("name", name.to_string())]);
+            let base: Vec<(&str, String)> = ["kg", "m", "s", "A", "rad"]
+                .iter()
+                .zip(exps)
+                .filter(|(_, e)| **e != 0)
+                .map(|(k, e)| (*k, e.to_string()))
+                .collect();
+            w.empty("BaseUnit", &base);
+            w.close("Unit");
+        }
+        w.close("UnitDefinitions");
+    }
+    w.open("LogCategories", &[]);
+    for (name, description) in LOG_CATEGORIES {
+        w.empty(
+            "Category",
+            &[
+                ("name", name.to_string()),
+                ("description", description.to_string()),
+            ],
+        );
+    }
+    w.close("LogCategories");
+    let de = info.default_experiment;
+    w.empty(
+        "DefaultExperiment",
+        &[
+            ("startTime", number(de.start_time)),
+            ("stopTime", number(de.stop_time)),
+            ("tolerance", number(de.tolerance)),
+            ("stepSize", number(de.step_size)),
+        ],
+    );
+    w.open("ModelVariables", &[]);
+    for (i, v) in vars.iter().enumerate() {
+        w.0.write_event(Event::Comment(BytesText::new(&format!(
+            " index {} ",
+            i + 1
+        ))))
+        .expect("write to memory");
+        let mut attrs = vec![
+            ("name", v.name.to_string()),
+            ("valueReference", v.vr.to_string()),
+        ];
+        if !v.description.is_empty() {
+            attrs.push(("description", v.description.to_string()));
+        }
+        attrs.push(("causality", v.causality.as_str().to_string()));
+        attrs.push(("variability", v.variability.as_str().to_string()));
+        if let Some(initial) = v.initial {
+            attrs.push(("initial", initial.as_str().to_string()));
+        }
+        w.open("ScalarVariable", &attrs);
+        let mut type_attrs = Vec::new();
+        if let Some(start) = &v.start {
+            type_attrs.push(("start", start_text(start)));
+        }
+        if let Some(unit) = v.unit {
+            type_attrs.push(("unit", unit.to_string()));
+        }
+        if let Some(min) = v.min {
+            type_attrs.push(("min", number(min)));
+        }
+        if let Some(max) = v.max {
+            type_attrs.push(("max", number(max)));
+        }
+        w.empty(v.var_type().as_str(), &type_attrs);
+        w.close("ScalarVariable");
+    }
+    w.close("ModelVariables");
+    w.open("ModelStructure", &[]);
+    let index = indices(&vars);
+    let join = |deps: &[usize]| {
+        deps.iter()
+            .map(|d| d.to_string())
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let outputs: Vec<_> = vars
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.causality == Causality::Output)
+        .collect();
+    if !outputs.is_empty() {
+        w.open("Outputs", &[]);
+        for (i, v) in outputs {
+            let mut deps: Vec<usize> = v.feedthrough.iter().map(|vr| index[vr]).collect();
+            deps.sort_unstable();
+            let kinds = vec!["dependent"; deps.len()].join(" ");
+            w.empty(
+                "Unknown",
+                &[
+                    ("index", (i + 1).to_string()),
+                    ("dependencies", join(&deps)),
+                    ("dependenciesKind", kinds),
+                ],
+            );
+        }
+        w.close("Outputs");
+    }
+    let initial = initial_unknowns(&vars);
+    if !initial.is_empty() {
+        w.open("InitialUnknowns", &[]);
+        for (i, deps) in initial {
+            let kinds = vec!["dependent"; deps.len()].join(" ");
+            w.empty(
+                "Unknown",
+                &[
+                    ("index", i.to_string()),
+                    ("dependencies", join(&deps)),
+                    ("dependenciesKind", kinds),
+                ],
+            );
+        }
+        w.close("InitialUnknowns");
+    }
+    w.close("ModelStructure");
+    w.close("fmiModelDescription");
+    let mut text = String::from_utf8(w.0.into_inner().into_inner()).expect("UTF-8 by construction");
+    text.push('\n');
+    text
+}
+
+/// The problems of a model's declaration; empty when it is legal. The packager refuses a
+/// model with problems and the tests run this for every model.
+pub fn problems<M: Model>() -> Vec<String> {
+    let info = M::info();
+    let vars = M::variables();
+    let mut out = Vec::new();
+    if info.model_identifier.is_empty()
+        || !info
+            .model_identifier
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_')
+        || info
+            .model_identifier
+            .starts_with(|c: char| c.is_ascii_digit())
+    {
+        out.push(format!(
+            "modelIdentifier '{}' must be letters, digits and '_', not starting with a digit",
+            info.model_identifier
+        ));
+    }
+    let mut names = HashSet::new();
+    let mut vrs = HashSet::new();
+    let by_vr: HashMap<u32, &Variable<M>> = vars.iter().map(|v| (v.vr, v)).collect();
+    for v in &vars {
+        let n = v.name;
+        if !names.insert(n) {
+            out.push(format!("variable name '{n}' is declared twice"));
+        }
+        if !vrs.insert(v.vr) {
+            out.push(format!("value reference {} ('{n}') is used twice", v.vr));
+        }
+        use Causality as C;
+        use Variability as V;
+        let legal_initial: &[Option<Initial>] = match (v.causality, v.variability) {
+            (C::Parameter, V::Fixed | V::Tunable) => &[Some(Initial::Exact)],
+            (C::CalculatedParameter, V::Fixed | V::Tunable) => {
+                &[Some(Initial::Calculated), Some(Initial::Approx)]
+            }
+            (C::Input, V::Discrete | V::Continuous) => &[None],
+            (C::Output, V::Constant) => &[Some(Initial::Exact)],
+            (C::Output, V::Discrete | V::Continuous) => &[
+                Some(Initial::Exact),
+                Some(Initial::Approx),
+                Some(Initial::Calculated),
+            ],
+            (C::Local, V::Constant) => &[Some(Initial::Exact)],
+            (C::Local, V::Fixed | V::Tunable) => {
+                &[Some(Initial::Calculated), Some(Initial::Approx)]
+            }
+            (C::Local, V::Discrete | V::Continuous) => &[
+                None,
+                Some(Initial::Exact),
+                Some(Initial::Approx),
+                Some(Initial::Calculated),
+            ],
+            _ => &[],
+        };
+        if !legal_initial.contains(&v.initial) {
+            out.push(format!(
+                "'{n}': causality {} with variability {} and initial {:?} is not a legal combination",
+                v.causality.as_str(),
+                v.variability.as_str(),
+                v.initial.map(Initial::as_str)
+            ));
+        }
+        if v.variability == V::Continuous && v.var_type() != VarType::Real {
+            out.push(format!("'{n}': only Real variables may be continuous"));
+        }
+        let needs_start =
+            v.causality == C::Input || matches!(v.initial, Some(Initial::Exact | Initial::Approx));
+        let start_ok = match (&v.start, v.var_type()) {
+            (None, _) => !needs_start,
+            (Some(Start::Real(x)), VarType::Real) => x.is_finite() && needs_start,
+            (Some(Start::Integer(_)), VarType::Integer) => needs_start,
+            (Some(Start::Boolean(_)), VarType::Boolean) => needs_start,
+            (Some(Start::String(_)), VarType::String) => needs_start,
+            _ => false,
+        };
+        if !start_ok {
+            out.push(format!(
+                "'{n}': a start value is {} and must match the type and be finite",
+                if needs_start {
+                    "required"
+                } else {
+                    "not allowed"
+                }
+            ));
+        }
+        if let Some(unit) = v.unit
+            && !UNITS.iter().any(|(u, _)| *u == unit)
+        {
+            out.push(format!("'{n}': unit '{unit}' is not in the unit table"));
+        }
+        if v.unit.is_some() && v.var_type() != VarType::Real {
+            out.push(format!("'{n}': only Real variables carry a unit"));
+        }
+        if let (Some(min), Some(max)) = (v.min, v.max)
+            && min > max
+        {
+            out.push(format!("'{n}': min {min} exceeds max {max}"));
+        }
+        if let Some(Start::Real(s)) = v.start
+            && (v.min.is_some_and(|m| s < m) || v.max.is_some_and(|m| s > m))
+        {
+            out.push(format!("'{n}': start {s} is outside [min, max]"));
+        }
+        for dep in v.feedthrough {
+            match by_vr.get(dep) {
+                Some(d) if d.causality == C::Input => {}
+                _ => out.push(format!(
+                    "'{n}': feedthrough value reference {dep} is not an input"
+                )),
+            }
+        }
+        if !v.feedthrough.is_empty() && v.causality != C::Output {
+            out.push(format!("'{n}': only outputs declare feedthrough"));
+        }
+        for dep in v.initial_deps {
+            match by_vr.get(dep) {
+                Some(d) if d.initial == Some(Initial::Exact) => {}
+                _ => out.push(format!(
+                    "'{n}': initial dependency {dep} is not a variable with initial=\"exact\""
+                )),
+            }
+        }
+    }
+    out
+}
+
+fn escape(s: &str) -> String {
+    quick_xml::escape::escape(s).into_owned()
+}
+
+/// `documentation/index.html`: the model's text and its variable table.
+pub fn documentation_html<M: Model>() -> String {
+    let info = M::info();
+    let vars = M::variables();
+    let mut html = String::new();
+    html.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
+    html.push_str(&format!("<title>{}</title>\n", escape(info.model_name)));
+    html.push_str(
+        "<style>body{font-family:sans-serif;max-width:60em;margin:2em auto;}\
+         table{border-collapse:collapse;}td,th{border:1px solid #999;padding:2px 6px;}\
+         th{background:#eee;}</style>\n</head>\n<body>\n",
+    );
+    html.push_str(&format!(
+        "<h1>{}</h1>\n<p>{}</p>\n",
+        escape(info.model_name),
+        escape(info.description)
+    ));
+    html.push_str(info.documentation);
+    html.push_str(&format!(
+        "\n<h2>Interface</h2>\n<p>FMI 2.0 co-simulation, model identifier <code>{}</code>, \
+         version {}, GUID <code>{}</code>. Default experiment: {} s to {} s, step {} s.</p>\n",
+        info.model_identifier,
+        escape(info.version),
+        guid::<M>(),
+        info.default_experiment.start_time,
+        info.default_experiment.stop_time,
+        info.default_experiment.step_size
+    ));
+    html.push_str(
+        "<table>\n<tr><th>name</th><th>vr</th><th>causality</th><th>variability</th>\
+         <th>type</th><th>start</th><th>unit</th><th>min</th><th>max</th><th>description</th></tr>\n",
+    );
+    for v in &vars {
+        let opt = |x: Option<f64>| x.map(number).unwrap_or_default();
+        html.push_str(&format!(
+            "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
+             <td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            escape(v.name),
+            v.vr,
+            v.causality.as_str(),
+            v.variability.as_str(),
+            v.var_type().as_str(),
+            v.start
+                .as_ref()
+                .map(start_text)
+                .map(|s| escape(&s))
+                .unwrap_or_default(),
+            v.unit.unwrap_or(""),
+            opt(v.min),
+            opt(v.max),
+            escape(v.description)
+        ));
+    }
+    html.push_str("</table>\n<h2>Log categories</h2>\n<ul>\n");
+    for (name, description) in LOG_CATEGORIES {
+        html.push_str(&format!(
+            "<li><code>{name}</code>: {}</li>\n",
+            escape(description)
+        ));
+    }
+    html.push_str("</ul>\n</body>\n</html>\n");
+    html
+}

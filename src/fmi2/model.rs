@@ -1,0 +1,312 @@
+//! What a model gives the export layer: its metadata, its variable table and its equations.
+//! A model knows nothing of C or XML; the layer derives the modelDescription.xml, the
+//! get/set dispatch and the documentation page from the table.
+
+use serde::{Serialize, de::DeserializeOwned};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Causality {
+    Parameter,
+    CalculatedParameter,
+    Input,
+    Output,
+    Local,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Variability {
+    Constant,
+    Fixed,
+    Tunable,
+    Discrete,
+    Continuous,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Initial {
+    Exact,
+    Approx,
+    Calculated,
+}
+
+impl Causality {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Causality::Parameter => "parameter",
+            Causality::CalculatedParameter => "calculatedParameter",
+            Causality::Input => "input",
+            Causality::Output => "output",
+            Causality::Local => "local",
+        }
+    }
+}
+
+impl Variability {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Variability::Constant => "constant",
+            Variability::Fixed => "fixed",
+            Variability::Tunable => "tunable",
+            Variability::Discrete => "discrete",
+            Variability::Continuous => "continuous",
+        }
+    }
+}
+
+impl Initial {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Initial::Exact => "exact",
+            Initial::Approx => "approx",
+            Initial::Calculated => "calculated",
+        }
+    }
+}
+
+/// The FMI type of a variable, with the field it is bound to.
+pub enum Access<M> {
+    Real(fn(&mut M) -> &mut f64),
+    Integer(fn(&mut M) -> &mut i32),
+    Boolean(fn(&mut M) -> &mut bool),
+    String(fn(&mut M) -> &mut String),
+}
+
+impl<M> Clone for Access<M> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<M> Copy for Access<M> {}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VarType {
+    Real,
+    Integer,
+    Boolean,
+    String,
+}
+
+impl VarType {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            VarType::Real => "Real",
+            VarType::Integer => "Integer",
+            VarType::Boolean => "Boolean",
+            VarType::String => "String",
+        }
+    }
+}
+
+/// A start value; its type must match the variable's.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Start {
+    Real(f64),
+    Integer(i32),
+    Boolean(bool),
+    String(&'static str),
+}
+
+/// One declared variable: everything the description, the dispatch and the docs need.
+pub struct Variable<M> {
+    pub name: &'static str,
+    pub vr: u32,
+    pub access: Access<M>,
+    pub causality: Causality,
+    pub variability: Variability,
+    pub initial: Option<Initial>,
+    pub start: Option<Start>,
+    pub unit: Option<&'static str>,
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+    pub description: &'static str,
+    /// Inputs (by value reference) this output depends on without delay within a step.
+    pub feedthrough: &'static [u32],
+    /// Exact parameters (by value reference) this initial unknown is computed from.
+    pub initial_deps: &'static [u32],
+}
+
+impl<M> Variable<M> {
+    fn new(name: &'static str, vr: u32, access: Access<M>) -> Self {
+        Variable {
+            name,
+            vr,
+            access,
+            causality: Causality::Local,
+            variability: Variability::Continuous,
+            initial: None,
+            start: None,
+            unit: None,
+            min: None,
+            max: None,
+            description: "",
+            feedthrough: &[],
+            initial_deps: &[],
+        }
+    }
+    pub fn real(name: &'static str, vr: u32, field: fn(&mut M) -> &mut f64) -> Self {
+        Self::new(name, vr, Access::Real(field))
+    }
+    pub fn integer(name: &'static str, vr: u32, field: fn(&mut M) -> &mut i32) -> Self {
+        Self::new(name, vr, Access::Integer(field)).variability(Variability::Discrete)
+    }
+    pub fn boolean(name: &'static str, vr: u32, field: fn(&mut M) -> &mut bool) -> Self {
+        Self::new(name, vr, Access::Boolean(field)).variability(Variability::Discrete)
+    }
+    pub fn string(name: &'static str, vr: u32, field: fn(&mut M) -> &mut String) -> Self {
+        Self::new(name, vr, Access::String(field)).variability(Variability::Discrete)
+    }
+
+    /// A continuous input with a start value.
+    pub fn input(mut self, start: Start) -> Self {
+        self.causality = Causality::Input;
+        self.start = Some(start);
+        self
+    }
+    /// A parameter (fixed or tunable) with a start value.
+    pub fn parameter(mut self, variability: Variability, start: Start) -> Self {
+        self.causality = Causality::Parameter;
+        self.variability = variability;
+        self.initial = Some(Initial::Exact);
+        self.start = Some(start);
+        self
+    }
+    /// A parameter the model computes from other parameters.
+    pub fn calculated_parameter(mut self, variability: Variability) -> Self {
+        self.causality = Causality::CalculatedParameter;
+        self.variability = variability;
+        self.initial = Some(Initial::Calculated);
+        self
+    }
+    /// An output the model computes (`initial = "calculated"`).
+    pub fn output(mut self) -> Self {
+        self.causality = Causality::Output;
+        self.initial = Some(Initial::Calculated);
+        self
+    }
+    pub fn variability(mut self, variability: Variability) -> Self {
+        self.variability = variability;
+        self
+    }
+    pub fn unit(mut self, unit: &'static str) -> Self {
+        self.unit = Some(unit);
+        self
+    }
+    pub fn min(mut self, min: f64) -> Self {
+        self.min = Some(min);
+        self
+    }
+    pub fn max(mut self, max: f64) -> Self {
+        self.max = Some(max);
+        self
+    }
+    pub fn describe(mut self, description: &'static str) -> Self {
+        self.description = description;
+        self
+    }
+    pub fn feedthrough(mut self, inputs: &'static [u32]) -> Self {
+        self.feedthrough = inputs;
+        self
+    }
+    pub fn initial_deps(mut self, params: &'static [u32]) -> Self {
+        self.initial_deps = params;
+        self
+    }
+
+    pub fn var_type(&self) -> VarType {
+        match self.access {
+            Access::Real(_) => VarType::Real,
+            Access::Integer(_) => VarType::Integer,
+            Access::Boolean(_) => VarType::Boolean,
+            Access::String(_) => VarType::String,
+        }
+    }
+
+    /// Whether fmi2Set* may change it at all (in some state).
+    pub fn is_settable(&self) -> bool {
+        self.variability != Variability::Constant
+            && matches!(self.causality, Causality::Input | Causality::Parameter)
+    }
+}
+
+/// The experiment a tool should run by default.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DefaultExperiment {
+    pub start_time: f64,
+    pub stop_time: f64,
+    pub step_size: f64,
+    pub tolerance: f64,
+}
+
+/// Metadata of a model, written into the description.
+#[derive(Clone, Debug)]
+pub struct ModelInfo {
+    /// Letters, digits and `_` only: the binary's name and the export symbol prefix.
+    pub model_identifier: &'static str,
+    pub model_name: &'static str,
+    pub description: &'static str,
+    pub version: &'static str,
+    /// A fixed date, so the same source gives the same description (and GUID).
+    pub generation_date: &'static str,
+    pub default_experiment: DefaultExperiment,
+    /// Whether fmi2Instantiate needs a usable resource location.
+    pub needs_resources: bool,
+    /// Longer documentation (HTML fragment) for the documentation page.
+    pub documentation: &'static str,
+}
+
+pub const AUTHOR: &str = "diffdrive-fmu contributors";
+pub const COPYRIGHT: &str = "Copyright (c) 2026 diffdrive-fmu contributors";
+pub const LICENSE: &str = "MIT OR Apache-2.0";
+pub const GENERATION_TOOL: &str = concat!("diffdrive-fmu ", env!("CARGO_PKG_VERSION"));
+
+/// Where an instance's resources live and who it is, for `Model::instantiate`.
+pub struct InstantiateContext<'a> {
+    pub instance_name: &'a str,
+    pub resource_dir: Option<&'a std::path::Path>,
+}
+
+/// Why a step did not complete.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StepError {
+    /// A numerical failure: the state is left as before the step (fmi2Discard).
+    Discard(String),
+    /// The instance cannot go on (fmi2Error).
+    Error(String),
+}
+
+/// Messages a model logs during a call; the layer filters them by category.
+pub trait Log {
+    fn event(&mut self, message: &str);
+    fn warning(&mut self, message: &str);
+}
+
+/// A model that the export layer can turn into an FMI 2.0 co-simulation FMU.
+///
+/// `Default` gives the raw struct; the layer then writes every declared start value into
+/// it, so the variable table is the one place start values live.
+pub trait Model: Default + Clone + Serialize + DeserializeOwned + Send + 'static {
+    fn info() -> ModelInfo;
+    fn variables() -> Vec<Variable<Self>>;
+
+    /// After the start values are applied: load resources, derive internal data.
+    fn instantiate(&mut self, _ctx: &InstantiateContext) -> Result<(), String> {
+        Ok(())
+    }
+
+    /// Checks relations between parameters that min/max cannot express.
+    fn check_parameters(&self) -> Result<(), String> {
+        Ok(())
+    }
+
+    /// Leaving Initialization Mode: set the initial state from the parameters.
+    fn exit_initialization(&mut self, _start_time: f64, _log: &mut dyn Log) -> Result<(), String> {
+        Ok(())
+    }
+
+    /// Brings every output and calculated variable up to date with the current inputs,
+    /// parameters and state. Called lazily, before a Get after something changed.
+    fn calculate(&mut self);
+
+    /// Advances from `t` by `h`. On `Err(StepError::Discard)` the state must be unchanged.
+    fn do_step(&mut self, t: f64, h: f64, log: &mut dyn Log) -> Result<(), StepError>;
+}

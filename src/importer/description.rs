@@ -1,0 +1,160 @@
+//! The parts of a modelDescription.xml the importer needs, read with quick-xml.
+
+use quick_xml::Reader;
+use quick_xml::events::Event;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScalarVariable {
+    pub name: String,
+    pub value_reference: u32,
+    pub causality: String,
+    pub variability: String,
+    /// "Real", "Integer", "Boolean", "String" or "Enumeration".
+    pub type_name: String,
+    pub start: Option<String>,
+}
+
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DefaultExperiment {
+    pub start_time: Option<f64>,
+    pub stop_time: Option<f64>,
+    pub step_size: Option<f64>,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct ModelDescription {
+    pub fmi_version: String,
+    pub model_name: String,
+    pub guid: String,
+    /// The co-simulation model identifier; None when the FMU has no CoSimulation element.
+    pub model_identifier: Option<String>,
+    pub can_get_and_set_fmu_state: bool,
+    pub default_experiment: DefaultExperiment,
+    pub variables: Vec<ScalarVariable>,
+    /// For each output (by index into `variables`), the inputs it depends on, or None when
+    /// the description leaves it unspecified (which means: every input).
+    pub output_dependencies: Vec<(usize, Option<Vec<usize>>)>,
+}
+
+impl ModelDescription {
+    pub fn variable(&self, name: &str) -> Option<&ScalarVariable> {
+        self.variables.iter().find(|v| v.name == name)
+    }
+
+    pub fn parse(xml: &str) -> Result<Self, String> {
+        let mut reader = Reader::from_str(xml);
+        let mut md = ModelDescription::default();
+        let mut current: Option<ScalarVariable> = None;
+        let mut section = String::new();
+        loop {
+            let event = reader.read_event().map_err(|e| {
+                format!(
+                    "modelDescription.xml at byte {}: {e}",
+                    reader.buffer_position()
+                )
+            })?;
+            let (el, is_empty) = match &event {
+                Event::Start(e) => (e.clone(), false),
+                Event::Empty(e) => (e.clone(), true),
+                Event::End(e) => {
+                    let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+                    if name == "ScalarVariable"
+                        && let Some(v) = current.take()
+                    {
+                        md.variables.push(v);
+                    }
+                    if name == section {
+                        section.clear();
+                    }
+                    continue;
+                }
+                Event::Eof => break,
+                _ => continue,
+            };
+            let name = String::from_utf8_lossy(el.name().as_ref()).into_owned();
+            let mut attrs = std::collections::HashMap::new();
+            for a in el.attributes() {
+                let a =
+                    a.map_err(|e| format!("modelDescription.xml: bad attribute in <{name}>: {e}"))?;
+                let key = String::from_utf8_lossy(a.key.as_ref()).into_owned();
+                let value = a
+                    .unescape_value()
+                    .map_err(|e| {
+                        format!("modelDescription.xml: bad value of {key} in <{name}>: {e}")
+                    })?
+                    .into_owned();
+                attrs.insert(key, value);
+            }
+            let get = |k: &str| attrs.get(k).cloned();
+            let num = |k: &str| attrs.get(k).and_then(|v| v.parse::<f64>().ok());
+            match name.as_str() {
+                "fmiModelDescription" => {
+                    md.fmi_version = get("fmiVersion").unwrap_or_default();
+                    md.model_name = get("modelName").unwrap_or_default();
+                    md.guid = get("guid").unwrap_or_default();
+                }
+                "CoSimulation" => {
+                    md.model_identifier = get("modelIdentifier");
+                    md.can_get_and_set_fmu_state =
+                        get("canGetAndSetFMUstate").as_deref() == Some("true");
+                }
+                "DefaultExperiment" => {
+                    md.default_experiment = DefaultExperiment {
+                        start_time: num("startTime"),
+                        stop_time: num("stopTime"),
+                        step_size: num("stepSize"),
+                    }
+                }
+                "ScalarVariable" => {
+                    let value_reference = get("valueReference")
+                        .and_then(|v| v.parse().ok())
+                        .ok_or_else(|| {
+                            format!("variable {:?} has no valid valueReference", get("name"))
+                        })?;
+                    current = Some(ScalarVariable {
+                        name: get("name").unwrap_or_default(),
+                        value_reference,
+                        causality: get("causality").unwrap_or_else(|| "local".into()),
+                        variability: get("variability").unwrap_or_else(|| "continuous".into()),
+                        type_name: String::new(),
+                        start: None,
+                    });
+                    if is_empty {
+                        md.variables.extend(current.take());
+                    }
+                }
+                "Real" | "Integer" | "Boolean" | "String" | "Enumeration" => {
+                    if let Some(v) = current.as_mut() {
+                        v.type_name = name.clone();
+                        v.start = get("start");
+                    }
+                }
+                "Outputs" | "InitialUnknowns" | "Derivatives" => {
+                    if !is_empty {
+                        section = name.clone();
+                    }
+                }
+                "Unknown" if section == "Outputs" => {
+                    let index: usize = get("index")
+                        .and_then(|v| v.parse().ok())
+                        .ok_or("an output Unknown has no valid index")?;
+                    let deps = get("dependencies").map(|d| {
+                        d.split_whitespace()
+                            .filter_map(|x| x.parse::<usize>().ok())
+                            .map(|x| x - 1)
+                            .collect()
+                    });
+                    md.output_dependencies.push((index - 1, deps));
+                }
+                _ => {}
+            }
+        }
+        if md.fmi_version != "2.0" {
+            return Err(format!(
+                "fmiVersion is '{}'; this importer reads FMI 2.0 only",
+                md.fmi_version
+            ));
+        }
+        Ok(md)
+    }
+}

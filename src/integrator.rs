@@ -1,0 +1,683 @@
+//! Exponential integrator for the plants: ETDRK4 on a piecewise-affine system with a small
+//! nonlinear remainder, with location of the mode switches.
+//!
+//! The plants have a 23 us electrical time constant but are stepped at 1e-5 .. 0.1 s per
+//! call, so an explicit method would need thousands of substeps and an implicit one would
+//! damp the fast current transient wrongly. Writing the right-hand side as
+//! `x' = A_m x + g_m(x)`, where `A_m` holds the stiff linear coupling of the active mode `m`
+//! and `g_m` the constant inputs plus the slow nonlinear terms, the Cox-Matthews
+//! exponential Runge-Kutta method (ETDRK4) treats `A_m` exactly and `g_m` to fourth order.
+//! Its coefficients are the matrix functions `phi_k(h A_m)`; they cost a few microseconds,
+//! so they are cached per (mode, step size) and a fixed communication step pays once.
+//!
+//! Mode switches inside a step (the current limiter engaging or releasing) keep the
+//! right-hand side continuous but make its slope jump. A switch is detected by a guard
+//! going negative at the end of a trial step, located by cubic Hermite interpolation of
+//! the guard refined by a few further trial steps, and the step is then continued from the
+//! switching point in the new mode.
+
+use nalgebra::{SMatrix, SVector};
+use std::fmt;
+
+/// A system `x' = A_m x + g_m(x)` whose linear part `A_m` depends on a discrete mode.
+///
+/// The mode `m` stays valid while all of its guards are non-negative; when guard `k` goes
+/// negative the system enters `mode_after_crossing(m, k)`. `linear_part` must not change
+/// while an [`Etdrk4`] caches its coefficients: call [`Etdrk4::clear_cache`] when it does.
+pub trait PiecewiseAffineSystem<const N: usize, const K: usize> {
+    /// Discrete mode selecting the linear part.
+    type Mode: Copy + PartialEq + fmt::Debug;
+
+    /// Guards within this distance of zero are treated as being on the switching surface:
+    /// the mode is then chosen by the direction the state moves in (avoids chattering on
+    /// the first step after a switch). In the units of the guards.
+    const GUARD_AMBIGUITY: f64;
+
+    /// `A_m`.
+    fn linear_part(&self, mode: Self::Mode) -> SMatrix<f64, N, N>;
+
+    /// `g_m(x) = x' - A_m x`.
+    fn remainder(&self, mode: Self::Mode, x: &SVector<f64, N>) -> SVector<f64, N>;
+
+    /// The mode a state is in; all of that mode's guards must be non-negative at `x`.
+    fn mode_at(&self, x: &SVector<f64, N>) -> Self::Mode;
+
+    /// Guards of `mode` at `x`. Unused guards return `f64::INFINITY`.
+    fn guards(&self, mode: Self::Mode, x: &SVector<f64, N>) -> [f64; K];
+
+    /// Time derivatives of the guards given the state derivative `xdot`.
+    fn guard_rates(
+        &self,
+        mode: Self::Mode,
+        x: &SVector<f64, N>,
+        xdot: &SVector<f64, N>,
+    ) -> [f64; K];
+
+    /// The mode entered when guard `guard` of `mode` goes negative. When several guards
+    /// cross at once this is applied once per guard, in index order, to the updated mode,
+    /// so guard indices should keep their meaning across modes (e.g. one block per wheel).
+    fn mode_after_crossing(&self, mode: Self::Mode, guard: usize) -> Self::Mode;
+}
+
+/// Why a step was refused. The state it was asked to advance is left unchanged.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum StepFailure {
+    /// The step size was negative, NaN or infinite.
+    InvalidStepSize(f64),
+    /// The step produced NaN or infinity (non-finite inputs, parameters or state).
+    NonFiniteState,
+}
+
+impl fmt::Display for StepFailure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::InvalidStepSize(h) => write!(
+                f,
+                "invalid step size {h} s: it must be finite and non-negative; state left unchanged"
+            ),
+            Self::NonFiniteState => write!(
+                f,
+                "the step produced a non-finite state (check inputs, parameters and the \
+                 initial state for NaN or infinity); state left unchanged"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for StepFailure {}
+
+/// Counters for checking that the cache is warm and that switches are being located.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct IntegratorStats {
+    /// Calls to [`Etdrk4::step`] that succeeded.
+    pub steps: u64,
+    /// ETDRK4 steps taken (substeps, trial steps and location trials included).
+    pub stages: u64,
+    /// Computations of `phi_k(h A)` (cache misses plus partial steps around switches).
+    pub coefficient_builds: u64,
+    /// Mode switches located inside a step.
+    pub switches_located: u64,
+}
+
+/// Largest internal step. Longer calls are split into equal substeps: ETDRK4 is stable at
+/// any step, but the error of the nonlinear terms grows as h^5 per step; 5 ms keeps every
+/// state within about 1e-7 of the reference (see `tests/plant_accuracy.rs`).
+pub const DEFAULT_MAX_SUBSTEP: f64 = 5e-3;
+
+/// Entries of the coefficient cache: a fixed step visits a few mode combinations.
+const CACHE_CAPACITY: usize = 8;
+/// Mode switches located per substep; further switches in the same substep are taken at
+/// the end of it (guards against chattering).
+const MAX_SWITCHES_PER_SUBSTEP: usize = 6;
+/// Trial steps spent locating one switch.
+const MAX_LOCATION_TRIALS: usize = 5;
+/// A switch located to this time is good enough: a slope jump of the applied voltage
+/// misplaced by dt perturbs the current by about |du/dt| dt^2 / L_a, i.e. < 1e-12 A here.
+const LOCATION_TIME_TOLERANCE: f64 = 1e-9;
+/// Cap on the number of internal substeps of one call (keeps absurd step sizes finite).
+const MAX_SUBSTEPS_PER_CALL: f64 = 1e6;
+
+/// The ETDRK4 coefficient matrices for one (A, h).
+#[derive(Clone, Debug)]
+struct Coefficients<const N: usize> {
+    /// `e^{hA/2}`.
+    e_half: SMatrix<f64, N, N>,
+    /// `(h/2) phi_1(hA/2)`.
+    p_half: SMatrix<f64, N, N>,
+    /// `e^{hA}`.
+    e_full: SMatrix<f64, N, N>,
+    /// `h (phi_1 - 3 phi_2 + 4 phi_3)`, weight of g at the step start.
+    w_start: SMatrix<f64, N, N>,
+    /// `2 h (phi_2 - 2 phi_3)`, weight of the two midpoint stages.
+    w_mid: SMatrix<f64, N, N>,
+    /// `h (4 phi_3 - phi_2)`, weight of the end stage.
+    w_end: SMatrix<f64, N, N>,
+}
+
+impl<const N: usize> Coefficients<N> {
+    fn new(a: &SMatrix<f64, N, N>, h: f64) -> Self {
+        let (phi, half) = phi_functions(&(a * h));
+        let [phi0, phi1, phi2, phi3] = phi;
+        Self {
+            e_half: half[0],
+            p_half: half[1] * (0.5 * h),
+            e_full: phi0,
+            w_start: (phi1 - phi2 * 3.0 + phi3 * 4.0) * h,
+            w_mid: (phi2 - phi3 * 2.0) * (2.0 * h),
+            w_end: (phi3 * 4.0 - phi2) * h,
+        }
+    }
+}
+
+/// `phi_0 .. phi_3` of `x` and `phi_0, phi_1` of `x/2`, where
+/// `phi_k(z) = sum_j z^j / (j + k)!`.
+///
+/// Scaling and squaring: `x` is scaled by `2^-s` to 1-norm at most 1/2 (at least one
+/// halving, so that `x/2` comes out on the way), `phi_3` is summed by Horner's rule to
+/// degree 12 (truncation below 1e-17), `phi_2, phi_1, phi_0` follow from
+/// `phi_{k-1} = I/(k-1)! + z phi_k`, and each doubling uses
+/// `phi_k(2z) = 2^-k [phi_0(z) phi_k(z) + sum_{j=1..k} phi_j(z)/(k-j)!]`.
+/// All matrices are functions of the same `x` and commute, so these scalar identities hold.
+fn phi_functions<const N: usize>(
+    x: &SMatrix<f64, N, N>,
+) -> ([SMatrix<f64, N, N>; 4], [SMatrix<f64, N, N>; 2]) {
+    const TARGET_NORM: f64 = 0.5;
+    const DEGREE: usize = 12;
+    let norm = (0..N)
+        .map(|j| x.column(j).iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    let mut halvings = 1;
+    let mut scale = 0.5;
+    // The bound on halvings keeps a non-finite norm from looping; the result is then NaN.
+    while norm * scale > TARGET_NORM && halvings < 1100 {
+        scale *= 0.5;
+        halvings += 1;
+    }
+    let y = x * scale;
+    let identity = SMatrix::<f64, N, N>::identity();
+    // 1/(j+3)! for j = DEGREE down to 0.
+    let mut inv_factorial = 1.0 / (1..=DEGREE + 3).map(|k| k as f64).product::<f64>();
+    let mut phi3 = identity * inv_factorial;
+    for j in (0..DEGREE).rev() {
+        inv_factorial *= (j + 4) as f64;
+        phi3 = y * phi3 + identity * inv_factorial;
+    }
+    let mut phi2 = identity * 0.5 + y * phi3;
+    let mut phi1 = identity + y * phi2;
+    let mut phi0 = identity + y * phi1;
+    let mut half = [phi0, phi1];
+    for doubling in 0..halvings {
+        if doubling + 1 == halvings {
+            half = [phi0, phi1];
+        }
+        let next3 = (phi0 * phi3 + phi1 * 0.5 + phi2 + phi3) * 0.125;
+        let next2 = (phi0 * phi2 + phi1 + phi2) * 0.25;
+        let next1 = (phi0 * phi1 + phi1) * 0.5;
+        phi0 *= phi0;
+        phi1 = next1;
+        phi2 = next2;
+        phi3 = next3;
+    }
+    ([phi0, phi1, phi2, phi3], half)
+}
+
+#[derive(Clone, Debug)]
+struct CacheEntry<const N: usize, M> {
+    mode: M,
+    h_bits: u64,
+    last_used: u64,
+    coefficients: Coefficients<N>,
+}
+
+/// ETDRK4 stepper with a small least-recently-used cache of coefficients, keyed on the
+/// mode and the exact bits of the (sub)step size.
+#[derive(Clone, Debug)]
+pub struct Etdrk4<const N: usize, M> {
+    cache: Vec<CacheEntry<N, M>>,
+    clock: u64,
+    max_substep: f64,
+    stats: IntegratorStats,
+}
+
+impl<const N: usize, M> Default for Etdrk4<N, M> {
+    fn default() -> Self {
+        Self {
+            cache: Vec::new(),
+            clock: 0,
+            max_substep: DEFAULT_MAX_SUBSTEP,
+            stats: IntegratorStats::default(),
+        }
+    }
+}
+
+/// A point of a trial trajectory used while locating a switch.
+#[derive(Clone, Copy)]
+struct GuardSample<const N: usize, const K: usize> {
+    t: f64,
+    x: SVector<f64, N>,
+    guards: [f64; K],
+    rates: [f64; K],
+}
+
+impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
+    /// A stepper that splits calls into substeps of at most `max_substep` seconds
+    /// (`f64::INFINITY`: never split).
+    pub fn with_max_substep(max_substep: f64) -> Self {
+        Self {
+            max_substep,
+            ..Self::default()
+        }
+    }
+
+    /// Largest internal step.
+    pub fn max_substep(&self) -> f64 {
+        self.max_substep
+    }
+
+    /// Change the largest internal step (the cache stays valid for unchanged substeps).
+    pub fn set_max_substep(&mut self, max_substep: f64) {
+        self.max_substep = max_substep;
+    }
+
+    /// Forget all cached coefficients (the system's linear parts changed).
+    pub fn clear_cache(&mut self) {
+        self.cache.clear();
+    }
+
+    /// Counters since construction.
+    pub fn stats(&self) -> IntegratorStats {
+        self.stats
+    }
+
+    /// Advance `x` by `h` seconds. Fails on a bad `h` or a non-finite result.
+    pub fn step<S, const K: usize>(
+        &mut self,
+        system: &S,
+        x: &SVector<f64, N>,
+        h: f64,
+    ) -> Result<SVector<f64, N>, StepFailure>
+    where
+        S: PiecewiseAffineSystem<N, K, Mode = M>,
+    {
+        if !(h.is_finite() && h >= 0.0) {
+            return Err(StepFailure::InvalidStepSize(h));
+        }
+        let mut state = *x;
+        if h > 0.0 {
+            let substeps = (h / self.max_substep)
+                .ceil()
+                .clamp(1.0, MAX_SUBSTEPS_PER_CALL);
+            let substep = h / substeps;
+            for _ in 0..substeps as u64 {
+                state = self.substep(system, &state, substep);
+            }
+        }
+        if state.iter().all(|v| v.is_finite()) {
+            self.stats.steps += 1;
+            Ok(state)
+        } else {
+            Err(StepFailure::NonFiniteState)
+        }
+    }
+
+    /// One substep, continued across located mode switches.
+    fn substep<S, const K: usize>(
+        &mut self,
+        system: &S,
+        x0: &SVector<f64, N>,
+        h: f64,
+    ) -> SVector<f64, N>
+    where
+        S: PiecewiseAffineSystem<N, K, Mode = M>,
+    {
+        let mut mode = Self::starting_mode(system, x0);
+        let mut x = *x0;
+        let mut remaining = h;
+        let mut switches = 0;
+        loop {
+            // Only the full substep is cached: segments after a switch have arbitrary lengths.
+            let x_end = if remaining == h {
+                let entry = self.cached(system, mode, h);
+                self.stats.stages += 1;
+                Self::etdrk4(system, mode, &self.cache[entry].coefficients, &x)
+            } else {
+                self.fresh_step(system, mode, &x, remaining)
+            };
+            if switches == MAX_SWITCHES_PER_SUBSTEP {
+                return x_end;
+            }
+            let guards_end = system.guards(mode, &x_end);
+            if !guards_end.iter().any(|g| *g < 0.0) {
+                return x_end;
+            }
+            let event = self.locate_switch(system, mode, &x, &x_end, guards_end, remaining);
+            for (k, g) in event.guards.iter().enumerate() {
+                if *g < 0.0 {
+                    mode = system.mode_after_crossing(mode, k);
+                }
+            }
+            self.stats.switches_located += 1;
+            switches += 1;
+            x = event.x;
+            remaining -= event.t;
+            if remaining <= 0.0 {
+                return x;
+            }
+        }
+    }
+
+    /// The mode at the start of a step. A guard within `GUARD_AMBIGUITY` of zero that is
+    /// decreasing means the state is on the switching surface and leaving the mode; it is
+    /// put in the next mode at once instead of locating a switch at t = 0 (or chattering).
+    fn starting_mode<S, const K: usize>(system: &S, x: &SVector<f64, N>) -> M
+    where
+        S: PiecewiseAffineSystem<N, K, Mode = M>,
+    {
+        let mut mode = system.mode_at(x);
+        // Two rounds at most: the surface of a limiter is left to one side only.
+        for _ in 0..2 {
+            let guards = system.guards(mode, x);
+            if !guards.iter().any(|g| *g <= S::GUARD_AMBIGUITY) {
+                break;
+            }
+            let xdot = system.linear_part(mode) * x + system.remainder(mode, x);
+            let rates = system.guard_rates(mode, x, &xdot);
+            match (0..K).find(|&k| guards[k] <= S::GUARD_AMBIGUITY && rates[k] < 0.0) {
+                Some(k) => mode = system.mode_after_crossing(mode, k),
+                None => break,
+            }
+        }
+        mode
+    }
+
+    /// Index of the cache entry for (mode, h), building it if missing.
+    fn cached<S, const K: usize>(&mut self, system: &S, mode: M, h: f64) -> usize
+    where
+        S: PiecewiseAffineSystem<N, K, Mode = M>,
+    {
+        self.clock += 1;
+        let h_bits = h.to_bits();
+        if let Some(i) = self
+            .cache
+            .iter()
+            .position(|e| e.h_bits == h_bits && e.mode == mode)
+        {
+            self.cache[i].last_used = self.clock;
+            return i;
+        }
+        self.stats.coefficient_builds += 1;
+        let entry = CacheEntry {
+            mode,
+            h_bits,
+            last_used: self.clock,
+            coefficients: Coefficients::new(&system.linear_part(mode), h),
+        };
+        if self.cache.len() < CACHE_CAPACITY {
+            self.cache.push(entry);
+            self.cache.len() - 1
+        } else {
+            let oldest = (0..self.cache.len())
+                .min_by_key(|&i| self.cache[i].last_used)
+                .unwrap_or(0);
+            self.cache[oldest] = entry;
+            oldest
+        }
+    }
+
+    /// An ETDRK4 step of an arbitrary length, not cached.
+    fn fresh_step<S, const K: usize>(
+        &mut self,
+        system: &S,
+        mode: M,
+        x: &SVector<f64, N>,
+        h: f64,
+    ) -> SVector<f64, N>
+    where
+        S: PiecewiseAffineSystem<N, K, Mode = M>,
+    {
+        self.stats.coefficient_builds += 1;
+        self.stats.stages += 1;
+        let coefficients = Coefficients::new(&system.linear_part(mode), h);
+        Self::etdrk4(system, mode, &coefficients, x)
+    }
+
+    /// Cox-Matthews ETDRK4: exact for `A_m` and for constant `g`, fourth order otherwise.
+    fn etdrk4<S, const K: usize>(
+        system: &S,
+        mode: M,
+        c: &Coefficients<N>,
+        x: &SVector<f64, N>,
+    ) -> SVector<f64, N>
+    where
+        S: PiecewiseAffineSystem<N, K, Mode = M>,
+    {
+        let g_start = system.remainder(mode, x);
+        let decayed_half = c.e_half * x;
+        let a = decayed_half + c.p_half * g_start;
+        let g_a = system.remainder(mode, &a);
+        let b = decayed_half + c.p_half * g_a;
+        let g_b = system.remainder(mode, &b);
+        let end = c.e_half * a + c.p_half * (g_b * 2.0 - g_start);
+        let g_end = system.remainder(mode, &end);
+        c.e_full * x + c.w_start * g_start + c.w_mid * (g_a + g_b) + c.w_end * g_end
+    }
+
+    /// Find where the first guard of `mode` crosses zero on the step from `x0` (t = 0) to
+    /// `x_end` (t = `h`). Returns a point just past the crossing (its crossed guards are
+    /// negative), so that the next mode starts with its own guards non-negative.
+    fn locate_switch<S, const K: usize>(
+        &mut self,
+        system: &S,
+        mode: M,
+        x0: &SVector<f64, N>,
+        x_end: &SVector<f64, N>,
+        guards_end: [f64; K],
+        h: f64,
+    ) -> GuardSample<N, K>
+    where
+        S: PiecewiseAffineSystem<N, K, Mode = M>,
+    {
+        let a = system.linear_part(mode);
+        let sample = |t: f64, x: SVector<f64, N>, guards: [f64; K]| {
+            let xdot = a * x + system.remainder(mode, &x);
+            GuardSample {
+                t,
+                x,
+                guards,
+                rates: system.guard_rates(mode, &x, &xdot),
+            }
+        };
+        let mut before = sample(0.0, *x0, system.guards(mode, x0).map(|g| g.max(0.0)));
+        let mut after = sample(h, *x_end, guards_end);
+        for _ in 0..MAX_LOCATION_TRIALS {
+            let width = after.t - before.t;
+            if width <= LOCATION_TIME_TOLERANCE {
+                break;
+            }
+            let mut t = (0..K)
+                .filter(|&k| after.guards[k] < 0.0)
+                .map(|k| {
+                    let fraction = hermite_first_root(
+                        before.guards[k],
+                        before.rates[k] * width,
+                        after.guards[k],
+                        after.rates[k] * width,
+                    );
+                    before.t + fraction * width
+                })
+                .fold(after.t, f64::min);
+            // Aim just past the estimate so that the bracket closes from the `after` side.
+            t = (t + 0.5 * LOCATION_TIME_TOLERANCE).min(after.t);
+            if t <= before.t {
+                t = before.t + 0.5 * width;
+            }
+            if t >= after.t {
+                break;
+            }
+            let x = self.fresh_step(system, mode, x0, t);
+            let guards = system.guards(mode, &x);
+            let trial = sample(t, x, guards);
+            if guards.iter().any(|g| *g < 0.0) {
+                let converged = (0..K).all(|k| {
+                    guards[k] >= 0.0 || -guards[k] <= trial.rates[k].abs() * LOCATION_TIME_TOLERANCE
+                });
+                after = trial;
+                if converged {
+                    break;
+                }
+            } else {
+                before = trial;
+            }
+        }
+        after
+    }
+}
+
+/// First zero in [0, 1] of the cubic Hermite interpolant of a guard with values
+/// `g0 >= 0`, `g1 < 0` and derivatives (with respect to the unit interval) `d0`, `d1`.
+fn hermite_first_root(g0: f64, d0: f64, g1: f64, d1: f64) -> f64 {
+    // p(s) = c0 + c1 s + c2 s^2 + c3 s^3
+    let c0 = g0;
+    let c1 = d0;
+    let c2 = -3.0 * g0 - 2.0 * d0 + 3.0 * g1 - d1;
+    let c3 = 2.0 * g0 + d0 - 2.0 * g1 + d1;
+    let p = |s: f64| c0 + s * (c1 + s * (c2 + s * c3));
+    // Split [0, 1] at the critical points so that p is monotone on each piece, then take the
+    // first piece on which it goes from >= 0 to < 0.
+    let mut breaks = [0.0, 1.0, 1.0, 1.0];
+    let (qa, qb, qc) = (3.0 * c3, 2.0 * c2, c1);
+    let mut count = 1;
+    let mut push = |s: f64| {
+        if s > 0.0 && s < 1.0 {
+            breaks[count] = s;
+            count += 1;
+        }
+    };
+    if qa.abs() > 1e-14 * (qb.abs() + qc.abs()) {
+        let disc = qb * qb - 4.0 * qa * qc;
+        if disc > 0.0 {
+            let q = -0.5 * (qb + qb.signum() * disc.sqrt());
+            let (r1, r2) = (q / qa, if q != 0.0 { qc / q } else { 0.0 });
+            push(r1.min(r2));
+            push(r1.max(r2));
+        }
+    } else if qb != 0.0 {
+        push(-qc / qb);
+    }
+    breaks[count] = 1.0;
+    let breaks = &breaks[..=count];
+    for pair in breaks.windows(2) {
+        let (mut lo, mut hi) = (pair[0], pair[1]);
+        if p(lo) >= 0.0 && p(hi) < 0.0 {
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if p(mid) >= 0.0 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            return 0.5 * (lo + hi);
+        }
+    }
+    // Unreachable for g0 >= 0 > g1 (the sign change must occur on some piece); the secant
+    // is a safe answer if rounding says otherwise.
+    (g0 / (g0 - g1)).clamp(0.0, 1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, Matrix3};
+
+    #[test]
+    fn phi_functions_match_block_exponential() {
+        let a = Matrix3::new(-4.0e4, 0.0, -4.1e4, 1.0, -0.3, 2.0, 3.6, 0.0, -0.26);
+        for h in [1e-5, 1e-3, 0.1] {
+            let x = a * h;
+            let mut block = DMatrix::<f64>::zeros(12, 12);
+            block.view_mut((0, 0), (3, 3)).copy_from(&x);
+            for k in 0..3 {
+                block
+                    .view_mut((3 * k, 3 * k + 3), (3, 3))
+                    .copy_from(&Matrix3::identity());
+            }
+            let e = block.exp();
+            let (phi, half) = phi_functions(&x);
+            for (k, phi_k) in phi.iter().enumerate() {
+                let reference = e.view((0, 3 * k), (3, 3));
+                let err = (phi_k - reference).abs().max();
+                assert!(err < 1e-12, "h = {h}, phi_{k}: {err:e}");
+            }
+            let mut half_block = DMatrix::<f64>::zeros(6, 6);
+            half_block.view_mut((0, 0), (3, 3)).copy_from(&(x * 0.5));
+            half_block
+                .view_mut((0, 3), (3, 3))
+                .copy_from(&Matrix3::identity());
+            let e_half = half_block.exp();
+            for (k, half_k) in half.iter().enumerate() {
+                let err = (half_k - e_half.view((0, 3 * k), (3, 3))).abs().max();
+                assert!(err < 1e-12, "h = {h}, half phi_{k}: {err:e}");
+            }
+        }
+    }
+
+    #[test]
+    fn hermite_root_of_a_line_and_of_a_cubic() {
+        // Line from 1 to -1: root at 1/2.
+        assert!((hermite_first_root(1.0, -2.0, -1.0, -2.0) - 0.5).abs() < 1e-12);
+        // p(s) = (s - 0.2)(s - 0.5)(s - 0.9) * -1 is >= 0 at 0? p(0) = 0.09 > 0; p(1) < 0.
+        let p = |s: f64| -(s - 0.2) * (s - 0.5) * (s - 0.9);
+        let dp = |s: f64| -((s - 0.5) * (s - 0.9) + (s - 0.2) * (s - 0.9) + (s - 0.2) * (s - 0.5));
+        let root = hermite_first_root(p(0.0), dp(0.0), p(1.0), dp(1.0));
+        assert!((root - 0.2).abs() < 1e-12, "{root}");
+    }
+
+    /// Scalar relay system: x' = -x + u, u = 1 while x < 0.5 (mode 0), u = 0 after (mode 1).
+    struct Relay;
+
+    impl PiecewiseAffineSystem<1, 1> for Relay {
+        type Mode = u8;
+        const GUARD_AMBIGUITY: f64 = 1e-12;
+        fn linear_part(&self, _mode: u8) -> SMatrix<f64, 1, 1> {
+            SMatrix::<f64, 1, 1>::new(-1.0)
+        }
+        fn remainder(&self, mode: u8, _x: &SVector<f64, 1>) -> SVector<f64, 1> {
+            SVector::<f64, 1>::new(if mode == 0 { 1.0 } else { 0.0 })
+        }
+        fn mode_at(&self, x: &SVector<f64, 1>) -> u8 {
+            u8::from(x[0] >= 0.5)
+        }
+        fn guards(&self, mode: u8, x: &SVector<f64, 1>) -> [f64; 1] {
+            [if mode == 0 { 0.5 - x[0] } else { f64::INFINITY }]
+        }
+        fn guard_rates(&self, mode: u8, _x: &SVector<f64, 1>, xdot: &SVector<f64, 1>) -> [f64; 1] {
+            [if mode == 0 { -xdot[0] } else { 0.0 }]
+        }
+        fn mode_after_crossing(&self, _mode: u8, _guard: usize) -> u8 {
+            1
+        }
+    }
+
+    #[test]
+    fn switch_inside_a_step_is_located() {
+        // x(t) = 1 - e^-t reaches 0.5 at ln 2, then decays: x(1) = 0.5 e^-(1 - ln 2).
+        let mut stepper = Etdrk4::<1, u8>::with_max_substep(f64::INFINITY);
+        let x = stepper
+            .step(&Relay, &SVector::<f64, 1>::new(0.0), 1.0)
+            .unwrap();
+        let exact = 0.5 * (-(1.0 - 2f64.ln())).exp();
+        assert!((x[0] - exact).abs() < 1e-9, "{} vs {exact}", x[0]);
+        assert_eq!(stepper.stats().switches_located, 1);
+    }
+
+    #[test]
+    fn cache_is_reused_for_a_fixed_step() {
+        let mut stepper = Etdrk4::<1, u8>::default();
+        let mut x = SVector::<f64, 1>::new(0.6);
+        for _ in 0..10 {
+            x = stepper.step(&Relay, &x, 1e-3).unwrap();
+        }
+        assert_eq!(stepper.stats().coefficient_builds, 1);
+        assert!((x[0] - 0.6 * (-0.01f64).exp()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn bad_steps_are_refused() {
+        let mut stepper = Etdrk4::<1, u8>::default();
+        let x = SVector::<f64, 1>::new(0.0);
+        assert_eq!(
+            stepper.step(&Relay, &x, -1.0),
+            Err(StepFailure::InvalidStepSize(-1.0))
+        );
+        assert!(matches!(
+            stepper.step(&Relay, &x, f64::NAN),
+            Err(StepFailure::InvalidStepSize(_))
+        ));
+        assert_eq!(
+            stepper.step(&Relay, &SVector::<f64, 1>::new(f64::NAN), 1e-3),
+            Err(StepFailure::NonFiniteState)
+        );
+        assert!(!StepFailure::NonFiniteState.to_string().is_empty());
+    }
+}

@@ -1,0 +1,15 @@
+//! diffdrive-fmu: FMI 2.0 co-simulation units of a differential-drive robot and its
+//! controllers, with the tools to package, import and run them.
+pub mod fmi2;
+pub mod integrator;
+pub mod models;
+pub mod units;
+
+#[cfg(feature = "tools")]
+pub mod experiment;
+#[cfg(feature = "tools")]
+pub mod importer;
+#[cfg(feature = "tools")]
+pub mod package;
+#[cfg(feature = "tools")]
+pub mod plot;

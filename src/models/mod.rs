@@ -1,0 +1,3 @@
+pub mod drive;
+pub mod robot;
+pub mod wheel;

@@ -1,0 +1,301 @@
+//! The single-wheel subsystem of eqs. (14)-(15): one drive turning an equivalent load
+//! `J_e`, used for training the inverse models and for the PI synthesis. Same driver
+//! (voltage clamp, then current limit) and the same errata as the robot.
+
+use crate::integrator::{
+    DEFAULT_MAX_SUBSTEP, Etdrk4, IntegratorStats, PiecewiseAffineSystem, StepFailure,
+};
+use crate::models::drive::{DriveParams, LimiterMode, TransferFunction, wheel_transfer_function};
+use nalgebra::{SMatrix, SVector};
+use serde::{Deserialize, Serialize};
+
+/// Drive plus load.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WheelParams {
+    /// The drive.
+    pub drive: DriveParams,
+    /// Load inertia at the wheel axle J_e \[kg m^2\]; default `(M/2) r^2 = 1.5625e-4`.
+    pub j_e: f64,
+    /// Add the reflected rotor inertia `N^2 J_r` to `j_e` (off by default, as in eq. 36).
+    pub rotor_inertia: bool,
+}
+
+impl Default for WheelParams {
+    fn default() -> Self {
+        Self {
+            drive: DriveParams::default(),
+            j_e: 0.5 / 2.0 * 0.025 * 0.025,
+            rotor_inertia: false,
+        }
+    }
+}
+
+impl WheelParams {
+    /// `J_e (+ N^2 J_r)`.
+    pub fn total_inertia(&self) -> f64 {
+        if self.rotor_inertia {
+            self.j_e + self.drive.reflected_rotor_inertia()
+        } else {
+            self.j_e
+        }
+    }
+
+    /// Eq. (19)-(20) for this wheel (valid while the current limit is inactive).
+    pub fn transfer_function(&self) -> TransferFunction {
+        wheel_transfer_function(&self.drive, self.total_inertia())
+    }
+}
+
+/// Wheel speed and motor current.
+#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
+pub struct WheelState {
+    /// Wheel angular velocity \[rad/s\].
+    pub omega: f64,
+    /// Motor current \[A\].
+    pub i: f64,
+}
+
+/// Voltage command and disturbance torque (positive brakes).
+#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
+pub struct WheelInputs {
+    /// Motor voltage command \[V\].
+    pub u: f64,
+    /// Disturbance torque \[N m\].
+    pub tau_z: f64,
+}
+
+/// Right-hand side of (14)-(15) with the driver's clamps.
+pub fn derivatives(p: &WheelParams, s: &WheelState, inp: &WheelInputs) -> WheelState {
+    let d = &p.drive;
+    let k = d.motor_constant();
+    let u = d.applied_voltage(inp.u, s.omega);
+    WheelState {
+        omega: (k * s.i - d.b_e * s.omega - inp.tau_z) / p.total_inertia(),
+        i: (u - d.r_a * s.i - k * s.omega) / d.l_a,
+    }
+}
+
+/// `x' = A_m x + g_m` with `x = [omega, i]`; affine in every mode (no nonlinear terms), so
+/// ETDRK4 is exact up to rounding between switches.
+struct WheelSystem<'a> {
+    p: &'a WheelParams,
+    inputs: &'a WheelInputs,
+    u_clamped: f64,
+    inertia: f64,
+}
+
+impl<'a> WheelSystem<'a> {
+    fn new(p: &'a WheelParams, inputs: &'a WheelInputs) -> Self {
+        Self {
+            p,
+            inputs,
+            u_clamped: p.drive.clamp_command(inputs.u),
+            inertia: p.total_inertia(),
+        }
+    }
+}
+
+impl PiecewiseAffineSystem<2, 2> for WheelSystem<'_> {
+    type Mode = LimiterMode;
+    /// Volts, as for the robot.
+    const GUARD_AMBIGUITY: f64 = 1e-10;
+
+    fn linear_part(&self, mode: LimiterMode) -> SMatrix<f64, 2, 2> {
+        let d = &self.p.drive;
+        let k = d.motor_constant();
+        let back_emf = if mode == LimiterMode::Normal {
+            -k / d.l_a
+        } else {
+            0.0
+        };
+        SMatrix::<f64, 2, 2>::new(
+            -d.b_e / self.inertia,
+            k / self.inertia,
+            back_emf,
+            -d.r_a / d.l_a,
+        )
+    }
+
+    fn remainder(&self, mode: LimiterMode, _x: &SVector<f64, 2>) -> SVector<f64, 2> {
+        let d = &self.p.drive;
+        let driven = match mode {
+            LimiterMode::Normal => self.u_clamped,
+            LimiterMode::High => d.r_a * d.i_max,
+            LimiterMode::Low => -d.r_a * d.i_max,
+        };
+        SVector::<f64, 2>::new(-self.inputs.tau_z / self.inertia, driven / d.l_a)
+    }
+
+    fn mode_at(&self, x: &SVector<f64, 2>) -> LimiterMode {
+        let (high, low) = self.p.drive.limiter_margins(self.u_clamped, x[0]);
+        if high > 0.0 {
+            LimiterMode::High
+        } else if low < 0.0 {
+            LimiterMode::Low
+        } else {
+            LimiterMode::Normal
+        }
+    }
+
+    fn guards(&self, mode: LimiterMode, x: &SVector<f64, 2>) -> [f64; 2] {
+        let (high, low) = self.p.drive.limiter_margins(self.u_clamped, x[0]);
+        match mode {
+            LimiterMode::Normal => [-high, low],
+            LimiterMode::High => [high, f64::INFINITY],
+            LimiterMode::Low => [-low, f64::INFINITY],
+        }
+    }
+
+    fn guard_rates(
+        &self,
+        mode: LimiterMode,
+        _x: &SVector<f64, 2>,
+        xdot: &SVector<f64, 2>,
+    ) -> [f64; 2] {
+        let margin_rate = -self.p.drive.motor_constant() * xdot[0];
+        match mode {
+            LimiterMode::Normal => [-margin_rate, margin_rate],
+            LimiterMode::High => [margin_rate, 0.0],
+            LimiterMode::Low => [-margin_rate, 0.0],
+        }
+    }
+
+    fn mode_after_crossing(&self, mode: LimiterMode, guard: usize) -> LimiterMode {
+        match (mode, guard) {
+            (LimiterMode::Normal, 0) => LimiterMode::High,
+            (LimiterMode::Normal, _) => LimiterMode::Low,
+            (LimiterMode::High | LimiterMode::Low, _) => LimiterMode::Normal,
+        }
+    }
+}
+
+/// The single wheel with its integrator; the same contract as
+/// [`RobotPlant`](crate::models::robot::RobotPlant).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct WheelPlant {
+    /// Parameters used by the next step.
+    pub params: WheelParams,
+    /// Current state.
+    pub state: WheelState,
+    /// Largest internal step \[s\]; longer calls are split (see
+    /// [`DEFAULT_MAX_SUBSTEP`]).
+    #[serde(default = "default_max_substep")]
+    max_substep: f64,
+    #[serde(skip)]
+    integrator: Etdrk4<2, LimiterMode>,
+    #[serde(skip)]
+    cached_for: Option<WheelParams>,
+}
+
+impl WheelPlant {
+    /// A plant at `state`.
+    pub fn new(params: WheelParams, state: WheelState) -> Self {
+        Self {
+            params,
+            state,
+            max_substep: DEFAULT_MAX_SUBSTEP,
+            integrator: Etdrk4::default(),
+            cached_for: None,
+        }
+    }
+
+    /// Advance by `h` seconds with the inputs held; on failure the state is unchanged.
+    pub fn step(&mut self, inputs: &WheelInputs, h: f64) -> Result<(), StepFailure> {
+        if self.cached_for != Some(self.params) {
+            self.integrator.clear_cache();
+            self.cached_for = Some(self.params);
+        }
+        self.integrator.set_max_substep(self.max_substep);
+        let system = WheelSystem::new(&self.params, inputs);
+        let x = SVector::<f64, 2>::new(self.state.omega, self.state.i);
+        let next = self.integrator.step(&system, &x, h)?;
+        self.state = WheelState {
+            omega: next[0],
+            i: next[1],
+        };
+        Ok(())
+    }
+
+    /// Voltage at the motor terminals for this command in the current state.
+    pub fn applied_voltage(&self, inputs: &WheelInputs) -> f64 {
+        self.params
+            .drive
+            .applied_voltage(inputs.u, self.state.omega)
+    }
+
+    /// Split calls longer than `max_substep` seconds into equal substeps (default
+    /// [`DEFAULT_MAX_SUBSTEP`]; `f64::INFINITY` takes every call as one step, which is
+    /// stable but less accurate beyond a few milliseconds).
+    pub fn set_max_substep(&mut self, max_substep: f64) {
+        self.max_substep = max_substep;
+    }
+
+    /// Integrator counters (cache builds, located switches).
+    pub fn integrator_stats(&self) -> IntegratorStats {
+        self.integrator.stats()
+    }
+}
+
+fn default_max_substep() -> f64 {
+    DEFAULT_MAX_SUBSTEP
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn small_step_matches_transfer_function() {
+        let params = WheelParams {
+            drive: DriveParams {
+                i_max: 10.0,
+                ..DriveParams::default()
+            },
+            ..WheelParams::default()
+        };
+        let tf = params.transfer_function();
+        let u = 0.2;
+        let inputs = WheelInputs { u, tau_z: 0.0 };
+        for h in [1e-5, 1e-3, 0.1f64] {
+            let mut plant = WheelPlant::new(params, WheelState::default());
+            let mut t = 0.0;
+            let mut worst: f64 = 0.0;
+            let steps = (2.0 / h).round() as usize;
+            for n in 1..=steps {
+                assert_eq!(
+                    plant.applied_voltage(&inputs),
+                    u,
+                    "limiter must stay inactive"
+                );
+                plant.step(&inputs, h).unwrap();
+                t = n as f64 * h;
+                let expected = tf.step_response(u, t);
+                worst = worst.max(((plant.state.omega - expected) / expected).abs());
+            }
+            assert!(worst < 1e-6, "h = {h}: relative error {worst:e}");
+            assert_eq!(plant.integrator_stats().switches_located, 0);
+            assert!(t > 1.99);
+        }
+        // Steady state: omega = Z u with Z = 21.23.
+        let mut plant = WheelPlant::new(params, WheelState::default());
+        plant.step(&inputs, 5.0).unwrap();
+        assert!((plant.state.omega / u - 21.23).abs() < 21.23 * 5e-4);
+        assert!((plant.state.omega - tf.z * u).abs() < 1e-9 * tf.z * u);
+    }
+
+    #[test]
+    fn full_voltage_start_is_current_limited_then_released() {
+        let mut plant = WheelPlant::new(WheelParams::default(), WheelState::default());
+        let inputs = WheelInputs { u: 4.0, tau_z: 0.0 };
+        let mut peak: f64 = 0.0;
+        for _ in 0..1000 {
+            plant.step(&inputs, 1e-3).unwrap();
+            peak = peak.max(plant.state.i);
+        }
+        assert!(peak <= 1.0 + 1e-9, "peak {peak}");
+        assert!(peak > 1.0 - 1e-6, "the limit must have been reached");
+        assert!(plant.integrator_stats().switches_located >= 1);
+        let tf = plant.params.transfer_function();
+        assert!((plant.state.omega - 4.0 * tf.z).abs() < 0.05 * 4.0 * tf.z);
+    }
+}

@@ -1,0 +1,178 @@
+//! Builds every FMU crate and writes `target/fmu/<ModelName>.fmu`, and refreshes the
+//! committed `modelDescription/<ModelName>.xml`.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use anyhow::{Context, Result, bail};
+
+use crate::units::{ALL, UnitEntry};
+
+/// The workspace this binary was built from.
+pub fn workspace_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn target_dir() -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| workspace_root().join("target"))
+}
+
+pub fn fmu_dir() -> PathBuf {
+    target_dir().join("fmu")
+}
+
+pub fn fmu_path(model_name: &str) -> PathBuf {
+    fmu_dir().join(format!("{model_name}.fmu"))
+}
+
+/// `cargo build` of the FMU crates, release profile unless `debug`.
+pub fn build_binaries(debug: bool) -> Result<()> {
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let mut cmd = Command::new(cargo);
+    cmd.arg("build").current_dir(workspace_root());
+    if !debug {
+        cmd.arg("--release");
+    }
+    for unit in ALL {
+        cmd.args(["-p", unit.crate_name]);
+    }
+    let status = cmd
+        .status()
+        .context("cannot run cargo to build the FMU binaries")?;
+    if !status.success() {
+        bail!("building the FMU binaries failed ({status})");
+    }
+    Ok(())
+}
+
+/// The model icon: a top view of the robot, drawn so that no font is needed.
+fn write_icon(path: &Path) -> Result<()> {
+    use plotters::prelude::*;
+    let root = BitMapBackend::new(path, (128, 128)).into_drawing_area();
+    root.fill(&WHITE)?;
+    root.draw(&Circle::new(
+        (64, 64),
+        46,
+        ShapeStyle::from(&RGBColor(60, 110, 170)).filled(),
+    ))?;
+    for y in [14, 98] {
+        root.draw(&Rectangle::new(
+            [(40, y), (88, y + 16)],
+            ShapeStyle::from(&BLACK).filled(),
+        ))?;
+    }
+    root.draw(&PathElement::new(
+        vec![(64, 64), (108, 64)],
+        ShapeStyle::from(&WHITE).stroke_width(5),
+    ))?;
+    root.draw(&Polygon::new(
+        vec![(110, 64), (98, 56), (98, 72)],
+        ShapeStyle::from(&WHITE).filled(),
+    ))?;
+    root.present()?;
+    Ok(())
+}
+
+/// Writes one .fmu from a built binary. Entries carry a fixed timestamp so that the same
+/// inputs give the same archive.
+pub fn write_fmu(unit: &UnitEntry, binary: &Path, out: &Path) -> Result<()> {
+    let problems = (unit.problems)();
+    let info = (unit.info)();
+    if !problems.is_empty() {
+        bail!(
+            "{}: the declaration is not legal:\n  {}",
+            info.model_name,
+            problems.join("\n  ")
+        );
+    }
+    let so = std::fs::read(binary).with_context(|| format!("reading {}", binary.display()))?;
+    let icon_dir = tempfile::tempdir()?;
+    let icon = icon_dir.path().join("model.png");
+    write_icon(&icon)?;
+    let file = std::fs::File::create(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut zip = zip::ZipWriter::new(file);
+    let options = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated)
+        .last_modified_time(zip::DateTime::default());
+    let mut add = |name: &str, bytes: &[u8]| -> Result<()> {
+        zip.start_file(name, options)?;
+        zip.write_all(bytes)?;
+        Ok(())
+    };
+    add(
+        "modelDescription.xml",
+        (unit.model_description)().as_bytes(),
+    )?;
+    add(
+        &format!("binaries/linux64/{}.so", info.model_identifier),
+        &so,
+    )?;
+    add(
+        "documentation/index.html",
+        (unit.documentation)().as_bytes(),
+    )?;
+    add("model.png", &std::fs::read(&icon)?)?;
+    let resources = workspace_root()
+        .join("fmu")
+        .join(unit.crate_name)
+        .join("resources");
+    let mut resource_files = Vec::new();
+    if resources.is_dir() {
+        for entry in std::fs::read_dir(&resources)? {
+            let path = entry?.path();
+            if path.is_file() {
+                resource_files.push(path);
+            }
+        }
+    }
+    resource_files.sort();
+    for path in &resource_files {
+        let name = path.file_name().unwrap().to_string_lossy();
+        add(&format!("resources/{name}"), &std::fs::read(path)?)?;
+    }
+    if resource_files.is_empty() {
+        zip.add_directory("resources/", options)?;
+    }
+    zip.finish()?;
+    Ok(())
+}
+
+/// Rewrites `modelDescription/<ModelName>.xml` when it differs; returns the stale names.
+pub fn refresh_descriptions() -> Result<Vec<String>> {
+    let dir = workspace_root().join("modelDescription");
+    std::fs::create_dir_all(&dir)?;
+    let mut changed = Vec::new();
+    for unit in ALL {
+        let name = (unit.info)().model_name;
+        let path = dir.join(format!("{name}.xml"));
+        let xml = (unit.model_description)();
+        if std::fs::read_to_string(&path).ok().as_deref() != Some(xml.as_str()) {
+            std::fs::write(&path, xml).with_context(|| format!("writing {}", path.display()))?;
+            changed.push(name.to_string());
+        }
+    }
+    Ok(changed)
+}
+
+/// The whole `package` command: build, write each .fmu, refresh the descriptions.
+pub fn package(debug: bool) -> Result<Vec<PathBuf>> {
+    build_binaries(debug)?;
+    let profile = if debug { "debug" } else { "release" };
+    std::fs::create_dir_all(fmu_dir())?;
+    let mut written = Vec::new();
+    for unit in ALL {
+        let binary = target_dir()
+            .join(profile)
+            .join(format!("lib{}.so", unit.crate_name));
+        let out = fmu_path((unit.info)().model_name);
+        write_fmu(unit, &binary, &out)?;
+        written.push(out);
+    }
+    for name in refresh_descriptions()? {
+        eprintln!("updated modelDescription/{name}.xml");
+    }
+    Ok(written)
+}

@@ -1,0 +1,264 @@
+//! `DiffDriveRobot.fmu`: the robot plant of eqs. (2), (6), (10)-(12), (15)-(16).
+
+use serde::{Deserialize, Serialize};
+
+use crate::fmi2::model::{
+    DefaultExperiment, Log, Model, ModelInfo, Start, StepError, Variability::*, Variable,
+};
+use crate::models::robot::{RobotInputs, RobotParams, RobotPlant, RobotState};
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RobotOutputs {
+    pub x: f64,
+    pub y: f64,
+    pub phi: f64,
+    pub v: f64,
+    pub omega: f64,
+    pub omega_r: f64,
+    pub omega_l: f64,
+    pub i_r: f64,
+    pub i_l: f64,
+    pub u_r_applied: f64,
+    pub u_l_applied: f64,
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct DiffDriveRobot {
+    pub params: RobotParams,
+    pub x0: f64,
+    pub y0: f64,
+    pub phi0: f64,
+    pub inputs: RobotInputs,
+    pub out: RobotOutputs,
+    /// Present from leaving Initialization Mode on.
+    pub plant: Option<RobotPlant>,
+}
+
+// Value references: inputs 1.., outputs 10.., robot parameters 100.., drive 120.., initial
+// posture 140...
+const U_R: u32 = 1;
+const U_L: u32 = 2;
+const X0: u32 = 140;
+const Y0: u32 = 141;
+const PHI0: u32 = 142;
+
+impl DiffDriveRobot {
+    fn initial_state(&self) -> RobotState {
+        RobotState {
+            x: self.x0,
+            y: self.y0,
+            phi: self.phi0,
+            ..RobotState::default()
+        }
+    }
+}
+
+const DOCUMENTATION: &str = r#"
+<h2>Model</h2>
+<p>Posture q = [x y phi] of the reference point P (the centre of gravity, d ahead of the
+axle midpoint), velocities v = [v omega] and armature currents i = [i_R i_L]: seven states.
+Kinematics (2), wheel speeds (6), dynamics (10)-(11) with viscous friction, motor torques
+(12) and the electrical equations (15)-(16).</p>
+<h2>Departures from the paper's letter</h2>
+<ul>
+<li>Eq. (17) prints L_a where L_a<sup>-1</sup> is meant: di/dt = (u - R_a i - N K_tau D v)/L_a.</li>
+<li>A positive disturbance torque tau_z brakes its wheel, as in (10) and (14); (9) has the sign wrong.</li>
+<li>The driver is a current-limiting driver: the commanded voltage is clamped to
+[U_min, U_max] and then to [e_b - R_a I_max, e_b + R_a I_max], e_b = N K_tau omega_wheel.
+The outputs u_R_applied and u_L_applied give the voltage it applies.</li>
+<li>Drive parameters are not in the paper; they are fitted so that eq. (19) reproduces
+eq. (36) (see the project's paper notes). Rotor inertia is off by default, as in (10)-(11).</li>
+</ul>
+<h2>Integration</h2>
+<p>Inside fmi2DoStep the linear electro-mechanical part is integrated exactly by matrix
+exponentials and the small nonlinear terms by a fourth-order exponential Runge-Kutta
+method; current-limit switches inside a step are located. Any communication step from
+1e-5 s to 0.1 s is accurate and stable.</p>
+"#;
+
+impl super::HasDrive for DiffDriveRobot {
+    fn drive(&mut self) -> &mut crate::models::drive::DriveParams {
+        &mut self.params.drive
+    }
+}
+
+impl Model for DiffDriveRobot {
+    fn info() -> ModelInfo {
+        ModelInfo {
+            model_identifier: "DiffDriveRobot",
+            model_name: "DiffDriveRobot",
+            description: "Two-wheel differential-drive robot with DC motors, gearboxes and \
+                          current-limiting drivers",
+            version: "0.1.0",
+            generation_date: "2026-12-13T00:00:00Z",
+            default_experiment: DefaultExperiment {
+                start_time: 0.0,
+                stop_time: 10.0,
+                step_size: 1e-3,
+                tolerance: 1e-6,
+            },
+            needs_resources: false,
+            documentation: DOCUMENTATION,
+        }
+    }
+
+    fn variables() -> Vec<Variable<Self>> {
+        type M = DiffDriveRobot;
+        let mut v = vec![
+            Variable::real("u_R", U_R, |m: &mut M| &mut m.inputs.u_r)
+                .input(Start::Real(0.0))
+                .unit("V")
+                .describe("Commanded voltage of the right motor"),
+            Variable::real("u_L", U_L, |m: &mut M| &mut m.inputs.u_l)
+                .input(Start::Real(0.0))
+                .unit("V")
+                .describe("Commanded voltage of the left motor"),
+            Variable::real("tau_zR", 3, |m: &mut M| &mut m.inputs.tau_zr)
+                .input(Start::Real(0.0))
+                .unit("N.m")
+                .describe("Disturbance torque on the right wheel (positive brakes)"),
+            Variable::real("tau_zL", 4, |m: &mut M| &mut m.inputs.tau_zl)
+                .input(Start::Real(0.0))
+                .unit("N.m")
+                .describe("Disturbance torque on the left wheel (positive brakes)"),
+            Variable::real("x", 10, |m: &mut M| &mut m.out.x)
+                .output()
+                .unit("m")
+                .initial_deps(&[X0])
+                .describe("Position x of the reference point P"),
+            Variable::real("y", 11, |m: &mut M| &mut m.out.y)
+                .output()
+                .unit("m")
+                .initial_deps(&[Y0])
+                .describe("Position y of the reference point P"),
+            Variable::real("phi", 12, |m: &mut M| &mut m.out.phi)
+                .output()
+                .unit("rad")
+                .initial_deps(&[PHI0])
+                .describe("Heading (not wrapped)"),
+            Variable::real("v", 13, |m: &mut M| &mut m.out.v)
+                .output()
+                .unit("m/s")
+                .describe("Linear velocity"),
+            Variable::real("omega", 14, |m: &mut M| &mut m.out.omega)
+                .output()
+                .unit("rad/s")
+                .describe("Angular velocity"),
+            Variable::real("omega_R", 15, |m: &mut M| &mut m.out.omega_r)
+                .output()
+                .unit("rad/s")
+                .describe("Right wheel angular velocity, eq. (6)"),
+            Variable::real("omega_L", 16, |m: &mut M| &mut m.out.omega_l)
+                .output()
+                .unit("rad/s")
+                .describe("Left wheel angular velocity, eq. (6)"),
+            Variable::real("i_R", 17, |m: &mut M| &mut m.out.i_r)
+                .output()
+                .unit("A")
+                .describe("Right armature current"),
+            Variable::real("i_L", 18, |m: &mut M| &mut m.out.i_l)
+                .output()
+                .unit("A")
+                .describe("Left armature current"),
+            Variable::real("u_R_applied", 19, |m: &mut M| &mut m.out.u_r_applied)
+                .output()
+                .unit("V")
+                .feedthrough(&[U_R])
+                .describe("Voltage the right driver applies after its voltage and current limits"),
+            Variable::real("u_L_applied", 20, |m: &mut M| &mut m.out.u_l_applied)
+                .output()
+                .unit("V")
+                .feedthrough(&[U_L])
+                .describe("Voltage the left driver applies after its voltage and current limits"),
+            Variable::real("r", 100, |m: &mut M| &mut m.params.r)
+                .parameter(Fixed, Start::Real(0.025))
+                .unit("m")
+                .min(1e-6)
+                .describe("Wheel radius (Table 1)"),
+            Variable::real("b", 101, |m: &mut M| &mut m.params.b)
+                .parameter(Fixed, Start::Real(0.035))
+                .unit("m")
+                .min(1e-6)
+                .describe("Half the distance between the wheels (Table 1)"),
+            Variable::real("d", 102, |m: &mut M| &mut m.params.d)
+                .parameter(Fixed, Start::Real(0.005))
+                .unit("m")
+                .describe("Offset of the centre of gravity ahead of the axle midpoint (Table 1)"),
+            Variable::real("M", 103, |m: &mut M| &mut m.params.m)
+                .parameter(Fixed, Start::Real(0.5))
+                .unit("kg")
+                .min(1e-9)
+                .describe("Robot mass including wheels and motors (Table 1)"),
+            Variable::real("I_c", 104, |m: &mut M| &mut m.params.i_c)
+                .parameter(Fixed, Start::Real(0.0005))
+                .unit("kg.m2")
+                .min(1e-12)
+                .describe("Moment of inertia about the centre of gravity (Table 1)"),
+            Variable::boolean("rotor_inertia", 105, |m: &mut M| {
+                &mut m.params.rotor_inertia
+            })
+            .parameter(Fixed, Start::Boolean(false))
+            .describe("Add the reflected rotor inertia N^2 J_r to each wheel (off in the paper)"),
+            Variable::real("x0", X0, |m: &mut M| &mut m.x0)
+                .parameter(Fixed, Start::Real(0.0))
+                .unit("m")
+                .describe("Initial x"),
+            Variable::real("y0", Y0, |m: &mut M| &mut m.y0)
+                .parameter(Fixed, Start::Real(0.0))
+                .unit("m")
+                .describe("Initial y"),
+            Variable::real("phi0", PHI0, |m: &mut M| &mut m.phi0)
+                .parameter(Fixed, Start::Real(0.0))
+                .unit("rad")
+                .describe("Initial heading"),
+        ];
+        v.extend(super::drive_parameters::<M>(120));
+        v
+    }
+
+    fn check_parameters(&self) -> Result<(), String> {
+        super::check_drive(&self.params.drive)
+    }
+
+    fn exit_initialization(&mut self, _start: f64, log: &mut dyn Log) -> Result<(), String> {
+        self.plant = Some(RobotPlant::new(self.params, self.initial_state()));
+        log.event(&format!(
+            "robot at x = {}, y = {}, phi = {}, at rest",
+            self.x0, self.y0, self.phi0
+        ));
+        Ok(())
+    }
+
+    fn calculate(&mut self) {
+        let state = match &self.plant {
+            Some(plant) => plant.state,
+            None => self.initial_state(),
+        };
+        let (omega_r, omega_l) = state.wheel_speeds(&self.params);
+        let drive = &self.params.drive;
+        self.out = RobotOutputs {
+            x: state.x,
+            y: state.y,
+            phi: state.phi,
+            v: state.v,
+            omega: state.omega,
+            omega_r,
+            omega_l,
+            i_r: state.i_r,
+            i_l: state.i_l,
+            u_r_applied: drive.applied_voltage(self.inputs.u_r, omega_r),
+            u_l_applied: drive.applied_voltage(self.inputs.u_l, omega_l),
+        };
+    }
+
+    fn do_step(&mut self, _t: f64, h: f64, _log: &mut dyn Log) -> Result<(), StepError> {
+        let plant = self
+            .plant
+            .as_mut()
+            .ok_or_else(|| StepError::Error("the plant is not initialized".into()))?;
+        plant.params = self.params;
+        plant
+            .step(&self.inputs, h)
+            .map_err(|e| StepError::Discard(e.to_string()))
+    }
+}

@@ -1,0 +1,155 @@
+//! `WheelDrive.fmu`: one wheel with its motor and driver, eqs. (14)-(15), the subsystem
+//! the PI design and the neural training use.
+
+use serde::{Deserialize, Serialize};
+
+use crate::fmi2::model::{
+    DefaultExperiment, Log, Model, ModelInfo, Start, StepError, Variability::*, Variable,
+};
+use crate::models::drive::DriveParams;
+use crate::models::wheel::{WheelInputs, WheelParams, WheelPlant, WheelState};
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct WheelOutputs {
+    pub omega: f64,
+    pub i: f64,
+    pub u_applied: f64,
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct WheelDrive {
+    pub params: WheelParams,
+    pub omega0: f64,
+    pub inputs: WheelInputs,
+    pub out: WheelOutputs,
+    pub plant: Option<WheelPlant>,
+}
+
+const U: u32 = 1;
+const OMEGA0: u32 = 110;
+
+const DOCUMENTATION: &str = r#"
+<h2>Model</h2>
+<p>J_e domega/dt + B_e omega = N K_tau i - tau_z (14) and
+L_a di/dt + R_a i + N K_tau omega = u (15), with the driver's voltage clamp [U_min, U_max]
+and current limit I_max (the applied voltage is clamped to e_b +- R_a I_max,
+e_b = N K_tau omega). Without the limits its response is the transfer function (19); at the
+default parameters Z = 21.23 (rad/s)/V, T1 = 2.32e-5 s, T2 = 0.1394 s, eq. (36).</p>
+<p>J_e defaults to (M/2) r<sup>2</sup> = 1.5625e-4 kg.m2: half the robot's mass at the
+wheel radius, the value that reproduces (36). A positive tau_z brakes the wheel.</p>
+"#;
+
+impl super::HasDrive for WheelDrive {
+    fn drive(&mut self) -> &mut DriveParams {
+        &mut self.params.drive
+    }
+}
+
+impl Model for WheelDrive {
+    fn info() -> ModelInfo {
+        ModelInfo {
+            model_identifier: "WheelDrive",
+            model_name: "WheelDrive",
+            description: "One wheel of the robot: DC motor, gearbox, equivalent load and \
+                          current-limiting driver",
+            version: "0.1.0",
+            generation_date: "2026-12-13T00:00:00Z",
+            default_experiment: DefaultExperiment {
+                start_time: 0.0,
+                stop_time: 1.0,
+                step_size: 1e-3,
+                tolerance: 1e-6,
+            },
+            needs_resources: false,
+            documentation: DOCUMENTATION,
+        }
+    }
+
+    fn variables() -> Vec<Variable<Self>> {
+        type M = WheelDrive;
+        let mut v = vec![
+            Variable::real("u", U, |m: &mut M| &mut m.inputs.u)
+                .input(Start::Real(0.0))
+                .unit("V")
+                .describe("Commanded motor voltage"),
+            Variable::real("tau_z", 2, |m: &mut M| &mut m.inputs.tau_z)
+                .input(Start::Real(0.0))
+                .unit("N.m")
+                .describe("Disturbance torque on the wheel (positive brakes)"),
+            Variable::real("omega", 10, |m: &mut M| &mut m.out.omega)
+                .output()
+                .unit("rad/s")
+                .initial_deps(&[OMEGA0])
+                .describe("Wheel angular velocity"),
+            Variable::real("i", 11, |m: &mut M| &mut m.out.i)
+                .output()
+                .unit("A")
+                .describe("Armature current"),
+            Variable::real("u_applied", 12, |m: &mut M| &mut m.out.u_applied)
+                .output()
+                .unit("V")
+                .feedthrough(&[U])
+                .describe("Voltage the driver applies after its voltage and current limits"),
+            Variable::real("J_e", 100, |m: &mut M| &mut m.params.j_e)
+                .parameter(Fixed, Start::Real(1.5625e-4))
+                .unit("kg.m2")
+                .min(1e-12)
+                .describe("Equivalent load inertia at the wheel axle, (M/2) r^2"),
+            Variable::boolean("rotor_inertia", 101, |m: &mut M| {
+                &mut m.params.rotor_inertia
+            })
+            .parameter(Fixed, Start::Boolean(false))
+            .describe("Add the reflected rotor inertia N^2 J_r to J_e, eq. (13)"),
+            Variable::real("omega0", OMEGA0, |m: &mut M| &mut m.omega0)
+                .parameter(Fixed, Start::Real(0.0))
+                .unit("rad/s")
+                .describe("Initial wheel angular velocity (the current starts at 0)"),
+        ];
+        v.extend(super::drive_parameters::<M>(120));
+        v
+    }
+
+    fn check_parameters(&self) -> Result<(), String> {
+        super::check_drive(&self.params.drive)
+    }
+
+    fn exit_initialization(&mut self, _start: f64, _log: &mut dyn Log) -> Result<(), String> {
+        self.plant = Some(WheelPlant::new(
+            self.params,
+            WheelState {
+                omega: self.omega0,
+                i: 0.0,
+            },
+        ));
+        Ok(())
+    }
+
+    fn calculate(&mut self) {
+        let state = match &self.plant {
+            Some(plant) => plant.state,
+            None => WheelState {
+                omega: self.omega0,
+                i: 0.0,
+            },
+        };
+        self.out = WheelOutputs {
+            omega: state.omega,
+            i: state.i,
+            u_applied: self
+                .params
+                .drive
+                .applied_voltage(self.inputs.u, state.omega),
+        };
+    }
+
+    fn do_step(&mut self, _t: f64, h: f64, _log: &mut dyn Log) -> Result<(), StepError> {
+        let plant = self
+            .plant
+            .as_mut()
+            .ok_or_else(|| StepError::Error("the plant is not initialized".into()))?;
+        plant.params = self.params;
+        plant
+            .step(&self.inputs, h)
+            .map_err(|e| StepError::Discard(e.to_string()))
+    }
+}

@@ -1,0 +1,57 @@
+//! Shared helpers of the integration tests: the packaged FMUs and small run loops.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+use diffdrive::importer::{Fmu, Instance};
+
+pub fn fmu_file(name: &str) -> PathBuf {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("target")
+        .join("fmu")
+        .join(format!("{name}.fmu"));
+    assert!(
+        path.is_file(),
+        "{} is missing: run `cargo run --release -- package` first",
+        path.display()
+    );
+    path
+}
+
+pub fn open(name: &str) -> Fmu {
+    Fmu::open(&fmu_file(name)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// An instance through Initialization Mode, with the given real parameters set first.
+pub fn initialized(fmu: &Fmu, name: &str, params: &[(&str, f64)]) -> Instance {
+    let mut inst = fmu.instantiate(name, false).unwrap();
+    let vrs: Vec<u32> = params.iter().map(|(n, _)| fmu.vr(n).unwrap()).collect();
+    let values: Vec<f64> = params.iter().map(|(_, v)| *v).collect();
+    inst.set_real(&vrs, &values).unwrap();
+    inst.initialize(0.0, None).unwrap();
+    inst
+}
+
+/// Steps `n` times at `h` with constant inputs and returns the outputs after each step.
+pub fn run(
+    fmu: &Fmu,
+    inst: &mut Instance,
+    t0: f64,
+    h: f64,
+    n: usize,
+    inputs: &[(&str, f64)],
+    outputs: &[&str],
+) -> Vec<Vec<f64>> {
+    let in_vrs: Vec<u32> = inputs.iter().map(|(n, _)| fmu.vr(n).unwrap()).collect();
+    let in_vals: Vec<f64> = inputs.iter().map(|(_, v)| *v).collect();
+    let out_vrs: Vec<u32> = outputs.iter().map(|n| fmu.vr(n).unwrap()).collect();
+    inst.set_real(&in_vrs, &in_vals).unwrap();
+    (0..n)
+        .map(|k| {
+            inst.do_step(t0 + k as f64 * h, h).unwrap();
+            inst.get_real(&out_vrs).unwrap()
+        })
+        .collect()
+}
+
+pub const ROBOT_STATES: &[&str] = &["x", "y", "phi", "v", "omega", "i_R", "i_L"];

@@ -1,0 +1,72 @@
+"""Shared fixtures of the third-party importer tests.
+
+The FMUs are the ones `cargo run --release -- package` writes to target/fmu (or to
+$CARGO_TARGET_DIR/fmu). Nothing is skipped: a missing FMU is a failure.
+"""
+
+import os
+import sys
+import zipfile
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+TARGET_DIR = Path(os.environ.get("CARGO_TARGET_DIR", REPO_ROOT / "target"))
+if not TARGET_DIR.is_absolute():
+    TARGET_DIR = REPO_ROOT / TARGET_DIR
+FMU_DIR = TARGET_DIR / "fmu"
+MODEL_NAMES = ("DiffDriveRobot", "WheelDrive")
+
+# The console scripts (fmpy, fmutool) of the interpreter running the tests (.venv/bin).
+VENV_BIN = Path(sys.executable).parent
+
+
+def fmu_file(model_name: str) -> Path:
+    path = FMU_DIR / f"{model_name}.fmu"
+    if not path.is_file():
+        pytest.fail(
+            f"{path} is missing: run `cargo run --release -- package` first",
+            pytrace=False,
+        )
+    return path
+
+
+def venv_tool(name: str) -> str:
+    tool = VENV_BIN / name
+    if not tool.exists():
+        pytest.fail(f"{tool} is missing: pip install -r tests/python/requirements.txt", pytrace=False)
+    return str(tool)
+
+
+def read_model_description_xml(fmu: Path) -> bytes:
+    with zipfile.ZipFile(fmu) as zf:
+        return zf.read("modelDescription.xml")
+
+
+def value_references(fmu: Path) -> dict:
+    """Name -> value reference of the Real and Boolean variables of an FMU."""
+    root = ET.fromstring(read_model_description_xml(fmu))
+    return {sv.get("name"): int(sv.get("valueReference")) for sv in root.iter("ScalarVariable")}
+
+
+@pytest.fixture(scope="session")
+def robot_fmu() -> Path:
+    return fmu_file("DiffDriveRobot")
+
+
+@pytest.fixture(scope="session")
+def wheel_fmu() -> Path:
+    return fmu_file("WheelDrive")
+
+
+@pytest.fixture(scope="session", params=MODEL_NAMES)
+def any_fmu(request) -> Path:
+    """Each of the packaged FMUs in turn."""
+    return fmu_file(request.param)
+
+
+@pytest.fixture(scope="session")
+def repo_root() -> Path:
+    return REPO_ROOT

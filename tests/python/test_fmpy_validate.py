@@ -1,0 +1,105 @@
+"""Static checks of the packaged FMUs by third-party tools: FMPy's validator (API and
+CLI), xmllint against the FMI 2.0 XSD that FMPy ships, fmu-manipulation-toolbox's
+checker, the ZIP layout, and the committed modelDescription/ copies."""
+
+import subprocess
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import fmpy
+from fmpy.validation import validate_fmu
+
+from conftest import read_model_description_xml, venv_tool
+
+FMI2_XSD = Path(fmpy.__file__).parent / "schema" / "fmi2" / "fmi2ModelDescription.xsd"
+
+
+def test_fmpy_validate_api(any_fmu):
+    problems = validate_fmu(str(any_fmu))
+    assert problems == [], "\n".join(problems)
+
+
+def test_fmpy_validate_cli(any_fmu):
+    proc = subprocess.run(
+        [venv_tool("fmpy"), "validate", str(any_fmu)], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "No problems found" in proc.stdout
+
+
+def test_xmllint_fmi2_schema(any_fmu, tmp_path):
+    assert FMI2_XSD.is_file(), FMI2_XSD
+    md = tmp_path / "modelDescription.xml"
+    md.write_bytes(read_model_description_xml(any_fmu))
+    proc = subprocess.run(
+        ["xmllint", "--noout", "--schema", str(FMI2_XSD), str(md)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "validates" in proc.stderr
+
+
+def test_fmutool_check(any_fmu):
+    proc = subprocess.run(
+        [venv_tool("fmutool"), "-input", str(any_fmu), "-check"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    output = proc.stdout + proc.stderr
+    assert proc.returncode == 0, output
+    assert "ERROR" not in output, output
+    assert "compliant with FMI-2.0" in output, output
+    assert "No semantic error" in output, output
+
+
+def test_zip_layout(any_fmu):
+    root = ET.fromstring(read_model_description_xml(any_fmu))
+    assert root.get("fmiVersion") == "2.0"
+    cs = root.find("CoSimulation")
+    assert cs is not None, "no CoSimulation element"
+    assert root.find("ModelExchange") is None, "only co-simulation is implemented"
+    identifier = cs.get("modelIdentifier")
+    assert identifier == any_fmu.stem
+    assert identifier.replace("_", "").isalnum() and identifier.isascii()
+
+    with zipfile.ZipFile(any_fmu) as zf:
+        assert zf.testzip() is None, "corrupt ZIP member"
+        infos = zf.infolist()
+        names = [i.filename for i in infos]
+        for info in infos:
+            name = info.filename
+            assert not name.startswith("./") and "/./" not in name, name
+            assert not name.startswith("/"), name
+            assert "\\" not in name and ":" not in name, name
+            assert ".." not in name.split("/"), name
+            assert info.compress_type in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED), name
+            # no symbolic links (Unix mode in the high 16 bits of external_attr)
+            assert (info.external_attr >> 16) & 0o170000 != 0o120000, name
+        assert len(names) == len(set(names)), "duplicate entries"
+
+        assert "modelDescription.xml" in names
+        so = f"binaries/linux64/{identifier}.so"
+        assert so in names, names
+        assert f"binaries/linux64/lib{identifier}.so" not in names
+        assert zf.read(so)[:4] == b"\x7fELF"
+        binaries = [n for n in names if n.startswith("binaries/") and not n.endswith("/")]
+        assert binaries == [so], binaries
+
+        assert "documentation/index.html" in names
+        html = zf.read("documentation/index.html").decode("utf-8")
+        assert "<html" in html.lower() and len(html) > 200
+        assert "model.png" in names
+        assert zf.read("model.png")[:8] == b"\x89PNG\r\n\x1a\n"
+        assert any(n == "resources/" or n.startswith("resources/") for n in names), names
+
+
+def test_committed_description_matches(any_fmu, repo_root):
+    committed = repo_root / "modelDescription" / f"{any_fmu.stem}.xml"
+    assert committed.is_file(), f"{committed} is missing"
+    assert committed.read_bytes() == read_model_description_xml(any_fmu), (
+        f"{committed} differs from the one in {any_fmu.name}: run `cargo run --release -- package`"
+    )
