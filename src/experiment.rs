@@ -12,9 +12,9 @@ use crate::plot::{Figure, Series, line_plot};
 /// The voltage schedule of the open-loop demo: (from time, u_R, u_L).
 pub const OPEN_LOOP_SCHEDULE: &[(f64, f64, f64)] = &[
     (0.0, 2.0, 2.0),
-    (1.0, 3.0, 1.5),
+    (1.0, 2.4, 2.0),
     (2.5, 4.0, 4.0),
-    (3.5, 1.0, 3.5),
+    (3.5, 1.6, 2.2),
     (5.0, 0.0, 0.0),
 ];
 

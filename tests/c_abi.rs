@@ -400,11 +400,7 @@ extern "C" fn count_log(
 fn instantiate_refuses_bad_arguments_with_null_and_a_message() {
     let fmu = open("DiffDriveRobot");
     let mut count = 0usize;
-    type Fixed =
-        extern "C" fn(*mut std::ffi::c_void, fmi2String, fmi2Status, fmi2String, fmi2String);
-    // SAFETY: variadic call of a non-variadic function with the fixed arguments (SysV ABI).
-    let logger: fmi2CallbackLogger =
-        Some(unsafe { std::mem::transmute::<Fixed, _>(count_log as Fixed) });
+    let logger = diffdrive::importer::as_variadic_logger(count_log);
     let functions = fmi2CallbackFunctions {
         logger,
         allocateMemory: None,

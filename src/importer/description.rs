@@ -129,10 +129,8 @@ impl ModelDescription {
                         v.start = get("start");
                     }
                 }
-                "Outputs" | "InitialUnknowns" | "Derivatives" => {
-                    if !is_empty {
-                        section = name.clone();
-                    }
+                "Outputs" | "InitialUnknowns" | "Derivatives" if !is_empty => {
+                    section = name.clone();
                 }
                 "Unknown" if section == "Outputs" => {
                     let index: usize = get("index")

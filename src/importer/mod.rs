@@ -257,13 +257,28 @@ extern "C" fn collect_log(
         .push(record);
 }
 
-fn logger() -> fmi2CallbackLogger {
-    type Fixed =
-        extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
-    let fixed: Fixed = collect_log;
+/// A logger written in Rust with the five fixed parameters (Rust cannot define C-variadic
+/// functions on stable).
+pub type FixedLogger =
+    extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
+
+/// Passes a fixed-parameter logger where the standard's variadic logger type is wanted.
+pub fn as_variadic_logger(fixed: FixedLogger) -> fmi2CallbackLogger {
+    type Variadic = unsafe extern "C" fn(
+        fmi2ComponentEnvironment,
+        fmi2String,
+        fmi2Status,
+        fmi2String,
+        fmi2String,
+        ...
+    );
     // SAFETY: on the supported C ABIs (x86-64 System V, AArch64) a variadic call with the
     // five fixed arguments reaches a non-variadic function with those parameters intact.
-    Some(unsafe { std::mem::transmute::<Fixed, _>(fixed) })
+    Some(unsafe { std::mem::transmute::<FixedLogger, Variadic>(fixed) })
+}
+
+fn logger() -> fmi2CallbackLogger {
+    as_variadic_logger(collect_log)
 }
 
 /// A loaded FMU: its unpacked files, its description and its binary.
