@@ -53,6 +53,18 @@ pub trait PiecewiseAffineSystem<const N: usize, const K: usize> {
         xdot: &SVector<f64, N>,
     ) -> [f64; K];
 
+    /// Time constant \[s\] of a fast transient under way at `x` that the nonlinear terms
+    /// would notice, or `None` (the default) if there is none worth resolving.
+    ///
+    /// ETDRK4 integrates `g` along the step as if it were smooth in time. When the stiff
+    /// states are away from their slow manifold (after a jump of the input) the states `g`
+    /// depends on carry a component decaying with the fast time constant, and the error of
+    /// that step becomes O(h tau) instead of O(h^5). The integrator then takes the substep
+    /// as a graded ladder whose first rung is shorter than `tau/2`.
+    fn fast_transient(&self, _mode: Self::Mode, _x: &SVector<f64, N>) -> Option<f64> {
+        None
+    }
+
     /// The mode entered when guard `guard` of `mode` goes negative. When several guards
     /// cross at once this is applied once per guard, in index order, to the updated mode,
     /// so guard indices should keep their meaning across modes (e.g. one block per wheel).
@@ -97,6 +109,8 @@ pub struct IntegratorStats {
     pub coefficient_builds: u64,
     /// Mode switches located inside a step.
     pub switches_located: u64,
+    /// Substeps taken as a graded ladder because of a fast transient.
+    pub ladders: u64,
 }
 
 /// Largest internal step. Longer calls are split into equal substeps: ETDRK4 is stable at
@@ -104,8 +118,15 @@ pub struct IntegratorStats {
 /// state within about 1e-7 of the reference (see `tests/plant_accuracy.rs`).
 pub const DEFAULT_MAX_SUBSTEP: f64 = 5e-3;
 
-/// Entries of the coefficient cache: a fixed step visits a few mode combinations.
-const CACHE_CAPACITY: usize = 8;
+/// Entries of the coefficient cache: a fixed step visits a few mode combinations, each
+/// with the step itself and the rungs of its graded ladder.
+const CACHE_CAPACITY: usize = 32;
+/// Growth factor between the rungs of a graded ladder.
+const LADDER_RATIO: f64 = 4.0;
+/// The first rung is at most this fraction of the fast time constant.
+const LADDER_FIRST_RUNG: f64 = 0.5;
+/// Deepest ladder (4^12 = 1.7e7: a 0.1 s substep down to 6 ns).
+const LADDER_MAX_RUNGS: u32 = 12;
 /// Mode switches located per substep; further switches in the same substep are taken at
 /// the end of it (guards against chattering).
 const MAX_SWITCHES_PER_SUBSTEP: usize = 6;
@@ -300,7 +321,8 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
         }
     }
 
-    /// One substep, continued across located mode switches.
+    /// One substep: a single segment, or a graded ladder of segments while a fast
+    /// transient is under way.
     fn substep<S, const K: usize>(
         &mut self,
         system: &S,
@@ -310,12 +332,38 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
     where
         S: PiecewiseAffineSystem<N, K, Mode = M>,
     {
-        let mut mode = Self::starting_mode(system, x0);
+        let mode = Self::starting_mode(system, x0);
+        let rungs = system
+            .fast_transient(mode, x0)
+            .map_or(0, |tau| ladder_rungs(h, tau));
+        if rungs == 0 {
+            return self.segment(system, mode, x0, h);
+        }
+        self.stats.ladders += 1;
+        let mut x = self.segment(system, mode, x0, ladder_rung(h, rungs, 0));
+        for rung in 1..=rungs {
+            let mode = Self::starting_mode(system, &x);
+            x = self.segment(system, mode, &x, ladder_rung(h, rungs, rung));
+        }
+        x
+    }
+
+    /// One cached step of length `h` from `mode`, continued across located mode switches.
+    fn segment<S, const K: usize>(
+        &mut self,
+        system: &S,
+        mut mode: M,
+        x0: &SVector<f64, N>,
+        h: f64,
+    ) -> SVector<f64, N>
+    where
+        S: PiecewiseAffineSystem<N, K, Mode = M>,
+    {
         let mut x = *x0;
         let mut remaining = h;
         let mut switches = 0;
         loop {
-            // Only the full substep is cached: segments after a switch have arbitrary lengths.
+            // Only the full segment is cached: pieces after a switch have arbitrary lengths.
             let x_end = if remaining == h {
                 let entry = self.cached(system, mode, h);
                 self.stats.stages += 1;
@@ -510,6 +558,29 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
             }
         }
         after
+    }
+}
+
+/// Number of rungs above the first for a ladder over `h` whose first rung must not exceed
+/// `LADDER_FIRST_RUNG * tau`; 0 when `h` itself is short enough.
+fn ladder_rungs(h: f64, tau: f64) -> u32 {
+    let mut rungs = 0;
+    let mut first = h;
+    while first > LADDER_FIRST_RUNG * tau && rungs < LADDER_MAX_RUNGS {
+        first /= LADDER_RATIO;
+        rungs += 1;
+    }
+    rungs
+}
+
+/// Length of rung `k` (0 ..= `rungs`) of the ladder over `h`: `h / q^m`, then
+/// `(q - 1) h / q^(m - k + 1)`, which sum to `h` (q = `LADDER_RATIO`, m = `rungs`). Each
+/// rung is a fixed fraction of `h`, so a fixed step finds them all in the cache.
+fn ladder_rung(h: f64, rungs: u32, k: u32) -> f64 {
+    if k == 0 {
+        h / LADDER_RATIO.powi(rungs as i32)
+    } else {
+        h * ((LADDER_RATIO - 1.0) / LADDER_RATIO.powi((rungs - k + 1) as i32))
     }
 }
 

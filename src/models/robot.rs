@@ -177,6 +177,11 @@ const CURRENT: [usize; 2] = [5, 6];
 /// `omega_wheel = (v + SIDE[j] b omega) / r`.
 const SIDE: [f64; 2] = [1.0, -1.0];
 
+/// Distance of a current from its slow manifold above which the integrator resolves the
+/// transient \[A\]. An unresolved transient of size `di` costs about 2.5e-6 `di` per A and
+/// per ms of step in `omega` (through the centripetal terms); below 1e-3 A that is < 1e-8.
+const TRANSIENT_CURRENT: f64 = 1e-3;
+
 /// The plant as `x' = A_m x + g_m(x)` for one step's inputs.
 ///
 /// `A_m` holds the linear coupling (friction, torque, back-EMF, `phi' = omega`); in a
@@ -318,6 +323,41 @@ impl PiecewiseAffineSystem<7, 4> for RobotSystem<'_> {
             rates[2 * wheel..2 * wheel + 2].copy_from_slice(&pair);
         }
         rates
+    }
+
+    /// A current more than [`TRANSIENT_CURRENT`] off its slow manifold (the quasi-steady
+    /// current the mode drives towards, corrected to first order for the drift of the
+    /// back-EMF) is a transient with time constant `L_a / R_a`.
+    fn fast_transient(&self, mode: RobotMode, x: &SVector<f64, 7>) -> Option<f64> {
+        let p = self.p;
+        let d = &p.drive;
+        let k = d.motor_constant();
+        let tau_e = d.l_a / d.r_a;
+        let inp = self.inputs;
+        let friction = 2.0 * d.b_e / (p.r * p.r);
+        let (v, omega) = (x[V], x[OMEGA]);
+        let (i_r, i_l) = (x[CURRENT[0]], x[CURRENT[1]]);
+        let mut xdot = SVector::<f64, 7>::zeros();
+        xdot[V] = (p.m * p.d * omega * omega + (k * (i_r + i_l) - inp.tau_zr - inp.tau_zl) / p.r
+            - friction * v)
+            / self.mass;
+        xdot[OMEGA] = (-p.m * p.d * v * omega
+            + p.b / p.r * (k * (i_r - i_l) - inp.tau_zr + inp.tau_zl)
+            - friction * p.b * p.b * omega)
+            / self.inertia;
+        let off_manifold = (0..2).any(|wheel| {
+            let slow_current = match mode[wheel] {
+                LimiterMode::Normal => {
+                    (self.u_clamped[wheel] - k * self.wheel_speed(x, wheel)
+                        + tau_e * k * self.wheel_acceleration(&xdot, wheel))
+                        / d.r_a
+                }
+                LimiterMode::High => d.i_max,
+                LimiterMode::Low => -d.i_max,
+            };
+            (x[CURRENT[wheel]] - slow_current).abs() > TRANSIENT_CURRENT
+        });
+        off_manifold.then_some(tau_e)
     }
 
     fn mode_after_crossing(&self, mode: RobotMode, guard: usize) -> RobotMode {
