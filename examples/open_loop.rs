@@ -15,7 +15,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         wheel.do_step(k as f64 * h, h)?;
         if (k + 1) % 100 == 0 {
             let y = wheel.get_real(&[omega, i])?;
-            println!("t = {:.1} s  omega = {:7.3} rad/s  i = {:.4} A", (k + 1) as f64 * h, y[0], y[1]);
+            println!(
+                "t = {:.1} s  omega = {:7.3} rad/s  i = {:.4} A",
+                (k + 1) as f64 * h,
+                y[0],
+                y[1]
+            );
         }
     }
     wheel.terminate()?;

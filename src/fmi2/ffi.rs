@@ -2,7 +2,7 @@
 //! that calls one generic function here; these check pointers, catch panics and hand
 //! safe Rust values to `Instance`. All export-side unsafe code lives in this file.
 
-use std::ffi::{CStr, CString, c_char, c_void};
+use std::ffi::{CStr, CString, c_char};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
 
@@ -793,11 +793,6 @@ pub unsafe fn deserialize_state<M: Model>(
     }
 }
 
-/// For `fmi2GetStringStatus`, which has no string to give.
-pub fn null_string() -> *const c_void {
-    std::ptr::null()
-}
-
 /// Exports every function of the FMI 2.0 co-simulation interface for `$model`.
 /// Put it once in an FMU's cdylib crate: `diffdrive::export_fmu!(MyModel);`.
 #[macro_export]
@@ -1209,5 +1204,36 @@ pub mod value {
     }
     pub fn boolean(v: fmi2Boolean) -> Value<'static> {
         Value::Boolean(v != 0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::resource_path;
+    use std::path::PathBuf;
+
+    #[test]
+    fn resource_uris_in_every_accepted_form() {
+        for uri in [
+            "file:///tmp/a%20b/resources",
+            "file:/tmp/a%20b/resources",
+            "file://localhost/tmp/a%20b/resources",
+        ] {
+            assert_eq!(
+                resource_path(uri).unwrap(),
+                PathBuf::from("/tmp/a b/resources"),
+                "{uri}"
+            );
+        }
+        assert!(
+            resource_path("http://example.org/x")
+                .unwrap_err()
+                .contains("not a file URI")
+        );
+        assert!(
+            resource_path("file:///bad%zzescape")
+                .unwrap_err()
+                .contains("%-escape")
+        );
     }
 }

@@ -180,7 +180,7 @@ const SIDE: [f64; 2] = [1.0, -1.0];
 /// Distance of a current from its slow manifold above which the integrator resolves the
 /// transient \[A\]. An unresolved transient of size `di` costs about 2.5e-6 `di` per A and
 /// per ms of step in `omega` (through the centripetal terms); below 1e-3 A that is < 1e-8.
-const TRANSIENT_CURRENT: f64 = 1e-3;
+const TRANSIENT_CURRENT: f64 = 1e-4;
 
 /// The plant as `x' = A_m x + g_m(x)` for one step's inputs.
 ///
