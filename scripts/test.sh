@@ -30,10 +30,10 @@ summary() {
     printf '\n==== summary ====\n'
     local i
     for i in "${!STAGES[@]}"; do
-        printf '  %-40s %5d s  ok\n' "${STAGES[$i]}" "${TIMES[$i]}"
+        printf '  %-56s %5d s  ok\n' "${STAGES[$i]}" "${TIMES[$i]}"
     done
     if [ "$rc" -ne 0 ]; then
-        printf '  %-40s %5d s  FAILED (exit %d)\n' "$CURRENT" $(($(date +%s) - T_STAGE)) "$rc"
+        printf '  %-56s %5d s  FAILED (exit %d)\n' "$CURRENT" $(($(date +%s) - T_STAGE)) "$rc"
         printf 'scripts/test.sh: FAILED in stage "%s"\n' "$CURRENT"
     else
         printf 'scripts/test.sh: all stages passed\n'

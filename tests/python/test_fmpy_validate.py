@@ -2,6 +2,8 @@
 CLI), xmllint against the FMI 2.0 XSD that FMPy ships, fmu-manipulation-toolbox's
 checker, the ZIP layout, and the committed modelDescription/ copies."""
 
+import os
+import shutil
 import subprocess
 import xml.etree.ElementTree as ET
 import zipfile
@@ -98,8 +100,26 @@ def test_zip_layout(any_fmu):
 
 
 def test_committed_description_matches(any_fmu, repo_root):
+    """`package` rewrites modelDescription/<Name>.xml, so in a fresh clone (CI) the file on
+    disk always matches: there the committed blob itself is compared as well."""
     committed = repo_root / "modelDescription" / f"{any_fmu.stem}.xml"
     assert committed.is_file(), f"{committed} is missing"
     assert committed.read_bytes() == read_model_description_xml(any_fmu), (
         f"{committed} differs from the one in {any_fmu.name}: run `cargo run --release -- package`"
     )
+
+    git = shutil.which("git")
+    inside = git and subprocess.run(
+        [git, "-C", str(repo_root), "rev-parse", "--is-inside-work-tree"], capture_output=True
+    ).returncode == 0
+    if inside:
+        rel = f"modelDescription/{any_fmu.stem}.xml"
+        tracked = subprocess.run([git, "-C", str(repo_root), "ls-files", "--error-unmatch", rel],
+                                 capture_output=True)
+        assert tracked.returncode == 0, f"{rel} is not committed"
+        if os.environ.get("CI"):
+            blob = subprocess.run([git, "-C", str(repo_root), "show", f"HEAD:{rel}"],
+                                  capture_output=True, check=True).stdout
+            assert blob == read_model_description_xml(any_fmu), (
+                f"the committed {rel} is stale: run `cargo run --release -- package` and commit it"
+            )
