@@ -2,13 +2,20 @@
 //! nonlinear remainder, with location of the mode switches.
 //!
 //! The plants have a 23 us electrical time constant but are stepped at 1e-5 .. 0.1 s per
-//! call, so an explicit method would need thousands of substeps and an implicit one would
-//! damp the fast current transient wrongly. Writing the right-hand side as
+//! call, so an explicit method needs substeps below 64 us just to stay stable (RK4), and an
+//! implicit one needs a solve per stage and smears the transient at large steps. Writing the
+//! right-hand side as
 //! `x' = A_m x + g_m(x)`, where `A_m` holds the stiff linear coupling of the active mode `m`
 //! and `g_m` the constant inputs plus the slow nonlinear terms, the Cox-Matthews
 //! exponential Runge-Kutta method (ETDRK4) treats `A_m` exactly and `g_m` to fourth order.
-//! Its coefficients are the matrix functions `phi_k(h A_m)`; they cost a few microseconds,
-//! so they are cached per (mode, step size) and a fixed communication step pays once.
+//! Its coefficients are the matrix functions `phi_k(h A_m)`; they cost 5-50 us, so they
+//! are cached per (mode, step size) and a fixed communication step pays once.
+//!
+//! ETDRK4 assumes `g_m` smooth along the step. Right after a jump of the input the
+//! currents relax with the 23 us time constant, the velocities `g_m` depends on inherit a
+//! small fast component, and the step's error becomes O(h tau). While the system reports
+//! such a transient, the step is taken as a graded ladder of doubling substeps starting
+//! below tau (all cached, built from one scaling-and-squaring run).
 //!
 //! Mode switches inside a step (the current limiter engaging or releasing) keep the
 //! right-hand side continuous but make its slope jump. A switch is detected by a guard
@@ -60,7 +67,7 @@ pub trait PiecewiseAffineSystem<const N: usize, const K: usize> {
     /// states are away from their slow manifold (after a jump of the input) the states `g`
     /// depends on carry a component decaying with the fast time constant, and the error of
     /// that step becomes O(h tau) instead of O(h^5). The integrator then takes the substep
-    /// as a graded ladder whose first rung is shorter than `tau/2`.
+    /// as a graded ladder of doubling steps whose first is at most `tau`.
     fn fast_transient(&self, _mode: Self::Mode, _x: &SVector<f64, N>) -> Option<f64> {
         None
     }
@@ -105,7 +112,8 @@ pub struct IntegratorStats {
     pub steps: u64,
     /// ETDRK4 steps taken (substeps, trial steps and location trials included).
     pub stages: u64,
-    /// Computations of `phi_k(h A)` (cache misses plus partial steps around switches).
+    /// Runs of the `phi_k` computation: cache misses (one per ladder), and the partial
+    /// steps around located switches.
     pub coefficient_builds: u64,
     /// Mode switches located inside a step.
     pub switches_located: u64,
@@ -114,22 +122,24 @@ pub struct IntegratorStats {
 }
 
 /// Largest internal step. Longer calls are split into equal substeps: ETDRK4 is stable at
-/// any step, but the error of the nonlinear terms grows as h^5 per step; 5 ms keeps every
-/// state within about 1e-7 of the reference (see `tests/plant_accuracy.rs`).
+/// any step, but the error of the nonlinear terms grows as h^5 per step. With 5 ms every
+/// robot state stays within 1e-7 of the reference in the standard scenario and within
+/// 3e-7 in the worst of 400 random ones (`tests/plant_accuracy.rs`); one step per call
+/// gives 1e-6 at 10 ms and 3e-3 at 100 ms.
 pub const DEFAULT_MAX_SUBSTEP: f64 = 5e-3;
 
 /// Entries of the coefficient cache: a fixed step visits a few mode combinations, each
 /// with the step itself and the rungs of its graded ladder.
-const CACHE_CAPACITY: usize = 32;
-/// Growth factor between the rungs of a graded ladder.
-const LADDER_RATIO: f64 = 4.0;
-/// The first rung is at most this fraction of the fast time constant.
-const LADDER_FIRST_RUNG: f64 = 0.5;
-/// Deepest ladder (4^12 = 1.7e7: a 0.1 s substep down to 6 ns).
-const LADDER_MAX_RUNGS: u32 = 12;
-/// Mode switches located per substep; further switches in the same substep are taken at
-/// the end of it (guards against chattering).
-const MAX_SWITCHES_PER_SUBSTEP: usize = 6;
+const CACHE_CAPACITY: usize = 48;
+/// The first rung is at most this multiple of the fast time constant. With doubling rungs
+/// and a first rung of tau the robot's error after 2 A current jumps is 2e-9 at 1 ms steps
+/// (rungs growing 4x: 4e-8; no ladder: 7e-6); a shorter first rung gains nothing.
+const LADDER_FIRST_RUNG: f64 = 1.0;
+/// Deepest ladder (2^16 = 65536: a 5 ms substep down to 76 ns).
+const LADDER_MAX_RUNGS: u32 = 16;
+/// Mode switches located per segment (guards against chattering); beyond it the segment
+/// is finished in the last mode and the next step starts in the mode its state is in.
+const MAX_SWITCHES_PER_SEGMENT: usize = 6;
 /// Trial steps spent locating one switch.
 const MAX_LOCATION_TRIALS: usize = 5;
 /// A switch located to this time is good enough: a slope jump of the applied voltage
@@ -155,10 +165,19 @@ struct Coefficients<const N: usize> {
     w_end: SMatrix<f64, N, N>,
 }
 
+/// `phi_0 .. phi_3` of one matrix.
+type PhiSet<const N: usize> = [SMatrix<f64, N, N>; 4];
+
 impl<const N: usize> Coefficients<N> {
     fn new(a: &SMatrix<f64, N, N>, h: f64) -> Self {
-        let (phi, half) = phi_functions(&(a * h));
-        let [phi0, phi1, phi2, phi3] = phi;
+        Self::from_levels(&phi_levels(&(a * h), 1), 0, h)
+    }
+
+    /// Coefficients for the step `h / 2^level` from the levels of [`phi_levels`] of `h A`.
+    fn from_levels(levels: &[PhiSet<N>], level: usize, h: f64) -> Self {
+        let h = h / 2f64.powi(level as i32);
+        let [phi0, phi1, phi2, phi3] = levels[level];
+        let half = &levels[level + 1];
         Self {
             e_half: half[0],
             p_half: half[1] * (0.5 * h),
@@ -170,25 +189,24 @@ impl<const N: usize> Coefficients<N> {
     }
 }
 
-/// `phi_0 .. phi_3` of `x` and `phi_0, phi_1` of `x/2`, where
-/// `phi_k(z) = sum_j z^j / (j + k)!`.
+/// `phi_0 .. phi_3` of `x / 2^j` for `j = 0 ..= s` (index j), where
+/// `phi_k(z) = sum_j z^j / (j + k)!` and `s >= min_halvings`.
 ///
-/// Scaling and squaring: `x` is scaled by `2^-s` to 1-norm at most 1/2 (at least one
-/// halving, so that `x/2` comes out on the way), `phi_3` is summed by Horner's rule to
-/// degree 12 (truncation below 1e-17), `phi_2, phi_1, phi_0` follow from
+/// Scaling and squaring: `x` is scaled by `2^-s` to 1-norm at most 1/2, `phi_3` is summed by
+/// Horner's rule to degree 12 (truncation below 1e-17), `phi_2, phi_1, phi_0` follow from
 /// `phi_{k-1} = I/(k-1)! + z phi_k`, and each doubling uses
 /// `phi_k(2z) = 2^-k [phi_0(z) phi_k(z) + sum_{j=1..k} phi_j(z)/(k-j)!]`.
 /// All matrices are functions of the same `x` and commute, so these scalar identities hold.
-fn phi_functions<const N: usize>(
-    x: &SMatrix<f64, N, N>,
-) -> ([SMatrix<f64, N, N>; 4], [SMatrix<f64, N, N>; 2]) {
+/// The intermediate levels are the coefficients of the half step and of a graded ladder,
+/// so one call serves them all.
+fn phi_levels<const N: usize>(x: &SMatrix<f64, N, N>, min_halvings: usize) -> Vec<PhiSet<N>> {
     const TARGET_NORM: f64 = 0.5;
     const DEGREE: usize = 12;
     let norm = (0..N)
         .map(|j| x.column(j).iter().map(|v| v.abs()).sum::<f64>())
         .fold(0.0, f64::max);
-    let mut halvings = 1;
-    let mut scale = 0.5;
+    let mut halvings = min_halvings;
+    let mut scale = 0.5f64.powi(halvings as i32);
     // The bound on halvings keeps a non-finite norm from looping; the result is then NaN.
     while norm * scale > TARGET_NORM && halvings < 1100 {
         scale *= 0.5;
@@ -203,38 +221,40 @@ fn phi_functions<const N: usize>(
         inv_factorial *= (j + 4) as f64;
         phi3 = y * phi3 + identity * inv_factorial;
     }
-    let mut phi2 = identity * 0.5 + y * phi3;
-    let mut phi1 = identity + y * phi2;
-    let mut phi0 = identity + y * phi1;
-    let mut half = [phi0, phi1];
-    for doubling in 0..halvings {
-        if doubling + 1 == halvings {
-            half = [phi0, phi1];
-        }
-        let next3 = (phi0 * phi3 + phi1 * 0.5 + phi2 + phi3) * 0.125;
-        let next2 = (phi0 * phi2 + phi1 + phi2) * 0.25;
-        let next1 = (phi0 * phi1 + phi1) * 0.5;
-        phi0 *= phi0;
-        phi1 = next1;
-        phi2 = next2;
-        phi3 = next3;
+    let phi2 = identity * 0.5 + y * phi3;
+    let phi1 = identity + y * phi2;
+    let phi0 = identity + y * phi1;
+    let mut levels = vec![[phi0, phi1, phi2, phi3]];
+    for _ in 0..halvings {
+        let [phi0, phi1, phi2, phi3] = levels[levels.len() - 1];
+        levels.push([
+            phi0 * phi0,
+            (phi0 * phi1 + phi1) * 0.5,
+            (phi0 * phi2 + phi1 + phi2) * 0.25,
+            (phi0 * phi3 + phi1 * 0.5 + phi2 + phi3) * 0.125,
+        ]);
     }
-    ([phi0, phi1, phi2, phi3], half)
+    levels.reverse();
+    levels
 }
 
-#[derive(Clone, Debug)]
-struct CacheEntry<const N: usize, M> {
-    mode: M,
+/// Key of a cache entry: the exact bits of the step size and the mode.
+#[derive(Clone, Copy, Debug)]
+struct CacheKey<M> {
     h_bits: u64,
+    mode: M,
     last_used: u64,
-    coefficients: Coefficients<N>,
 }
 
 /// ETDRK4 stepper with a small least-recently-used cache of coefficients, keyed on the
 /// mode and the exact bits of the (sub)step size.
 #[derive(Clone, Debug)]
 pub struct Etdrk4<const N: usize, M> {
-    cache: Vec<CacheEntry<N, M>>,
+    /// Keys apart from the (large) coefficients, so that a lookup scans a few cache lines.
+    keys: Vec<CacheKey<M>>,
+    coefficients: Vec<Coefficients<N>>,
+    /// Entry of the last hit, tried first.
+    last_hit: usize,
     clock: u64,
     max_substep: f64,
     stats: IntegratorStats,
@@ -243,7 +263,9 @@ pub struct Etdrk4<const N: usize, M> {
 impl<const N: usize, M> Default for Etdrk4<N, M> {
     fn default() -> Self {
         Self {
-            cache: Vec::new(),
+            keys: Vec::new(),
+            coefficients: Vec::new(),
+            last_hit: 0,
             clock: 0,
             max_substep: DEFAULT_MAX_SUBSTEP,
             stats: IntegratorStats::default(),
@@ -282,7 +304,8 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
 
     /// Forget all cached coefficients (the system's linear parts changed).
     pub fn clear_cache(&mut self) {
-        self.cache.clear();
+        self.keys.clear();
+        self.coefficients.clear();
     }
 
     /// Counters since construction.
@@ -340,12 +363,37 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
             return self.segment(system, mode, x0, h);
         }
         self.stats.ladders += 1;
-        let mut x = self.segment(system, mode, x0, ladder_rung(h, rungs, 0));
-        for rung in 1..=rungs {
-            let mode = Self::starting_mode(system, &x);
-            x = self.segment(system, mode, &x, ladder_rung(h, rungs, rung));
+        self.prepare_ladder(system, mode, h, rungs);
+        let mut x = *x0;
+        let mut mode = mode;
+        for k in 0..=rungs {
+            if k > 0 {
+                mode = Self::starting_mode(system, &x);
+            }
+            let rung = h * 0.5f64.powi(ladder_level(rungs, k) as i32);
+            x = self.segment(system, mode, &x, rung);
         }
         x
+    }
+
+    /// Cache the coefficients of every rung of the ladder over `h` in `mode` from one
+    /// [`phi_levels`] (rungs taken in another mode, after a switch, are built singly).
+    fn prepare_ladder<S, const K: usize>(&mut self, system: &S, mode: M, h: f64, rungs: u32)
+    where
+        S: PiecewiseAffineSystem<N, K, Mode = M>,
+    {
+        let rung = |level: u32| h * 0.5f64.powi(level as i32);
+        if (1..=rungs).all(|level| self.lookup(mode, rung(level)).is_some()) {
+            return;
+        }
+        self.stats.coefficient_builds += 1;
+        let levels = phi_levels(&(system.linear_part(mode) * h), rungs as usize + 1);
+        for level in 1..=rungs {
+            if self.lookup(mode, rung(level)).is_none() {
+                let coefficients = Coefficients::from_levels(&levels, level as usize, h);
+                self.insert(mode, rung(level), coefficients);
+            }
+        }
     }
 
     /// One cached step of length `h` from `mode`, continued across located mode switches.
@@ -367,11 +415,11 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
             let x_end = if remaining == h {
                 let entry = self.cached(system, mode, h);
                 self.stats.stages += 1;
-                Self::etdrk4(system, mode, &self.cache[entry].coefficients, &x)
+                Self::etdrk4(system, mode, &self.coefficients[entry], &x)
             } else {
                 self.fresh_step(system, mode, &x, remaining)
             };
-            if switches == MAX_SWITCHES_PER_SUBSTEP {
+            if switches == MAX_SWITCHES_PER_SEGMENT {
                 return x_end;
             }
             let guards_end = system.guards(mode, &x_end);
@@ -423,33 +471,51 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
     where
         S: PiecewiseAffineSystem<N, K, Mode = M>,
     {
-        self.clock += 1;
-        let h_bits = h.to_bits();
-        if let Some(i) = self
-            .cache
-            .iter()
-            .position(|e| e.h_bits == h_bits && e.mode == mode)
-        {
-            self.cache[i].last_used = self.clock;
-            return i;
+        if let Some(index) = self.lookup(mode, h) {
+            return index;
         }
         self.stats.coefficient_builds += 1;
-        let entry = CacheEntry {
-            mode,
-            h_bits,
-            last_used: self.clock,
-            coefficients: Coefficients::new(&system.linear_part(mode), h),
-        };
-        if self.cache.len() < CACHE_CAPACITY {
-            self.cache.push(entry);
-            self.cache.len() - 1
+        let coefficients = Coefficients::new(&system.linear_part(mode), h);
+        self.insert(mode, h, coefficients)
+    }
+
+    /// Index of the entry for (mode, h), marking it used.
+    fn lookup(&mut self, mode: M, h: f64) -> Option<usize> {
+        let h_bits = h.to_bits();
+        let matches = |key: &CacheKey<M>| key.h_bits == h_bits && key.mode == mode;
+        let index = if self.keys.get(self.last_hit).is_some_and(matches) {
+            self.last_hit
         } else {
-            let oldest = (0..self.cache.len())
-                .min_by_key(|&i| self.cache[i].last_used)
+            self.keys.iter().position(matches)?
+        };
+        self.clock += 1;
+        self.keys[index].last_used = self.clock;
+        self.last_hit = index;
+        Some(index)
+    }
+
+    /// Store coefficients, replacing the least recently used entry when full.
+    fn insert(&mut self, mode: M, h: f64, coefficients: Coefficients<N>) -> usize {
+        self.clock += 1;
+        let key = CacheKey {
+            h_bits: h.to_bits(),
+            mode,
+            last_used: self.clock,
+        };
+        let index = if self.keys.len() < CACHE_CAPACITY {
+            self.keys.push(key);
+            self.coefficients.push(coefficients);
+            self.keys.len() - 1
+        } else {
+            let oldest = (0..self.keys.len())
+                .min_by_key(|&i| self.keys[i].last_used)
                 .unwrap_or(0);
-            self.cache[oldest] = entry;
+            self.keys[oldest] = key;
+            self.coefficients[oldest] = coefficients;
             oldest
-        }
+        };
+        self.last_hit = index;
+        index
     }
 
     /// An ETDRK4 step of an arbitrary length, not cached.
@@ -567,21 +633,18 @@ fn ladder_rungs(h: f64, tau: f64) -> u32 {
     let mut rungs = 0;
     let mut first = h;
     while first > LADDER_FIRST_RUNG * tau && rungs < LADDER_MAX_RUNGS {
-        first /= LADDER_RATIO;
+        first *= 0.5;
         rungs += 1;
     }
     rungs
 }
 
-/// Length of rung `k` (0 ..= `rungs`) of the ladder over `h`: `h / q^m`, then
-/// `(q - 1) h / q^(m - k + 1)`, which sum to `h` (q = `LADDER_RATIO`, m = `rungs`). Each
-/// rung is a fixed fraction of `h`, so a fixed step finds them all in the cache.
-fn ladder_rung(h: f64, rungs: u32, k: u32) -> f64 {
-    if k == 0 {
-        h / LADDER_RATIO.powi(rungs as i32)
-    } else {
-        h * ((LADDER_RATIO - 1.0) / LADDER_RATIO.powi((rungs - k + 1) as i32))
-    }
+/// Halvings of `h` giving rung `k` (0 ..= `rungs`) of the ladder: `h/2^m, h/2^m,
+/// h/2^(m-1), .., h/2`, which sum to `h` (m = `rungs`). Each rung is an exact power-of-two
+/// fraction of `h`: a fixed step finds them in the cache, and one [`phi_levels`] of `h A`
+/// yields them all.
+fn ladder_level(rungs: u32, k: u32) -> u32 {
+    if k == 0 { rungs } else { rungs - k + 1 }
 }
 
 /// First zero in [0, 1] of the cubic Hermite interpolant of a guard with values
@@ -654,11 +717,17 @@ mod tests {
                     .copy_from(&Matrix3::identity());
             }
             let e = block.exp();
-            let (phi, half) = phi_functions(&x);
-            for (k, phi_k) in phi.iter().enumerate() {
+            let levels = phi_levels(&x, 3);
+            for (k, phi_k) in levels[0].iter().enumerate() {
                 let reference = e.view((0, 3 * k), (3, 3));
                 let err = (phi_k - reference).abs().max();
                 assert!(err < 1e-12, "h = {h}, phi_{k}: {err:e}");
+            }
+            // Level 2 must be phi of x/4, as computed directly.
+            let direct = phi_levels(&(x * 0.25), 1);
+            for k in 0..4 {
+                let err = (levels[2][k] - direct[0][k]).abs().max();
+                assert!(err < 1e-13, "h = {h}, level 2 phi_{k}: {err:e}");
             }
             let mut half_block = DMatrix::<f64>::zeros(6, 6);
             half_block.view_mut((0, 0), (3, 3)).copy_from(&(x * 0.5));
@@ -666,7 +735,7 @@ mod tests {
                 .view_mut((0, 3), (3, 3))
                 .copy_from(&Matrix3::identity());
             let e_half = half_block.exp();
-            for (k, half_k) in half.iter().enumerate() {
+            for (k, half_k) in levels[1].iter().take(2).enumerate() {
                 let err = (half_k - e_half.view((0, 3 * k), (3, 3))).abs().max();
                 assert!(err < 1e-12, "h = {h}, half phi_{k}: {err:e}");
             }

@@ -16,7 +16,7 @@ use ode_solvers::{OutputType, SVector, System};
 const REFERENCE_TOLERANCE: f64 = 1e-13;
 const RUN_TIME: f64 = 2.0;
 /// Tolerances met when every call is a single step (no internal substeps).
-const UNSPLIT_TOLERANCE_10MS: f64 = 1e-4;
+const UNSPLIT_TOLERANCE_10MS: f64 = 1e-5;
 const UNSPLIT_TOLERANCE_100MS: f64 = 1e-2;
 const STATE_NAMES: [&str; 7] = ["x", "y", "phi", "v", "omega", "i_r", "i_l"];
 
@@ -387,35 +387,122 @@ fn drive_defaults_are_the_paper_notes_values() {
     assert_eq!((d.u_min, d.u_max, d.i_max), (0.0, 4.0, 1.0));
 }
 
-#[test]
-fn zz_probe() {
-    for (label, d) in [("d=0", 0.0), ("d=0.005", 0.005)] {
-        let params = RobotParams {
-            d,
-            ..RobotParams::default()
-        };
-        for h in [1e-4, 1e-3, 1e-2] {
-            let reference = robot_reference(&params, h, REFERENCE_TOLERANCE);
-            let (run, _) = robot_run(&params, h);
-            report(
-                &format!("probe {label} h={h}"),
-                &robot_errors(&run, &reference),
-            );
-            if h == 1e-3 {
-                for (k, (a, b)) in run.iter().zip(&reference).enumerate() {
-                    if k % 50 == 0 {
-                        eprintln!(
-                            "t={:.3} omega err {:.2e} omega {:.3} v {:.3} i {:.3} {:.3}",
-                            (k + 1) as f64 * h,
-                            a.omega - b.omega,
-                            b.omega,
-                            b.v,
-                            b.i_r,
-                            b.i_l
-                        );
-                    }
-                }
+/// Integrate a plant and the reference over a schedule of (duration, inputs) from `start`;
+/// the largest absolute error over all states at all communication points.
+fn schedule_error(start: RobotState, schedule: &[(f64, RobotInputs)], h: f64) -> f64 {
+    let params = RobotParams::default();
+    let mut plant = RobotPlant::new(params, start);
+    let mut y = SVector::<f64, 7>::from(start.to_array());
+    let mut worst: f64 = 0.0;
+    for &(duration, inputs) in schedule {
+        for _ in 0..(duration / h).round() as usize {
+            y = dop853(RobotRhs { params, inputs }, y, h, REFERENCE_TOLERANCE);
+            plant.step(&inputs, h).unwrap();
+            for (a, b) in plant.state.to_array().iter().zip(y.iter()) {
+                worst = worst.max((a - b).abs());
             }
+        }
+    }
+    worst
+}
+
+#[test]
+fn start_on_the_limiter_threshold_does_not_chatter() {
+    // Right wheel exactly on the High threshold (u - e_b = R_a I_max, i = I_max) and still
+    // accelerating, left wheel exactly on the Low threshold.
+    let params = RobotParams::default();
+    let d = params.drive;
+    let u = 3.0;
+    let omega_r = (u - d.r_a * d.i_max) / d.motor_constant();
+    let omega_l = (0.0 + d.r_a * d.i_max) / d.motor_constant();
+    let start = RobotState {
+        v: 0.5 * params.r * (omega_r + omega_l),
+        omega: 0.5 * params.r / params.b * (omega_r - omega_l),
+        i_r: d.i_max,
+        i_l: -d.i_max,
+        ..RobotState::default()
+    };
+    let inputs = RobotInputs {
+        u_r: u,
+        u_l: 0.0,
+        ..RobotInputs::default()
+    };
+    let error = schedule_error(start, &[(0.2, inputs)], 1e-3);
+    eprintln!("start on the threshold: max abs error {error:.2e}");
+    assert!(error < 1e-6);
+    let mut plant = RobotPlant::new(params, start);
+    for _ in 0..200 {
+        plant.step(&inputs, 1e-3).unwrap();
+    }
+    assert!(
+        plant.integrator_stats().switches_located <= 4,
+        "{:?}",
+        plant.integrator_stats()
+    );
+}
+
+mod random_scenarios {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn inputs() -> impl Strategy<Value = (f64, RobotInputs)> {
+        (
+            0.1..0.3f64,
+            -0.5..4.5f64,
+            -0.5..4.5f64,
+            -3e-3..3e-3f64,
+            -3e-3..3e-3f64,
+        )
+            .prop_map(|(duration, u_r, u_l, tau_zr, tau_zl)| {
+                // Whole milliseconds, so that every step size below divides the duration.
+                let duration = (duration * 1e3).round() / 1e3;
+                (
+                    duration,
+                    RobotInputs {
+                        u_r,
+                        u_l,
+                        tau_zr,
+                        tau_zl,
+                    },
+                )
+            })
+    }
+
+    fn start() -> impl Strategy<Value = RobotState> {
+        (
+            -3.2..3.2f64,
+            -1.0..2.0f64,
+            -10.0..10.0f64,
+            -1.0..1.0f64,
+            -1.0..1.0f64,
+        )
+            .prop_map(|(phi, v, omega, i_r, i_l)| RobotState {
+                phi,
+                v,
+                omega,
+                i_r,
+                i_l,
+                ..RobotState::default()
+            })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            cases: 12,
+            failure_persistence: None,
+            ..ProptestConfig::default()
+        })]
+
+        /// Random commands (beyond both voltage bounds), disturbances and starting states,
+        /// at the fine communication steps: within 1e-6 of the reference.
+        #[test]
+        fn random_schedules_within_1e_6(
+            start in start(),
+            schedule in proptest::collection::vec(inputs(), 3..6),
+            h in prop::sample::select(vec![1e-4, 1e-3]),
+        ) {
+            let error = schedule_error(start, &schedule, h);
+            prop_assert!(error <= 1e-6, "max abs error {error:e}");
         }
     }
 }

@@ -151,18 +151,29 @@ pub fn derivatives(p: &RobotParams, s: &RobotState, inp: &RobotInputs) -> RobotS
     let (sin_phi, cos_phi) = s.phi.sin_cos();
     let u_r = drive.applied_voltage(inp.u_r, omega_r);
     let u_l = drive.applied_voltage(inp.u_l, omega_l);
-    // Wheel torques after friction and disturbance, eqs. (9) (sign fixed), (12), (14).
-    let tau_r = k * s.i_r - drive.b_e * omega_r - inp.tau_zr;
-    let tau_l = k * s.i_l - drive.b_e * omega_l - inp.tau_zl;
+    let (v_dot, omega_dot) = body_accelerations(p, s, inp);
     RobotState {
         x: s.v * cos_phi - p.d * s.omega * sin_phi,
         y: s.v * sin_phi + p.d * s.omega * cos_phi,
         phi: s.omega,
-        v: (p.m * p.d * s.omega * s.omega + (tau_r + tau_l) / p.r) / p.translational_inertia(),
-        omega: (-p.m * p.d * s.v * s.omega + p.b / p.r * (tau_r - tau_l)) / p.rotational_inertia(),
+        v: v_dot,
+        omega: omega_dot,
         i_r: (u_r - drive.r_a * s.i_r - k * omega_r) / drive.l_a,
         i_l: (u_l - drive.r_a * s.i_l - k * omega_l) / drive.l_a,
     }
+}
+
+/// `(v', omega')` by eqs. (7)-(8) with the wheel torques of (9) (sign fixed), (12), (14).
+fn body_accelerations(p: &RobotParams, s: &RobotState, inp: &RobotInputs) -> (f64, f64) {
+    let drive = &p.drive;
+    let k = drive.motor_constant();
+    let (omega_r, omega_l) = s.wheel_speeds(p);
+    let tau_r = k * s.i_r - drive.b_e * omega_r - inp.tau_zr;
+    let tau_l = k * s.i_l - drive.b_e * omega_l - inp.tau_zl;
+    (
+        (p.m * p.d * s.omega * s.omega + (tau_r + tau_l) / p.r) / p.translational_inertia(),
+        (-p.m * p.d * s.v * s.omega + p.b / p.r * (tau_r - tau_l)) / p.rotational_inertia(),
+    )
 }
 
 /// Limiter modes of the (right, left) drives.
@@ -178,9 +189,10 @@ const CURRENT: [usize; 2] = [5, 6];
 const SIDE: [f64; 2] = [1.0, -1.0];
 
 /// Distance of a current from its slow manifold above which the integrator resolves the
-/// transient \[A\]. An unresolved transient of size `di` costs about 2.5e-6 `di` per A and
-/// per ms of step in `omega` (through the centripetal terms); below 1e-3 A that is < 1e-8.
-const TRANSIENT_CURRENT: f64 = 1e-4;
+/// transient \[A\]. Left unresolved, a jump of `di` amperes costs `omega` about
+/// 2.5e-6 rad/s per ampere and per millisecond of step (through the centripetal terms):
+/// below 1e-3 A that is under 1.5e-8 at the 5 ms maximum substep.
+const TRANSIENT_CURRENT: f64 = 1e-3;
 
 /// The plant as `x' = A_m x + g_m(x)` for one step's inputs.
 ///
@@ -271,18 +283,11 @@ impl PiecewiseAffineSystem<7, 4> for RobotSystem<'_> {
     }
 
     fn mode_at(&self, x: &SVector<f64, 7>) -> RobotMode {
+        let commands = [self.inputs.u_r, self.inputs.u_l];
         [0, 1].map(|wheel| {
-            let (high, low) = self
-                .p
+            self.p
                 .drive
-                .limiter_margins(self.u_clamped[wheel], self.wheel_speed(x, wheel));
-            if high > 0.0 {
-                LimiterMode::High
-            } else if low < 0.0 {
-                LimiterMode::Low
-            } else {
-                LimiterMode::Normal
-            }
+                .limiter_mode(commands[wheel], self.wheel_speed(x, wheel))
         })
     }
 
@@ -329,27 +334,18 @@ impl PiecewiseAffineSystem<7, 4> for RobotSystem<'_> {
     /// current the mode drives towards, corrected to first order for the drift of the
     /// back-EMF) is a transient with time constant `L_a / R_a`.
     fn fast_transient(&self, mode: RobotMode, x: &SVector<f64, 7>) -> Option<f64> {
-        let p = self.p;
-        let d = &p.drive;
+        let d = &self.p.drive;
         let k = d.motor_constant();
         let tau_e = d.l_a / d.r_a;
-        let inp = self.inputs;
-        let friction = 2.0 * d.b_e / (p.r * p.r);
-        let (v, omega) = (x[V], x[OMEGA]);
-        let (i_r, i_l) = (x[CURRENT[0]], x[CURRENT[1]]);
-        let mut xdot = SVector::<f64, 7>::zeros();
-        xdot[V] = (p.m * p.d * omega * omega + (k * (i_r + i_l) - inp.tau_zr - inp.tau_zl) / p.r
-            - friction * v)
-            / self.mass;
-        xdot[OMEGA] = (-p.m * p.d * v * omega
-            + p.b / p.r * (k * (i_r - i_l) - inp.tau_zr + inp.tau_zl)
-            - friction * p.b * p.b * omega)
-            / self.inertia;
+        let (v_dot, omega_dot) =
+            body_accelerations(self.p, &RobotState::from_array((*x).into()), self.inputs);
         let off_manifold = (0..2).any(|wheel| {
             let slow_current = match mode[wheel] {
                 LimiterMode::Normal => {
+                    let wheel_acceleration =
+                        (v_dot + SIDE[wheel] * self.p.b * omega_dot) / self.p.r;
                     (self.u_clamped[wheel] - k * self.wheel_speed(x, wheel)
-                        + tau_e * k * self.wheel_acceleration(&xdot, wheel))
+                        + tau_e * k * wheel_acceleration)
                         / d.r_a
                 }
                 LimiterMode::High => d.i_max,

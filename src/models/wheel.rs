@@ -127,14 +127,7 @@ impl PiecewiseAffineSystem<2, 2> for WheelSystem<'_> {
     }
 
     fn mode_at(&self, x: &SVector<f64, 2>) -> LimiterMode {
-        let (high, low) = self.p.drive.limiter_margins(self.u_clamped, x[0]);
-        if high > 0.0 {
-            LimiterMode::High
-        } else if low < 0.0 {
-            LimiterMode::Low
-        } else {
-            LimiterMode::Normal
-        }
+        self.p.drive.limiter_mode(self.inputs.u, x[0])
     }
 
     fn guards(&self, mode: LimiterMode, x: &SVector<f64, 2>) -> [f64; 2] {
