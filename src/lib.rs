@@ -10,6 +10,8 @@ pub mod experiment;
 #[cfg(feature = "tools")]
 pub mod importer;
 #[cfg(feature = "tools")]
+pub mod master;
+#[cfg(feature = "tools")]
 pub mod package;
 #[cfg(feature = "tools")]
 pub mod plot;

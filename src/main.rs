@@ -24,6 +24,29 @@ enum Cmd {
         #[arg(long)]
         debug: bool,
     },
+    /// Run an SSP 1.0 system of FMI 2.0 co-simulation FMUs and write the recorded variables to CSV.
+    Simulate {
+        /// The system: an .ssp archive (or a SystemStructure.ssd beside its resources/).
+        system: PathBuf,
+        /// Stop time [s]; default: the system's DefaultExperiment.
+        #[arg(long)]
+        stop: Option<f64>,
+        /// Communication step [s]; default: the largest step dividing every component's period.
+        #[arg(long)]
+        step: Option<f64>,
+        /// Variables to record, as component.variable, comma-separated; default: every output.
+        #[arg(long, value_delimiter = ',')]
+        record: Option<Vec<String>>,
+        /// Record every n-th communication point.
+        #[arg(long, default_value_t = 1)]
+        every: usize,
+        /// The CSV file to write.
+        #[arg(long, short, default_value = "simulation.csv")]
+        out: PathBuf,
+        /// Print the evaluation order derived from the FMUs' feedthrough.
+        #[arg(long)]
+        show_order: bool,
+    },
     /// The main job: package the FMUs and run the experiment, writing results/.
     Experiment {
         /// Where the CSV files and plots go.
@@ -45,6 +68,43 @@ fn run(cli: Cli) -> Result<()> {
             for path in diffdrive::package::package(debug)? {
                 println!("{}", path.display());
             }
+        }
+        Cmd::Simulate {
+            system,
+            stop,
+            step,
+            record,
+            every,
+            out,
+            show_order,
+        } => {
+            let options = diffdrive::master::Options {
+                stop_time: stop,
+                step,
+                record,
+                record_every: every,
+                progress: true,
+            };
+            let mut sim = diffdrive::master::Simulation::load(&system, options)?;
+            if show_order {
+                for line in sim.plan_text() {
+                    println!("{line}");
+                }
+            }
+            let started = std::time::Instant::now();
+            let rec = sim.run()?;
+            let wall = started.elapsed().as_secs_f64();
+            let header: Vec<&str> = rec.header.iter().map(String::as_str).collect();
+            diffdrive::experiment::write_csv(&out, &header, &rec.rows)?;
+            let simulated = sim.stop_time - sim.start_time;
+            println!(
+                "{}: {simulated} s at h = {} s in {wall:.3} s ({:.0} x real time); wrote {} ({} rows)",
+                system.display(),
+                sim.step,
+                simulated / wall,
+                out.display(),
+                rec.rows.len()
+            );
         }
         Cmd::Experiment { out } => {
             diffdrive::package::package(false)?;

@@ -171,8 +171,63 @@ pub fn package(debug: bool) -> Result<Vec<PathBuf>> {
         write_fmu(unit, &binary, &out)?;
         written.push(out);
     }
+    for ssp in write_example_systems()? {
+        written.push(ssp);
+    }
     for name in refresh_descriptions()? {
         eprintln!("updated modelDescription/{name}.xml");
+    }
+    Ok(written)
+}
+
+pub fn ssp_dir() -> PathBuf {
+    target_dir().join("ssp")
+}
+
+/// Every `examples/<name>/SystemStructure.ssd` as `target/ssp/<name>.ssp`, with the FMUs
+/// its components name (from `target/fmu`) under `resources/`.
+pub fn write_example_systems() -> Result<Vec<PathBuf>> {
+    let examples = workspace_root().join("examples");
+    let mut written = Vec::new();
+    std::fs::create_dir_all(ssp_dir())?;
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&examples)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join("SystemStructure.ssd").is_file())
+        .collect();
+    dirs.sort();
+    for dir in dirs {
+        let ssd_path = dir.join("SystemStructure.ssd");
+        let xml = std::fs::read_to_string(&ssd_path)?;
+        let desc = crate::master::ssd::SystemDesc::parse(&xml, &ssd_path)
+            .map_err(|e| anyhow::anyhow!(e))?;
+        let name = dir.file_name().unwrap().to_string_lossy().into_owned();
+        let out = ssp_dir().join(format!("{name}.ssp"));
+        let mut zip = zip::ZipWriter::new(std::fs::File::create(&out)?);
+        let options = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Deflated)
+            .last_modified_time(zip::DateTime::default());
+        zip.start_file("SystemStructure.ssd", options)?;
+        zip.write_all(xml.as_bytes())?;
+        let mut sources: Vec<&str> = desc.components.iter().map(|c| c.source.as_str()).collect();
+        sources.sort_unstable();
+        sources.dedup();
+        for source in sources {
+            let file = Path::new(source).file_name().with_context(|| {
+                format!("{}: bad component source '{source}'", ssd_path.display())
+            })?;
+            let fmu = fmu_dir().join(file);
+            let bytes = std::fs::read(&fmu).with_context(|| {
+                format!(
+                    "{}: component source '{source}' is not a packaged FMU ({})",
+                    ssd_path.display(),
+                    fmu.display()
+                )
+            })?;
+            zip.start_file(source, options)?;
+            zip.write_all(&bytes)?;
+        }
+        zip.finish()?;
+        written.push(out);
     }
     Ok(written)
 }

@@ -29,6 +29,10 @@ pub const UNITS: &[(&str, [i32; 5])] = &[
     ("N.m/A", [1, 2, -2, -1, 0]),
     ("N.m.s/rad", [1, 2, -1, 0, -1]),
     ("kg.m2", [1, 2, 0, 0, 0]),
+    ("1/s", [0, 0, -1, 0, 0]),
+    ("V.s/rad", [1, 2, -2, -1, -1]),
+    ("V/rad", [1, 2, -3, -1, -1]),
+    ("rad/(s.V)", [-1, -2, 2, 1, 1]),
 ];
 
 /// The namespace of this project's GUIDs (UUID v5 over the description).

@@ -29,6 +29,7 @@ pub struct ModelDescription {
     /// The co-simulation model identifier; None when the FMU has no CoSimulation element.
     pub model_identifier: Option<String>,
     pub can_get_and_set_fmu_state: bool,
+    pub log_categories: Vec<String>,
     pub default_experiment: DefaultExperiment,
     pub variables: Vec<ScalarVariable>,
     /// For each output (by index into `variables`), the inputs it depends on, or None when
@@ -98,6 +99,7 @@ impl ModelDescription {
                     md.can_get_and_set_fmu_state =
                         get("canGetAndSetFMUstate").as_deref() == Some("true");
                 }
+                "Category" => md.log_categories.extend(get("name")),
                 "DefaultExperiment" => {
                     md.default_experiment = DefaultExperiment {
                         start_time: num("startTime"),

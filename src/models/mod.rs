@@ -1,3 +1,7 @@
 pub mod drive;
+pub mod navigator;
+pub mod pi;
+pub mod reference;
 pub mod robot;
+pub mod sampling;
 pub mod wheel;

@@ -1,6 +1,9 @@
 //! The FMUs of this project: each a `Model` (its variable table and its step) wrapping a
 //! plain model from `crate::models`. `ALL` lists them for the packager and the tests.
 
+pub mod navigator;
+pub mod pi;
+pub mod reference;
 pub mod robot;
 pub mod wheel;
 
@@ -33,6 +36,9 @@ const fn entry<M: Model>(crate_name: &'static str) -> UnitEntry {
 pub const ALL: &[UnitEntry] = &[
     entry::<robot::DiffDriveRobot>("diffdrive_robot"),
     entry::<wheel::WheelDrive>("wheel_drive"),
+    entry::<pi::PiWheelController>("pi_wheel_controller"),
+    entry::<navigator::PostureNavigator>("posture_navigator"),
+    entry::<reference::LineReference>("line_reference"),
 ];
 
 /// A model with a drive, so that the drive's rows of the variable table are written once.
@@ -40,8 +46,8 @@ pub trait HasDrive {
     fn drive(&mut self) -> &mut DriveParams;
 }
 
-/// The drive-parameter rows shared by the robot's and the wheel's tables, with value
-/// references from `base` on.
+/// The drive-parameter rows shared by the robot's, the wheel's and the PI's tables, with
+/// value references from `base` on.
 pub fn drive_parameters<M: HasDrive>(base: u32) -> Vec<Variable<M>> {
     vec![
         Variable::real("N", base, |m: &mut M| &mut m.drive().n)

@@ -1,0 +1,691 @@
+//! A co-simulation master for FMI 2.0 co-simulation FMUs wired by an SSP 1.0 system.
+//!
+//! At every communication point it sets inputs and reads outputs in an order derived from
+//! the FMUs' declared feedthrough (ModelStructure/Outputs dependencies), so a controller's
+//! output at t uses the plant's output at t with no artificial step of delay; then it steps
+//! every FMU from t to t + h. A cycle of feedthrough is an algebraic loop and is reported.
+
+pub mod ssd;
+
+use std::collections::{HashMap, HashSet, VecDeque};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow, bail};
+
+use crate::fmi2::types::{Status, fmi2Warning};
+use crate::importer::{Fmu, Instance};
+use ssd::{ParamValue, SystemDesc};
+
+/// What a run should do beyond the system file's defaults.
+#[derive(Clone, Debug, Default)]
+pub struct Options {
+    pub stop_time: Option<f64>,
+    /// Communication step; default: the largest step dividing every component's period.
+    pub step: Option<f64>,
+    /// `component.variable` names to record; default: every output.
+    pub record: Option<Vec<String>>,
+    /// Record every n-th communication point (default 1).
+    pub record_every: usize,
+    pub progress: bool,
+}
+
+struct Unit {
+    name: String,
+    fmu: Fmu,
+    instance: Instance,
+    period: f64,
+}
+
+/// One batch of the evaluation plan at a communication point.
+#[derive(Clone, Debug, PartialEq)]
+enum Action {
+    /// Read these outputs of a unit into value slots.
+    Get {
+        unit: usize,
+        vrs: Vec<u32>,
+        slots: Vec<usize>,
+    },
+    /// Write value slots into these inputs of a unit.
+    Set {
+        unit: usize,
+        vrs: Vec<u32>,
+        slots: Vec<usize>,
+    },
+}
+
+/// A loaded, wired system, ready to run.
+pub struct Simulation {
+    pub desc: SystemDesc,
+    units: Vec<Unit>,
+    plan: Vec<Action>,
+    slots: Vec<f64>,
+    record: Vec<(usize, u32)>,
+    pub record_names: Vec<String>,
+    pub step: f64,
+    pub start_time: f64,
+    pub stop_time: f64,
+    options: Options,
+    _unpacked: Option<tempfile::TempDir>,
+}
+
+/// The rows of a run: time, then `record_names`.
+pub struct Recording {
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Recording {
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let i = self.header.iter().position(|h| h == name)?;
+        Some(self.rows.iter().map(|r| r[i]).collect())
+    }
+}
+
+fn gcd(a: u64, b: u64) -> u64 {
+    if b == 0 { a } else { gcd(b, a % b) }
+}
+
+/// The largest step (to the nanosecond) that divides every period.
+pub fn common_step(periods: &[f64]) -> Option<f64> {
+    let ns: Vec<u64> = periods
+        .iter()
+        .filter(|p| p.is_finite() && **p > 0.0)
+        .map(|p| (p * 1e9).round().max(1.0) as u64)
+        .collect();
+    ns.into_iter().reduce(gcd).map(|g| g as f64 * 1e-9)
+}
+
+fn unit_index(units: &[Unit], name: &str) -> Option<usize> {
+    units.iter().position(|u| u.name == name)
+}
+
+impl Simulation {
+    /// Loads an `.ssp` archive (or a `SystemStructure.ssd` beside its `resources/`).
+    pub fn load(path: &Path, options: Options) -> Result<Simulation> {
+        let (ssd_path, unpacked) = if path.extension().is_some_and(|e| e == "ssd") {
+            (path.to_path_buf(), None)
+        } else {
+            let file = std::fs::File::open(path).with_context(|| format!("{}", path.display()))?;
+            let mut zip = zip::ZipArchive::new(file)
+                .with_context(|| format!("{}: not an SSP archive (ZIP)", path.display()))?;
+            let dir = tempfile::Builder::new()
+                .prefix("diffdrive-ssp-")
+                .tempdir()?;
+            zip.extract(dir.path())
+                .with_context(|| format!("{}: cannot unpack", path.display()))?;
+            (dir.path().join("SystemStructure.ssd"), Some(dir))
+        };
+        let xml = std::fs::read_to_string(&ssd_path)
+            .with_context(|| format!("{}: no SystemStructure.ssd", path.display()))?;
+        let display = if unpacked.is_some() {
+            path.join("SystemStructure.ssd")
+        } else {
+            ssd_path.clone()
+        };
+        let desc = SystemDesc::parse(&xml, &display).map_err(|e| anyhow!(e))?;
+        let base = ssd_path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let mut sim = Self::build(desc, &base, options)?;
+        sim._unpacked = unpacked;
+        Ok(sim)
+    }
+
+    fn build(desc: SystemDesc, base: &Path, options: Options) -> Result<Simulation> {
+        let at = |line: usize| format!("{}:{line}", desc.file.display());
+        let mut units = Vec::new();
+        for c in &desc.components {
+            if units.iter().any(|u: &Unit| u.name == c.name) {
+                bail!("{}: component name '{}' is used twice", at(c.line), c.name);
+            }
+            let source: PathBuf = base.join(&c.source);
+            if !source.is_file() {
+                bail!(
+                    "{}: component '{}': FMU '{}' not found",
+                    at(c.line),
+                    c.name,
+                    c.source
+                );
+            }
+            let fmu = Fmu::open(&source)
+                .map_err(|e| anyhow!("{}: component '{}': {e}", at(c.line), c.name))?;
+            for con in &c.connectors {
+                let var = fmu.description.variable(&con.name).ok_or_else(|| {
+                    anyhow!(
+                        "{}: component '{}' has no variable '{}' (its FMU is {})",
+                        at(con.line),
+                        c.name,
+                        con.name,
+                        c.source
+                    )
+                })?;
+                let kind_ok = match con.kind.as_str() {
+                    "input" | "output" => con.kind == var.causality,
+                    "parameter" => matches!(var.causality.as_str(), "parameter" | "input"),
+                    "calculatedParameter" => var.causality == "calculatedParameter",
+                    _ => true,
+                };
+                if !kind_ok {
+                    bail!(
+                        "{}: connector '{}.{}' is declared {} but the FMU's variable is a {}",
+                        at(con.line),
+                        c.name,
+                        con.name,
+                        con.kind,
+                        var.causality
+                    );
+                }
+                if let Some(t) = &con.type_name
+                    && *t != var.type_name
+                {
+                    bail!(
+                        "{}: connector '{}.{}' is declared {t} but the FMU's variable is {}",
+                        at(con.line),
+                        c.name,
+                        con.name,
+                        var.type_name
+                    );
+                }
+            }
+            let mut instance = fmu
+                .instantiate(&c.name, false)
+                .map_err(|e| anyhow!("{}: component '{}': {e}", at(c.line), c.name))?;
+            if fmu
+                .description
+                .log_categories
+                .iter()
+                .any(|n| n == "logStatusWarning")
+            {
+                instance.set_debug_logging(true, &["logStatusWarning"])?;
+            }
+            let mut period = fmu
+                .description
+                .default_experiment
+                .step_size
+                .unwrap_or(f64::NAN);
+            for (name, value, line) in &c.parameters {
+                let var = fmu.description.variable(name).ok_or_else(|| {
+                    anyhow!(
+                        "{}: component '{}' has no parameter '{name}'",
+                        at(*line),
+                        c.name
+                    )
+                })?;
+                let vr = [var.value_reference];
+                let result = match (value, var.type_name.as_str()) {
+                    (ParamValue::Real(v), "Real") => {
+                        if name == "Ts" {
+                            period = *v;
+                        }
+                        instance.set_real(&vr, &[*v])
+                    }
+                    (ParamValue::Integer(v), "Integer" | "Enumeration") => {
+                        instance.set_integer(&vr, &[*v])
+                    }
+                    (ParamValue::Boolean(v), "Boolean") => instance.set_boolean(&vr, &[*v]),
+                    (ParamValue::String(v), "String") => instance.set_string(&vr, &[v.as_str()]),
+                    (v, t) => bail!(
+                        "{}: parameter '{}.{name}' is a {t}, but the binding gives {v:?}",
+                        at(*line),
+                        c.name
+                    ),
+                };
+                result.map_err(|e| anyhow!("{}: parameter '{}.{name}': {e}", at(*line), c.name))?;
+            }
+            units.push(Unit {
+                name: c.name.clone(),
+                fmu,
+                instance,
+                period,
+            });
+        }
+
+        // Nodes: connected outputs and inputs, by (unit, value reference).
+        let mut source_of: HashMap<(usize, u32), (usize, u32)> = HashMap::new();
+        let mut outputs: Vec<(usize, u32)> = Vec::new();
+        for con in &desc.connections {
+            let find = |element: &str, connector: &str, want: &str| -> Result<(usize, u32)> {
+                let u = unit_index(&units, element).ok_or_else(|| {
+                    anyhow!(
+                        "{}: connection names unknown component '{element}'",
+                        at(con.line)
+                    )
+                })?;
+                let var = units[u]
+                    .fmu
+                    .description
+                    .variable(connector)
+                    .ok_or_else(|| {
+                        anyhow!(
+                            "{}: component '{element}' has no connector '{connector}'",
+                            at(con.line)
+                        )
+                    })?;
+                if var.causality != want {
+                    let end = if want == "output" { "start" } else { "end" };
+                    bail!(
+                        "{}: a connection must {end} at an {want}, but '{element}.{connector}' is {}",
+                        at(con.line),
+                        with_article(&var.causality)
+                    );
+                }
+                if var.type_name != "Real" {
+                    bail!(
+                        "{}: '{element}.{connector}' is {}; only Real connections are supported",
+                        at(con.line),
+                        var.type_name
+                    );
+                }
+                Ok((u, var.value_reference))
+            };
+            let from = find(&con.start_element, &con.start_connector, "output")?;
+            let to = find(&con.end_element, &con.end_connector, "input")?;
+            if source_of.insert(to, from).is_some() {
+                bail!(
+                    "{}: input '{}.{}' is connected twice",
+                    at(con.line),
+                    con.end_element,
+                    con.end_connector
+                );
+            }
+            if !outputs.contains(&from) {
+                outputs.push(from);
+            }
+        }
+        // Every input is connected or given a value.
+        let mut unconnected = Vec::new();
+        for (u, c) in units.iter().zip(&desc.components) {
+            let ui = unit_index(&units, &u.name).unwrap();
+            for v in u
+                .fmu
+                .description
+                .variables
+                .iter()
+                .filter(|v| v.causality == "input")
+            {
+                let bound = c.parameters.iter().any(|(n, _, _)| *n == v.name);
+                if !bound && !source_of.contains_key(&(ui, v.value_reference)) {
+                    unconnected.push(format!("{}.{}", u.name, v.name));
+                }
+            }
+        }
+        if !unconnected.is_empty() {
+            bail!(
+                "{}: unconnected input(s) {}: connect them or bind a value in the component's ParameterBindings",
+                desc.file.display(),
+                unconnected.join(", ")
+            );
+        }
+        let plan = Self::plan(&units, &source_of, &outputs)?;
+        let slot_of: HashMap<(usize, u32), usize> =
+            outputs.iter().enumerate().map(|(i, o)| (*o, i)).collect();
+        let plan = plan
+            .into_iter()
+            .map(|a| match a {
+                Action::Get { unit, vrs, .. } => {
+                    let slots = vrs.iter().map(|vr| slot_of[&(unit, *vr)]).collect();
+                    Action::Get { unit, vrs, slots }
+                }
+                Action::Set { unit, vrs, .. } => {
+                    let slots = vrs
+                        .iter()
+                        .map(|vr| slot_of[&source_of[&(unit, *vr)]])
+                        .collect();
+                    Action::Set { unit, vrs, slots }
+                }
+            })
+            .collect();
+
+        let mut record = Vec::new();
+        let mut record_names = Vec::new();
+        match &options.record {
+            Some(names) => {
+                for full in names {
+                    let (c, v) = full
+                        .split_once('.')
+                        .ok_or_else(|| anyhow!("record '{full}': write component.variable"))?;
+                    let u = unit_index(&units, c)
+                        .ok_or_else(|| anyhow!("record '{full}': no component '{c}'"))?;
+                    let var = units[u].fmu.description.variable(v).ok_or_else(|| {
+                        anyhow!("record '{full}': component '{c}' has no variable '{v}'")
+                    })?;
+                    if var.type_name != "Real" {
+                        bail!("record '{full}': only Real variables are recorded");
+                    }
+                    record.push((u, var.value_reference));
+                    record_names.push(full.clone());
+                }
+            }
+            None => {
+                for (u, unit) in units.iter().enumerate() {
+                    for v in unit
+                        .fmu
+                        .description
+                        .variables
+                        .iter()
+                        .filter(|v| v.causality == "output" && v.type_name == "Real")
+                    {
+                        record.push((u, v.value_reference));
+                        record_names.push(format!("{}.{}", unit.name, v.name));
+                    }
+                }
+            }
+        }
+        let periods: Vec<f64> = units.iter().map(|u| u.period).collect();
+        let step = options
+            .step
+            .or_else(|| common_step(&periods))
+            .or(desc.step_size)
+            .ok_or_else(|| anyhow!("no communication step: give --step, none of the FMUs has a DefaultExperiment stepSize"))?;
+        if !(step.is_finite() && step > 0.0) {
+            bail!("communication step {step} must be positive");
+        }
+        let start_time = desc.start_time;
+        let stop_time = options.stop_time.or(desc.stop_time).ok_or_else(|| {
+            anyhow!(
+                "{}: no stop time: give --stop or a DefaultExperiment stopTime",
+                desc.file.display()
+            )
+        })?;
+        if stop_time <= start_time {
+            bail!("stop time {stop_time} is not after the start time {start_time}");
+        }
+        Ok(Simulation {
+            slots: vec![0.0; outputs.len()],
+            desc,
+            units,
+            plan,
+            record,
+            record_names,
+            step,
+            start_time,
+            stop_time,
+            options,
+            _unpacked: None,
+        })
+    }
+
+    /// Orders the connected variables by feedthrough; batches consecutive calls per unit.
+    fn plan(
+        units: &[Unit],
+        source_of: &HashMap<(usize, u32), (usize, u32)>,
+        outputs: &[(usize, u32)],
+    ) -> Result<Vec<Action>> {
+        #[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
+        enum Node {
+            Out(usize, u32),
+            In(usize, u32),
+        }
+        let mut edges: HashMap<Node, Vec<Node>> = HashMap::new();
+        let mut indegree: HashMap<Node, usize> = HashMap::new();
+        let mut nodes: Vec<Node> = outputs.iter().map(|&(u, v)| Node::Out(u, v)).collect();
+        let mut inputs: Vec<&(usize, u32)> = source_of.keys().collect();
+        inputs.sort();
+        nodes.extend(inputs.iter().map(|&&(u, v)| Node::In(u, v)));
+        for n in &nodes {
+            indegree.entry(*n).or_insert(0);
+        }
+        let mut add = |a: Node, b: Node, indegree: &mut HashMap<Node, usize>| {
+            edges.entry(a).or_default().push(b);
+            *indegree.entry(b).or_insert(0) += 1;
+        };
+        for (&to, &from) in source_of {
+            add(
+                Node::Out(from.0, from.1),
+                Node::In(to.0, to.1),
+                &mut indegree,
+            );
+        }
+        for &(u, out_vr) in outputs {
+            let md = &units[u].fmu.description;
+            let Some(out_index) = md
+                .variables
+                .iter()
+                .position(|v| v.value_reference == out_vr && v.causality == "output")
+            else {
+                continue;
+            };
+            let deps = md
+                .output_dependencies
+                .iter()
+                .find(|(i, _)| *i == out_index)
+                .and_then(|(_, d)| d.clone());
+            for (i, var) in md
+                .variables
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| v.causality == "input")
+            {
+                let depends = deps.as_ref().is_none_or(|d| d.contains(&i));
+                if depends && source_of.contains_key(&(u, var.value_reference)) {
+                    add(
+                        Node::In(u, var.value_reference),
+                        Node::Out(u, out_vr),
+                        &mut indegree,
+                    );
+                }
+            }
+        }
+        let mut ready: VecDeque<Node> =
+            nodes.iter().filter(|n| indegree[n] == 0).copied().collect();
+        let mut order = Vec::new();
+        while let Some(n) = ready.pop_front() {
+            order.push(n);
+            for m in edges.get(&n).into_iter().flatten() {
+                let d = indegree.get_mut(m).unwrap();
+                *d -= 1;
+                if *d == 0 {
+                    ready.push_back(*m);
+                }
+            }
+        }
+        if order.len() < nodes.len() {
+            let done: HashSet<Node> = order.iter().copied().collect();
+            let name = |n: &Node| match *n {
+                Node::Out(u, vr) | Node::In(u, vr) => {
+                    let v = units[u]
+                        .fmu
+                        .description
+                        .variables
+                        .iter()
+                        .find(|v| v.value_reference == vr)
+                        .map(|v| v.name.as_str())
+                        .unwrap_or("?");
+                    format!("{}.{v}", units[u].name)
+                }
+            };
+            let stuck: Vec<String> = nodes
+                .iter()
+                .filter(|n| !done.contains(n))
+                .map(name)
+                .collect();
+            bail!(
+                "algebraic loop: these variables depend on each other without delay: {}",
+                stuck.join(", ")
+            );
+        }
+        let mut plan: Vec<Action> = Vec::new();
+        for n in order {
+            match (n, plan.last_mut()) {
+                (Node::Out(u, vr), Some(Action::Get { unit, vrs, .. })) if *unit == u => {
+                    vrs.push(vr)
+                }
+                (Node::In(u, vr), Some(Action::Set { unit, vrs, .. })) if *unit == u => {
+                    vrs.push(vr)
+                }
+                (Node::Out(u, vr), _) => plan.push(Action::Get {
+                    unit: u,
+                    vrs: vec![vr],
+                    slots: vec![],
+                }),
+                (Node::In(u, vr), _) => plan.push(Action::Set {
+                    unit: u,
+                    vrs: vec![vr],
+                    slots: vec![],
+                }),
+            }
+        }
+        Ok(plan)
+    }
+
+    /// The evaluation order as text, for users and tests: `get robot[x, y]`, `set nav[x]`, ...
+    pub fn plan_text(&self) -> Vec<String> {
+        let names = |u: usize, vrs: &[u32]| {
+            let md = &self.units[u].fmu.description;
+            vrs.iter()
+                .map(|vr| {
+                    md.variables
+                        .iter()
+                        .find(|v| v.value_reference == *vr)
+                        .map(|v| v.name.clone())
+                        .unwrap_or_default()
+                })
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        self.plan
+            .iter()
+            .map(|a| match a {
+                Action::Get { unit, vrs, .. } => {
+                    format!("get {}[{}]", self.units[*unit].name, names(*unit, vrs))
+                }
+                Action::Set { unit, vrs, .. } => {
+                    format!("set {}[{}]", self.units[*unit].name, names(*unit, vrs))
+                }
+            })
+            .collect()
+    }
+
+    fn evaluate(&mut self) -> Result<()> {
+        for action in &self.plan {
+            match action {
+                Action::Get { unit, vrs, slots } => {
+                    let u = &mut self.units[*unit];
+                    let values = u
+                        .instance
+                        .get_real(vrs)
+                        .with_context(|| format!("component '{}'", u.name))?;
+                    for (s, v) in slots.iter().zip(values) {
+                        self.slots[*s] = v;
+                    }
+                }
+                Action::Set { unit, vrs, slots } => {
+                    let values: Vec<f64> = slots.iter().map(|s| self.slots[*s]).collect();
+                    let u = &mut self.units[*unit];
+                    u.instance
+                        .set_real(vrs, &values)
+                        .with_context(|| format!("component '{}'", u.name))?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn sample(&mut self, t: f64) -> Result<Vec<f64>> {
+        let mut row = Vec::with_capacity(self.record.len() + 1);
+        row.push(t);
+        let mut k = 0;
+        while k < self.record.len() {
+            let unit = self.record[k].0;
+            let mut j = k;
+            while j < self.record.len() && self.record[j].0 == unit {
+                j += 1;
+            }
+            let vrs: Vec<u32> = self.record[k..j].iter().map(|r| r.1).collect();
+            let u = &mut self.units[unit];
+            row.extend(
+                u.instance
+                    .get_real(&vrs)
+                    .with_context(|| format!("component '{}'", u.name))?,
+            );
+            k = j;
+        }
+        Ok(row)
+    }
+
+    /// Prints what the FMUs logged at warning level or worse, with their names.
+    fn drain_log(&mut self) {
+        for u in &self.units {
+            for m in u.instance.take_messages() {
+                if m.status >= fmi2Warning {
+                    let status = Status::from_c(m.status).unwrap_or(Status::Fatal);
+                    eprintln!("{}: {status:?}: {}", u.name, m.message);
+                }
+            }
+        }
+    }
+
+    /// Runs from the start to the stop time and returns what was recorded.
+    pub fn run(&mut self) -> Result<Recording> {
+        let (t0, h) = (self.start_time, self.step);
+        let n = ((self.stop_time - t0) / h).round() as u64;
+        for u in &mut self.units {
+            u.instance
+                .setup_experiment(t0, Some(t0 + n as f64 * h))
+                .with_context(|| format!("component '{}'", u.name))?;
+            u.instance
+                .enter_initialization_mode()
+                .with_context(|| format!("component '{}'", u.name))?;
+        }
+        self.evaluate()?;
+        for u in &mut self.units {
+            u.instance
+                .exit_initialization_mode()
+                .with_context(|| format!("component '{}'", u.name))?;
+        }
+        let bar = if self.options.progress && n > 10_000 {
+            let bar = indicatif::ProgressBar::new(n);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {pos}/{len} steps, {elapsed} ({eta} left)",
+                )
+                .unwrap(),
+            );
+            Some(bar)
+        } else {
+            None
+        };
+        let every = self.options.record_every.max(1) as u64;
+        let mut rows = Vec::with_capacity((n / every + 2) as usize);
+        for k in 0..=n {
+            let t = t0 + k as f64 * h;
+            self.evaluate()?;
+            if k % every == 0 || k == n {
+                rows.push(self.sample(t)?);
+            }
+            if k == n {
+                break;
+            }
+            for u in &mut self.units {
+                u.instance
+                    .do_step(t, h)
+                    .with_context(|| format!("component '{}' at t = {t}", u.name))?;
+            }
+            if k % 1000 == 0 {
+                self.drain_log();
+                if let Some(bar) = &bar {
+                    bar.set_position(k);
+                }
+            }
+        }
+        if let Some(bar) = bar {
+            bar.finish_and_clear();
+        }
+        for u in &mut self.units {
+            u.instance
+                .terminate()
+                .with_context(|| format!("component '{}'", u.name))?;
+        }
+        self.drain_log();
+        let mut header = vec!["time".to_string()];
+        header.extend(self.record_names.iter().cloned());
+        Ok(Recording { header, rows })
+    }
+}
+
+fn with_article(word: &str) -> String {
+    let article = if word.starts_with(['a', 'e', 'i', 'o', 'u']) {
+        "an"
+    } else {
+        "a"
+    };
+    format!("{article} {word}")
+}

@@ -1,0 +1,275 @@
+//! `PostureNavigator.fmu`: the posture navigation controller, eqs. (6) and (25)-(35), with
+//! the errata of the paper notes, sampled at Ts.
+
+use serde::{Deserialize, Serialize};
+
+use crate::fmi2::model::{
+    DefaultExperiment, Log, Model, ModelInfo, Start, StepError, Variability::*, Variable,
+};
+use crate::models::navigator::{NavOutputs, NavigatorParams, Posture, check_gains, navigate};
+use crate::models::sampling::Sampler;
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct PostureNavigator {
+    pub params: NavigatorParams,
+    pub ts: f64,
+    pub robot: Posture,
+    pub reference: Posture,
+    pub out: NavOutputs,
+    /// The outputs of the last sample, held until the next.
+    pub held: NavOutputs,
+    /// The model's own time: the communication point it is at.
+    pub time: f64,
+    /// Present from leaving Initialization Mode on.
+    pub sampler: Option<Sampler>,
+}
+
+// Value references: inputs 1..6, outputs 10..16, parameters 100...
+const INPUTS: &[u32] = &[1, 2, 3, 4, 5, 6];
+const TS: u32 = 105;
+const OUTPUT_DEPS: &[u32] = &[100, 101, 102, 103, 104, 106, 107, 108];
+
+const DOCUMENTATION: &str = r#"
+<h2>Model</h2>
+<p>Polar errors of the navigated point (x_n, y_n) = (x + a cos phi, y + a sin phi),
+a = nav_offset, to the reference posture: rho (27), alpha (28), beta (29). The control law
+is v_ref = k_rho rho (31) and omega_ref = k_alpha alpha + k_beta beta (32), limited to
+|v_ref| &lt;= v_max and |omega_ref| &lt;= omega_max (Table 3), and the wheel references
+are omega_R = (v_ref + b omega_ref)/r, omega_L = (v_ref - b omega_ref)/r (6). Gains that
+violate (35), k_rho &gt; 0, k_beta &lt; 0, k_alpha - k_rho &gt; 0, are refused when
+initialization is left.</p>
+<h2>Departures from the paper's letter</h2>
+<ul>
+<li>Eq. (28) is implemented as alpha = atan2(y_ref - y_n, x_ref - x_n) - phi, wrapped to
+(-pi, pi]; the printed one-argument arctangent with + pi drives the robot away once
+x_ref &gt; x. beta = phi_ref - phi - alpha is wrapped the same way.</li>
+<li>The navigated point defaults to the axle midpoint (nav_offset = -d = -0.005 m), not to
+P (the centre of gravity the robot FMU reports): (30) is the kinematics of the axle
+midpoint, and steering P makes alpha and beta chatter at +-pi near the goal. Set
+nav_offset = 0 to steer P as the paper's letter says.</li>
+</ul>
+<h2>Sampling</h2>
+<p>The navigator samples at t = start + k Ts and holds its outputs in between. At a sample
+instant the outputs follow the current inputs at once (direct feedthrough). With a
+communication step that divides Ts the FMU is the sampled-data controller exactly;
+otherwise it samples at the first communication point at or after each sample instant
+and logs a warning once (category logStatusWarning).</p>
+"#;
+
+impl PostureNavigator {
+    fn evaluate(&self) -> NavOutputs {
+        navigate(&self.params, &self.robot, &self.reference)
+    }
+
+    fn due(&self) -> bool {
+        self.sampler.is_none_or(|s| s.is_due(self.time))
+    }
+}
+
+impl Model for PostureNavigator {
+    fn info() -> ModelInfo {
+        ModelInfo {
+            model_identifier: "PostureNavigator",
+            model_name: "PostureNavigator",
+            description: "Posture navigation controller of a differential-drive robot, \
+                          eqs. (25)-(35), with wheel references by eq. (6)",
+            version: "0.1.0",
+            generation_date: "2026-12-13T00:00:00Z",
+            default_experiment: DefaultExperiment {
+                start_time: 0.0,
+                stop_time: 10.0,
+                step_size: 0.01,
+                tolerance: 1e-6,
+            },
+            needs_resources: false,
+            documentation: DOCUMENTATION,
+        }
+    }
+
+    fn variables() -> Vec<Variable<Self>> {
+        type M = PostureNavigator;
+        let output = |name, vr, field: fn(&mut M) -> &mut f64, unit, description| {
+            Variable::real(name, vr, field)
+                .output()
+                .variability(Discrete)
+                .unit(unit)
+                .feedthrough(INPUTS)
+                .initial_deps(OUTPUT_DEPS)
+                .describe(description)
+        };
+        let gain = |name, vr, field: fn(&mut M) -> &mut f64, start, description| {
+            Variable::real(name, vr, field)
+                .parameter(Fixed, Start::Real(start))
+                .unit("1/s")
+                .describe(description)
+        };
+        vec![
+            Variable::real("x", 1, |m: &mut M| &mut m.robot.x)
+                .input(Start::Real(0.0))
+                .unit("m")
+                .describe("Robot position x of its reference point P, eq. (1)"),
+            Variable::real("y", 2, |m: &mut M| &mut m.robot.y)
+                .input(Start::Real(0.0))
+                .unit("m")
+                .describe("Robot position y of its reference point P, eq. (1)"),
+            Variable::real("phi", 3, |m: &mut M| &mut m.robot.phi)
+                .input(Start::Real(0.0))
+                .unit("rad")
+                .describe("Robot heading, eq. (1) (need not be wrapped)"),
+            Variable::real("x_ref", 4, |m: &mut M| &mut m.reference.x)
+                .input(Start::Real(0.0))
+                .unit("m")
+                .describe("Reference position x, eq. (27)"),
+            Variable::real("y_ref", 5, |m: &mut M| &mut m.reference.y)
+                .input(Start::Real(0.0))
+                .unit("m")
+                .describe("Reference position y, eq. (27)"),
+            Variable::real("phi_ref", 6, |m: &mut M| &mut m.reference.phi)
+                .input(Start::Real(0.0))
+                .unit("rad")
+                .describe("Reference heading, eq. (29)"),
+            output(
+                "v_ref",
+                10,
+                |m: &mut M| &mut m.out.v_ref,
+                "m/s",
+                "Reference linear velocity k_rho rho, eq. (31), limited to v_max",
+            ),
+            output(
+                "omega_ref",
+                11,
+                |m: &mut M| &mut m.out.omega_ref,
+                "rad/s",
+                "Reference angular velocity, eq. (32), limited to omega_max",
+            ),
+            output(
+                "omega_Rref",
+                12,
+                |m: &mut M| &mut m.out.omega_r_ref,
+                "rad/s",
+                "Right wheel reference (v_ref + b omega_ref)/r, eq. (6)",
+            ),
+            output(
+                "omega_Lref",
+                13,
+                |m: &mut M| &mut m.out.omega_l_ref,
+                "rad/s",
+                "Left wheel reference (v_ref - b omega_ref)/r, eq. (6)",
+            ),
+            output(
+                "rho",
+                14,
+                |m: &mut M| &mut m.out.rho,
+                "m",
+                "Distance of the navigated point to the reference, eq. (27)",
+            ),
+            output(
+                "alpha",
+                15,
+                |m: &mut M| &mut m.out.alpha,
+                "rad",
+                "Heading error, eq. (28) with atan2, in (-pi, pi]",
+            ),
+            output(
+                "beta",
+                16,
+                |m: &mut M| &mut m.out.beta,
+                "rad",
+                "Final-heading error, eq. (29), in (-pi, pi]",
+            ),
+            gain(
+                "k_rho",
+                100,
+                |m: &mut M| &mut m.params.k_rho,
+                2.0,
+                "Gain of rho in (31), eq. (37); (35): k_rho > 0",
+            ),
+            gain(
+                "k_alpha",
+                101,
+                |m: &mut M| &mut m.params.k_alpha,
+                5.0,
+                "Gain of alpha in (32), eq. (37); (35): k_alpha > k_rho",
+            ),
+            gain(
+                "k_beta",
+                102,
+                |m: &mut M| &mut m.params.k_beta,
+                -1.0,
+                "Gain of beta in (32), eq. (37); (35): k_beta < 0",
+            ),
+            Variable::real("v_max", 103, |m: &mut M| &mut m.params.v_max)
+                .parameter(Fixed, Start::Real(1.0))
+                .unit("m/s")
+                .min(0.0)
+                .describe("Limit of |v_ref| (Table 3)"),
+            Variable::real("omega_max", 104, |m: &mut M| &mut m.params.omega_max)
+                .parameter(Fixed, Start::Real(3.0))
+                .unit("rad/s")
+                .min(0.0)
+                .describe("Limit of |omega_ref| (Table 3)"),
+            Variable::real("Ts", TS, |m: &mut M| &mut m.ts)
+                .parameter(Fixed, Start::Real(0.01))
+                .unit("s")
+                .min(1e-9)
+                .describe("Sample period dt_nav (Section 5)"),
+            Variable::real("r", 106, |m: &mut M| &mut m.params.r)
+                .parameter(Fixed, Start::Real(0.025))
+                .unit("m")
+                .min(1e-6)
+                .describe("Wheel radius for eq. (6) (Table 1)"),
+            Variable::real("b", 107, |m: &mut M| &mut m.params.b)
+                .parameter(Fixed, Start::Real(0.035))
+                .unit("m")
+                .min(1e-6)
+                .describe("Half the distance between the wheels for eq. (6) (Table 1)"),
+            Variable::real("nav_offset", 108, |m: &mut M| &mut m.params.nav_offset)
+                .parameter(Fixed, Start::Real(-0.005))
+                .unit("m")
+                .describe(
+                    "Navigated point ahead of P along the heading; -d: the axle midpoint, \
+                     where (30) holds",
+                ),
+        ]
+    }
+
+    fn check_parameters(&self) -> Result<(), String> {
+        check_gains(self.params.k_rho, self.params.k_alpha, self.params.k_beta)?;
+        if !(self.ts.is_finite() && self.ts > 0.0) {
+            return Err(format!("Ts = {} s must be positive", self.ts));
+        }
+        Ok(())
+    }
+
+    fn exit_initialization(&mut self, start: f64, log: &mut dyn Log) -> Result<(), String> {
+        self.time = start;
+        self.sampler = Some(Sampler::new(self.ts, start));
+        log.event(&format!(
+            "navigating the point {} m ahead of P at Ts = {} s",
+            self.params.nav_offset, self.ts
+        ));
+        Ok(())
+    }
+
+    fn calculate(&mut self) {
+        self.out = if self.due() {
+            self.evaluate()
+        } else {
+            self.held
+        };
+    }
+
+    fn do_step(&mut self, t: f64, h: f64, log: &mut dyn Log) -> Result<(), StepError> {
+        let mut sampler = self
+            .sampler
+            .ok_or_else(|| StepError::Error("the navigator is not initialized".into()))?;
+        sampler.check_step(h, log);
+        if sampler.is_due(t) {
+            sampler.take(t, log);
+            self.held = self.evaluate();
+        }
+        self.sampler = Some(sampler);
+        self.time = t + h;
+        Ok(())
+    }
+}

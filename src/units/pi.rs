@@ -1,0 +1,418 @@
+//! `PiWheelController.fmu`: the discrete PI wheel-speed controller, eqs. (18), (21)-(22),
+//! with its gains designed inside the FMU from the drive parameters (Table 2).
+
+use serde::{Deserialize, Serialize};
+
+use crate::fmi2::model::{
+    DefaultExperiment, Log, Model, ModelInfo, Start, StepError, Variability::*, Variable,
+};
+use crate::models::drive::{DriveParams, TransferFunction, wheel_transfer_function};
+use crate::models::pi::{
+    DiscreteGains, Discretization, PiController, PiGains, discretize, pole_placement,
+};
+use crate::models::sampling::Sampler;
+
+/// The parameters a user sets.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PiParams {
+    pub ts: f64,
+    pub use_pole_placement: bool,
+    pub r0_user: f64,
+    pub r_1_user: f64,
+    pub pole_re: f64,
+    pub pole_im: f64,
+    pub discretization: i32,
+    pub drive: DriveParams,
+    pub j_e: f64,
+}
+
+/// What the FMU derives from them, shown as calculated parameters.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PiDerived {
+    /// Eq. (20) of the drive with J_e.
+    pub z: f64,
+    pub t1: f64,
+    pub t2: f64,
+    /// Gains in use, eq. (21).
+    pub r0: f64,
+    pub r_1: f64,
+    /// Their discretization, eq. (22).
+    pub q0: f64,
+    pub q1: f64,
+}
+
+impl PiDerived {
+    fn new(tf: &TransferFunction, gains: &PiGains, q: &DiscreteGains) -> Self {
+        PiDerived {
+            z: tf.z,
+            t1: tf.t1,
+            t2: tf.t2,
+            r0: gains.r0,
+            r_1: gains.r_1,
+            q0: q.q0,
+            q1: q.q1,
+        }
+    }
+
+    fn q(&self) -> DiscreteGains {
+        DiscreteGains {
+            q0: self.q0,
+            q1: self.q1,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct PiWheelController {
+    pub params: PiParams,
+    pub omega_ref: f64,
+    pub omega: f64,
+    pub u: f64,
+    pub derived: PiDerived,
+    /// The difference equation with its memory u(k-1), e(k-1).
+    pub pi: PiController,
+    /// The output of the last sample, held until the next.
+    pub held: f64,
+    /// The model's own time: the communication point it is at.
+    pub time: f64,
+    /// Present from leaving Initialization Mode on.
+    pub sampler: Option<Sampler>,
+}
+
+// Value references: inputs 1.., output 10, parameters 100.., drive 120.., calculated 150...
+const OMEGA_REF: u32 = 1;
+const OMEGA: u32 = 2;
+const TS: u32 = 100;
+const USE_PP: u32 = 101;
+const R0_USER: u32 = 102;
+const R_1_USER: u32 = 103;
+const POLE_RE: u32 = 104;
+const POLE_IM: u32 = 105;
+const DISCRETIZATION: u32 = 106;
+const J_E: u32 = 107;
+const DRIVE: u32 = 120;
+// N, K_tau, R_a, L_a, B_e (drive_parameters' order), then U_min, U_max.
+const DESIGN_DEPS: &[u32] = &[J_E, DRIVE, DRIVE + 1, DRIVE + 2, DRIVE + 3, DRIVE + 4];
+const GAIN_DEPS: &[u32] = &[
+    USE_PP,
+    R0_USER,
+    R_1_USER,
+    POLE_RE,
+    POLE_IM,
+    J_E,
+    DRIVE,
+    DRIVE + 1,
+    DRIVE + 2,
+    DRIVE + 3,
+    DRIVE + 4,
+];
+const Q_DEPS: &[u32] = &[
+    TS,
+    DISCRETIZATION,
+    USE_PP,
+    R0_USER,
+    R_1_USER,
+    POLE_RE,
+    POLE_IM,
+    J_E,
+    DRIVE,
+    DRIVE + 1,
+    DRIVE + 2,
+    DRIVE + 3,
+    DRIVE + 4,
+];
+const U_DEPS: &[u32] = &[
+    TS,
+    DISCRETIZATION,
+    USE_PP,
+    R0_USER,
+    R_1_USER,
+    POLE_RE,
+    POLE_IM,
+    J_E,
+    DRIVE,
+    DRIVE + 1,
+    DRIVE + 2,
+    DRIVE + 3,
+    DRIVE + 4,
+    DRIVE + 6,
+    DRIVE + 7,
+];
+
+const DOCUMENTATION: &str = r#"
+<h2>Model</h2>
+<p>e(k) = omega_ref(k) - omega(k) (18) and u(k) = u(k-1) + q0 e(k) + q1 e(k-1) (22),
+saturated to [U_min, U_max]. The saturated output is what u(k-1) stores: that is the
+anti-windup.</p>
+<h2>Design</h2>
+<p>When use_pole_placement is true the gains of the continuous PI (21) are placed on the
+first-order approximation Z/(T2 s + 1) of the wheel, eq. (20), computed from the drive
+parameters and J_e by eq. (19): T2 s<sup>2</sup> + (1 + Z r0) s + Z r_-1 =
+T2 (s - p1)(s - p2), p = pole_re +- j pole_im, so r0 = (-2 pole_re T2 - 1)/Z and
+r_-1 = (pole_re<sup>2</sup> + pole_im<sup>2</sup>) T2/Z. The calculated parameters r0,
+r_1, q0, q1, Z, T1, T2 show the values in use. At the defaults r_-1 = 2.955 (Table 2:
+2.9529) and r0 = 0.1499; Table 2's r0 = 0.1598 does not follow from the design and is
+almost certainly a typo for 0.1498. Set use_pole_placement to false to use r0_user and
+r_1_user instead.</p>
+<p>Discretization 1 (default) is the backward rectangle, q0 = r0 + r_-1 Ts, q1 = -r0;
+2 is Tustin, q0 = r0 + r_-1 Ts/2, q1 = -r0 + r_-1 Ts/2.</p>
+<p>The poles -15 +- 15j have zeta = 0.707, but the PI's zero at -r_-1/r0 = -19.7 raises
+the step overshoot of the loop from the 4.3 % of the poles alone to about 12 %.</p>
+<h2>Sampling</h2>
+<p>The controller samples at t = start + k Ts and holds u in between. At a sample instant
+u follows the current inputs at once (a Get after a Set sees them: direct feedthrough);
+its memory is committed when fmi2DoStep leaves the instant. With a communication step
+that divides Ts the FMU is the sampled-data loop exactly. Otherwise it samples at the
+first communication point at or after each sample instant and logs a warning once
+(category logStatusWarning).</p>
+"#;
+
+impl super::HasDrive for PiWheelController {
+    fn drive(&mut self) -> &mut DriveParams {
+        &mut self.params.drive
+    }
+}
+
+impl PiWheelController {
+    /// The design from the current parameters.
+    fn design(&self) -> PiDerived {
+        let p = &self.params;
+        let tf = wheel_transfer_function(&p.drive, p.j_e);
+        let gains = if p.use_pole_placement {
+            pole_placement(&tf, p.pole_re, p.pole_im)
+        } else {
+            PiGains {
+                r0: p.r0_user,
+                r_1: p.r_1_user,
+            }
+        };
+        let method = Discretization::from_code(p.discretization).unwrap_or_default();
+        PiDerived::new(&tf, &gains, &discretize(&gains, p.ts, method))
+    }
+
+    /// The controller with the gains in use and the current (tunable) limits.
+    fn controller(&self) -> PiController {
+        let mut pi = self.pi;
+        pi.gains = self.design().q();
+        pi.u_min = self.params.drive.u_min;
+        pi.u_max = self.params.drive.u_max;
+        pi
+    }
+
+    /// Whether the controller samples at its current time (always before initialization
+    /// is left: the first sample is at the start time).
+    fn due(&self) -> bool {
+        self.sampler.is_none_or(|s| s.is_due(self.time))
+    }
+}
+
+impl Model for PiWheelController {
+    fn info() -> ModelInfo {
+        ModelInfo {
+            model_identifier: "PiWheelController",
+            model_name: "PiWheelController",
+            description: "Discrete PI wheel-speed controller with pole-placement design and \
+                          anti-windup, eqs. (21)-(22)",
+            version: "0.1.0",
+            generation_date: "2026-12-13T00:00:00Z",
+            default_experiment: DefaultExperiment {
+                start_time: 0.0,
+                stop_time: 1.0,
+                step_size: 0.002,
+                tolerance: 1e-6,
+            },
+            needs_resources: false,
+            documentation: DOCUMENTATION,
+        }
+    }
+
+    fn variables() -> Vec<Variable<Self>> {
+        type M = PiWheelController;
+        let mut v = vec![
+            Variable::real("omega_ref", OMEGA_REF, |m: &mut M| &mut m.omega_ref)
+                .input(Start::Real(0.0))
+                .unit("rad/s")
+                .describe("Reference wheel angular velocity, eq. (18)"),
+            Variable::real("omega", OMEGA, |m: &mut M| &mut m.omega)
+                .input(Start::Real(0.0))
+                .unit("rad/s")
+                .describe("Measured wheel angular velocity, eq. (18)"),
+            Variable::real("u", 10, |m: &mut M| &mut m.u)
+                .output()
+                .variability(Discrete)
+                .unit("V")
+                .feedthrough(&[OMEGA_REF, OMEGA])
+                .initial_deps(U_DEPS)
+                .describe("Motor voltage command, eq. (22), saturated; held between samples"),
+            Variable::real("Ts", TS, |m: &mut M| &mut m.params.ts)
+                .parameter(Fixed, Start::Real(0.002))
+                .unit("s")
+                .min(1e-9)
+                .describe("Sample period dt_PI (Table 2)"),
+            Variable::boolean("use_pole_placement", USE_PP, |m: &mut M| {
+                &mut m.params.use_pole_placement
+            })
+            .parameter(Fixed, Start::Boolean(true))
+            .describe("Design r0, r_-1 from the poles (Table 2); false: use r0_user, r_1_user"),
+            Variable::real("r0_user", R0_USER, |m: &mut M| &mut m.params.r0_user)
+                .parameter(Fixed, Start::Real(0.1499))
+                .unit("V.s/rad")
+                .describe("Proportional gain r0 of (21) when use_pole_placement is false"),
+            Variable::real("r_1_user", R_1_USER, |m: &mut M| &mut m.params.r_1_user)
+                .parameter(Fixed, Start::Real(2.9529))
+                .unit("V/rad")
+                .describe("Integral gain r_-1 of (21) when use_pole_placement is false"),
+            Variable::real("pole_re", POLE_RE, |m: &mut M| &mut m.params.pole_re)
+                .parameter(Fixed, Start::Real(-15.0))
+                .unit("1/s")
+                .describe("Real part of the closed-loop poles p1, p2 (Table 2); negative"),
+            Variable::real("pole_im", POLE_IM, |m: &mut M| &mut m.params.pole_im)
+                .parameter(Fixed, Start::Real(15.0))
+                .unit("1/s")
+                .describe("Imaginary part of the closed-loop poles p1, p2 (Table 2)"),
+            Variable::integer("discretization", DISCRETIZATION, |m: &mut M| {
+                &mut m.params.discretization
+            })
+            .parameter(Fixed, Start::Integer(1))
+            .min(1.0)
+            .max(2.0)
+            .describe("Discretization of (21) into (22): 1 backward rectangle, 2 Tustin"),
+            Variable::real("J_e", J_E, |m: &mut M| &mut m.params.j_e)
+                .parameter(Fixed, Start::Real(1.5625e-4))
+                .unit("kg.m2")
+                .min(1e-12)
+                .describe("Equivalent load inertia at the wheel, (M/2) r^2, for eq. (19)"),
+            Variable::real("r0", 150, |m: &mut M| &mut m.derived.r0)
+                .calculated_parameter(Fixed)
+                .unit("V.s/rad")
+                .initial_deps(GAIN_DEPS)
+                .describe("Proportional gain r0 in use, eq. (21) (Table 2: 0.1598, a typo)"),
+            Variable::real("r_1", 151, |m: &mut M| &mut m.derived.r_1)
+                .calculated_parameter(Fixed)
+                .unit("V/rad")
+                .initial_deps(GAIN_DEPS)
+                .describe("Integral gain r_-1 in use, eq. (21) (Table 2: 2.9529)"),
+            Variable::real("q0", 152, |m: &mut M| &mut m.derived.q0)
+                .calculated_parameter(Fixed)
+                .unit("V.s/rad")
+                .initial_deps(Q_DEPS)
+                .describe("Discrete gain q0 of eq. (22)"),
+            Variable::real("q1", 153, |m: &mut M| &mut m.derived.q1)
+                .calculated_parameter(Fixed)
+                .unit("V.s/rad")
+                .initial_deps(Q_DEPS)
+                .describe("Discrete gain q1 of eq. (22)"),
+            Variable::real("Z", 154, |m: &mut M| &mut m.derived.z)
+                .calculated_parameter(Fixed)
+                .unit("rad/(s.V)")
+                .initial_deps(DESIGN_DEPS)
+                .describe("Gain Z of the wheel, eqs. (19)-(20) (eq. 36: 21.23)"),
+            Variable::real("T1", 155, |m: &mut M| &mut m.derived.t1)
+                .calculated_parameter(Fixed)
+                .unit("s")
+                .initial_deps(DESIGN_DEPS)
+                .describe("Electrical time constant T1, eqs. (19)-(20) (eq. 36: 2.3216e-5)"),
+            Variable::real("T2", 156, |m: &mut M| &mut m.derived.t2)
+                .calculated_parameter(Fixed)
+                .unit("s")
+                .initial_deps(DESIGN_DEPS)
+                .describe("Mechanical time constant T2, eqs. (19)-(20) (eq. 36: 0.1394)"),
+        ];
+        v.extend(super::drive_parameters::<M>(DRIVE));
+        for var in &mut v {
+            match var.name {
+                "U_min" => var.description = "Lower limit of the output u (Table 3)",
+                "U_max" => var.description = "Upper limit of the output u (Table 3)",
+                "J_r" | "I_max" => var.description = "Not used by the controller",
+                _ => {}
+            }
+        }
+        v
+    }
+
+    fn check_parameters(&self) -> Result<(), String> {
+        super::check_drive(&self.params.drive)?;
+        let p = &self.params;
+        if !(p.ts.is_finite() && p.ts > 0.0) {
+            return Err(format!("Ts = {} s must be positive", p.ts));
+        }
+        if Discretization::from_code(p.discretization).is_none() {
+            return Err(format!(
+                "discretization = {} must be 1 (backward rectangle) or 2 (Tustin)",
+                p.discretization
+            ));
+        }
+        let d = self.design();
+        if p.use_pole_placement {
+            let stable = p.pole_re < 0.0;
+            if !stable {
+                return Err(format!(
+                    "pole_re = {} must be negative: the closed loop would be unstable",
+                    p.pole_re
+                ));
+            }
+            if !(d.z > 0.0 && d.t2 > 0.0 && d.t2.is_finite()) {
+                return Err(format!(
+                    "the drive parameters give no real first-order approximation \
+                     (Z = {}, T2 = {}); set use_pole_placement = false and r0_user, r_1_user",
+                    d.z, d.t2
+                ));
+            }
+        }
+        if !(d.q0.is_finite() && d.q1.is_finite()) {
+            return Err(format!(
+                "the gains are not finite (r0 = {}, r_-1 = {})",
+                d.r0, d.r_1
+            ));
+        }
+        Ok(())
+    }
+
+    fn exit_initialization(&mut self, start: f64, log: &mut dyn Log) -> Result<(), String> {
+        let d = self.design();
+        let drive = &self.params.drive;
+        self.pi = PiController::new(d.q(), drive.u_min, drive.u_max);
+        self.time = start;
+        self.sampler = Some(Sampler::new(self.params.ts, start));
+        log.event(&format!(
+            "PI gains r0 = {:.5} V.s/rad, r_-1 = {:.5} V/rad ({}; Table 2: 0.1598 (a typo for \
+             0.1498), 2.9529); q0 = {:.6}, q1 = {:.6} at Ts = {} s",
+            d.r0,
+            d.r_1,
+            if self.params.use_pole_placement {
+                "pole placement"
+            } else {
+                "user values"
+            },
+            d.q0,
+            d.q1,
+            self.params.ts
+        ));
+        Ok(())
+    }
+
+    fn calculate(&mut self) {
+        self.derived = self.design();
+        self.u = if self.due() {
+            self.controller().output(self.omega_ref - self.omega)
+        } else {
+            self.held
+        };
+    }
+
+    fn do_step(&mut self, t: f64, h: f64, log: &mut dyn Log) -> Result<(), StepError> {
+        let mut sampler = self
+            .sampler
+            .ok_or_else(|| StepError::Error("the controller is not initialized".into()))?;
+        sampler.check_step(h, log);
+        if sampler.is_due(t) {
+            sampler.take(t, log);
+            let mut pi = self.controller();
+            self.held = pi.update(self.omega_ref - self.omega);
+            self.pi = pi;
+        }
+        self.sampler = Some(sampler);
+        self.time = t + h;
+        Ok(())
+    }
+}

@@ -1,0 +1,184 @@
+//! `LineReference.fmu`: the reference posture of the experiment (Section 5), a point moving
+//! along a line (or a circle) for a while and then standing still.
+
+use serde::{Deserialize, Serialize};
+
+use crate::fmi2::model::{
+    DefaultExperiment, Log, Model, ModelInfo, Start, StepError, Variability::*, Variable,
+};
+use crate::models::navigator::Posture;
+use crate::models::reference::{ReferenceParams, Shape};
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct LineReference {
+    pub shape: i32,
+    pub x_start: f64,
+    pub y_start: f64,
+    pub heading: f64,
+    pub speed: f64,
+    pub duration: f64,
+    pub radius: f64,
+    pub angular_speed: f64,
+    pub out: Posture,
+    pub x_centre: f64,
+    pub y_centre: f64,
+    /// Time since the start of the experiment (0 until initialization is left).
+    pub elapsed: f64,
+    /// The start time, from leaving Initialization Mode on.
+    pub start: Option<f64>,
+}
+
+const SHAPE: u32 = 100;
+const X_START: u32 = 101;
+const Y_START: u32 = 102;
+const HEADING: u32 = 103;
+const RADIUS: u32 = 106;
+const ANGULAR_SPEED: u32 = 107;
+const CENTRE_DEPS: &[u32] = &[X_START, Y_START, HEADING, RADIUS, ANGULAR_SPEED];
+
+const DOCUMENTATION: &str = r#"
+<h2>Model</h2>
+<p>The reference posture [x_ref y_ref phi_ref] of the experiment: from (x_start, y_start)
+with heading <i>heading</i>, it moves for <i>duration</i> seconds after the start time
+and then stands still, keeping its heading. shape = 1 (default) is the line of Section 5:
+0.5 m/s at pi/4 from the origin for 3 s, i.e. 1.5 m to (1.0607, 1.0607). shape = 2 is a
+circle through the start point, tangent to the heading, of the given radius, turning at
+angular_speed (positive: to the left); its centre is reported as x_centre, y_centre and
+its heading phi_ref is not wrapped.</p>
+<p>The outputs are functions of time, not sampled: any communication step gives the
+exact values at the communication points.</p>
+"#;
+
+impl LineReference {
+    fn params(&self) -> ReferenceParams {
+        ReferenceParams {
+            shape: Shape::from_code(self.shape).unwrap_or(Shape::Line),
+            x_start: self.x_start,
+            y_start: self.y_start,
+            heading: self.heading,
+            speed: self.speed,
+            duration: self.duration,
+            radius: self.radius,
+            angular_speed: self.angular_speed,
+        }
+    }
+}
+
+impl Model for LineReference {
+    fn info() -> ModelInfo {
+        ModelInfo {
+            model_identifier: "LineReference",
+            model_name: "LineReference",
+            description: "Reference posture moving along a line (or a circle) and then \
+                          stopping, Section 5",
+            version: "0.1.0",
+            generation_date: "2026-12-13T00:00:00Z",
+            default_experiment: DefaultExperiment {
+                start_time: 0.0,
+                stop_time: 10.0,
+                step_size: 0.01,
+                tolerance: 1e-6,
+            },
+            needs_resources: false,
+            documentation: DOCUMENTATION,
+        }
+    }
+
+    fn variables() -> Vec<Variable<Self>> {
+        type M = LineReference;
+        vec![
+            Variable::real("x_ref", 10, |m: &mut M| &mut m.out.x)
+                .output()
+                .unit("m")
+                .initial_deps(&[X_START])
+                .describe("Reference position x, eq. (27)"),
+            Variable::real("y_ref", 11, |m: &mut M| &mut m.out.y)
+                .output()
+                .unit("m")
+                .initial_deps(&[Y_START])
+                .describe("Reference position y, eq. (27)"),
+            Variable::real("phi_ref", 12, |m: &mut M| &mut m.out.phi)
+                .output()
+                .unit("rad")
+                .initial_deps(&[HEADING])
+                .describe("Reference heading, eq. (29)"),
+            Variable::integer("shape", SHAPE, |m: &mut M| &mut m.shape)
+                .parameter(Fixed, Start::Integer(1))
+                .min(1.0)
+                .max(2.0)
+                .describe("1: line (Section 5), 2: circle"),
+            Variable::real("x_start", X_START, |m: &mut M| &mut m.x_start)
+                .parameter(Fixed, Start::Real(0.0))
+                .unit("m")
+                .describe("Start point x (Section 5: 0)"),
+            Variable::real("y_start", Y_START, |m: &mut M| &mut m.y_start)
+                .parameter(Fixed, Start::Real(0.0))
+                .unit("m")
+                .describe("Start point y (Section 5: 0)"),
+            Variable::real("heading", HEADING, |m: &mut M| &mut m.heading)
+                .parameter(Fixed, Start::Real(std::f64::consts::FRAC_PI_4))
+                .unit("rad")
+                .describe("Heading at the start, kept on the line (Section 5: pi/4)"),
+            Variable::real("speed", 104, |m: &mut M| &mut m.speed)
+                .parameter(Fixed, Start::Real(0.5))
+                .unit("m/s")
+                .describe("Speed along the line (Section 5: 0.5 m/s)"),
+            Variable::real("duration", 105, |m: &mut M| &mut m.duration)
+                .parameter(Fixed, Start::Real(3.0))
+                .unit("s")
+                .min(0.0)
+                .describe("Time it moves before it stops (Section 5: 3 s)"),
+            Variable::real("radius", RADIUS, |m: &mut M| &mut m.radius)
+                .parameter(Fixed, Start::Real(0.5))
+                .unit("m")
+                .min(0.0)
+                .describe("Circle radius (shape 2)"),
+            Variable::real("angular_speed", ANGULAR_SPEED, |m: &mut M| {
+                &mut m.angular_speed
+            })
+            .parameter(Fixed, Start::Real(1.0))
+            .unit("rad/s")
+            .describe("Turn rate on the circle, positive to the left (shape 2)"),
+            Variable::real("x_centre", 150, |m: &mut M| &mut m.x_centre)
+                .calculated_parameter(Fixed)
+                .unit("m")
+                .initial_deps(CENTRE_DEPS)
+                .describe("Circle centre x (shape 2)"),
+            Variable::real("y_centre", 151, |m: &mut M| &mut m.y_centre)
+                .calculated_parameter(Fixed)
+                .unit("m")
+                .initial_deps(CENTRE_DEPS)
+                .describe("Circle centre y (shape 2)"),
+        ]
+    }
+
+    fn check_parameters(&self) -> Result<(), String> {
+        if Shape::from_code(self.shape).is_none() {
+            return Err(format!(
+                "shape = {} must be 1 (line) or 2 (circle)",
+                self.shape
+            ));
+        }
+        Ok(())
+    }
+
+    fn exit_initialization(&mut self, start: f64, _log: &mut dyn Log) -> Result<(), String> {
+        self.start = Some(start);
+        self.elapsed = 0.0;
+        Ok(())
+    }
+
+    fn calculate(&mut self) {
+        let p = self.params();
+        (self.x_centre, self.y_centre) = p.circle_centre();
+        self.out = p.posture_at(self.elapsed);
+    }
+
+    fn do_step(&mut self, t: f64, h: f64, _log: &mut dyn Log) -> Result<(), StepError> {
+        let start = self
+            .start
+            .ok_or_else(|| StepError::Error("the reference is not initialized".into()))?;
+        self.elapsed = t + h - start;
+        Ok(())
+    }
+}

@@ -1,0 +1,194 @@
+//! The co-simulation master: evaluation order from feedthrough, algebraic loops, and a
+//! clear error (with file and line) for each kind of bad system file.
+
+mod common;
+
+use std::path::PathBuf;
+
+use diffdrive::master::{Options, Simulation, common_step};
+
+/// A system directory: `SystemStructure.ssd` beside `resources/` with the packaged FMUs.
+fn system(ssd_body: &str) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let res = dir.path().join("resources");
+    std::fs::create_dir(&res).unwrap();
+    for name in ["DiffDriveRobot", "WheelDrive"] {
+        std::fs::copy(common::fmu_file(name), res.join(format!("{name}.fmu"))).unwrap();
+    }
+    let ssd = format!(
+        r#"<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription version="1.0" name="test"
+  xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+  xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+  xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">
+{ssd_body}
+  <ssd:DefaultExperiment startTime="0" stopTime="0.5"/>
+</ssd:SystemStructureDescription>
+"#
+    );
+    let path = dir.path().join("SystemStructure.ssd");
+    std::fs::write(&path, ssd).unwrap();
+    (dir, path)
+}
+
+const ROBOT: &str = r#"<ssd:Component name="robot" source="resources/DiffDriveRobot.fmu">
+  <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
+    <ssv:ParameterSet version="1.0" name="p"><ssv:Parameters>
+      <ssv:Parameter name="u_L"><ssv:Real value="2.0"/></ssv:Parameter>
+      <ssv:Parameter name="tau_zR"><ssv:Real value="0"/></ssv:Parameter>
+      <ssv:Parameter name="tau_zL"><ssv:Real value="0"/></ssv:Parameter>
+    </ssv:Parameters></ssv:ParameterSet>
+  </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+</ssd:Component>"#;
+
+const WHEEL: &str = r#"<ssd:Component name="wheel" source="resources/WheelDrive.fmu">
+  <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
+    <ssv:ParameterSet version="1.0" name="p"><ssv:Parameters>
+      <ssv:Parameter name="tau_z"><ssv:Real value="0"/></ssv:Parameter>
+    </ssv:Parameters></ssv:ParameterSet>
+  </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+</ssd:Component>"#;
+
+fn body(connections: &str) -> String {
+    format!(
+        "  <ssd:System name=\"s\">\n<ssd:Elements>\n{ROBOT}\n{WHEEL}\n</ssd:Elements>\n<ssd:Connections>\n{connections}\n</ssd:Connections>\n  </ssd:System>"
+    )
+}
+
+fn load_err(ssd_body: &str) -> String {
+    let (_dir, path) = system(ssd_body);
+    match Simulation::load(&path, Options::default()) {
+        Ok(_) => panic!("the system should have been refused"),
+        Err(e) => format!("{e:#}"),
+    }
+}
+
+#[test]
+fn common_step_divides_every_period() {
+    assert_eq!(common_step(&[2e-3, 5e-3, 1e-2]), Some(1e-3));
+    assert_eq!(common_step(&[1e-3, 2e-3, 2e-3, 1e-2]), Some(1e-3));
+    assert_eq!(common_step(&[4e-3, 6e-3]), Some(2e-3));
+    assert_eq!(common_step(&[f64::NAN]), None);
+}
+
+#[test]
+fn feedthrough_orders_the_evaluation_without_delay() {
+    // robot.omega_R (a state, no feedthrough) -> wheel.u; wheel.u_applied (feedthrough from
+    // u) -> robot.u_R: the wheel must be evaluated between the robot's outputs and inputs.
+    let (_dir, path) = system(&body(
+        r#"<ssd:Connection startElement="wheel" startConnector="u_applied" endElement="robot" endConnector="u_R"/>
+           <ssd:Connection startElement="robot" startConnector="omega_R" endElement="wheel" endConnector="u"/>"#,
+    ));
+    let options = Options {
+        step: Some(1e-3),
+        record: Some(vec![
+            "robot.u_R".into(),
+            "wheel.u_applied".into(),
+            "wheel.u".into(),
+            "robot.omega_R".into(),
+        ]),
+        ..Options::default()
+    };
+    let mut sim = Simulation::load(&path, options).unwrap();
+    assert_eq!(
+        sim.plan_text(),
+        vec![
+            "get robot[omega_R]",
+            "set wheel[u]",
+            "get wheel[u_applied]",
+            "set robot[u_R]"
+        ]
+    );
+    let rec = sim.run().unwrap();
+    assert_eq!(rec.rows.len(), 501);
+    let (u_r, applied) = (
+        rec.column("robot.u_R").unwrap(),
+        rec.column("wheel.u_applied").unwrap(),
+    );
+    let (u, omega_r) = (
+        rec.column("wheel.u").unwrap(),
+        rec.column("robot.omega_R").unwrap(),
+    );
+    assert_eq!(u_r, applied, "robot.u_R at t is wheel.u_applied at t");
+    assert_eq!(u, omega_r, "wheel.u at t is robot.omega_R at t");
+    assert!(omega_r.iter().any(|w| *w > 1.0), "the loop does something");
+}
+
+#[test]
+fn an_algebraic_loop_is_reported() {
+    let e = load_err(&body(
+        r#"<ssd:Connection startElement="robot" startConnector="u_R_applied" endElement="wheel" endConnector="u"/>
+           <ssd:Connection startElement="wheel" startConnector="u_applied" endElement="robot" endConnector="u_R"/>"#,
+    ));
+    assert!(e.contains("algebraic loop"), "{e}");
+    assert!(
+        e.contains("robot.u_R_applied") && e.contains("wheel.u_applied"),
+        "{e}"
+    );
+}
+
+#[test]
+fn bad_system_files_get_clear_errors() {
+    let ok_wheel = r#"<ssd:Connection startElement="robot" startConnector="omega_R" endElement="wheel" endConnector="u"/>"#;
+    let ok_robot = r#"<ssd:Connection startElement="wheel" startConnector="u_applied" endElement="robot" endConnector="u_R"/>"#;
+    let cases = [
+        (
+            body(&format!("{ok_robot}\n<ssd:Connection startElement=\"ghost\" startConnector=\"x\" endElement=\"wheel\" endConnector=\"u\"/>")),
+            "unknown component 'ghost'",
+        ),
+        (
+            body(&format!("{ok_robot}\n<ssd:Connection startElement=\"robot\" startConnector=\"nope\" endElement=\"wheel\" endConnector=\"u\"/>")),
+            "component 'robot' has no connector 'nope'",
+        ),
+        (
+            body(&format!("{ok_robot}\n<ssd:Connection startElement=\"robot\" startConnector=\"x\" endElement=\"wheel\" endConnector=\"omega\"/>")),
+            "a connection must end at an input, but 'wheel.omega' is an output",
+        ),
+        (
+            body(&format!("{ok_robot}\n<ssd:Connection startElement=\"wheel\" startConnector=\"u\" endElement=\"robot\" endConnector=\"u_L\"/>{ok_wheel}")),
+            "a connection must start at an output, but 'wheel.u' is an input",
+        ),
+        (body(ok_robot), "unconnected input(s) wheel.u"),
+        (
+            body(&format!("{ok_robot}{ok_wheel}")).replace("resources/WheelDrive.fmu", "resources/Missing.fmu"),
+            "FMU 'resources/Missing.fmu' not found",
+        ),
+        (
+            body(&format!("{ok_robot}{ok_wheel}")).replace("name=\"tau_z\"", "name=\"tau_zz\""),
+            "component 'wheel' has no parameter 'tau_zz'",
+        ),
+        (
+            body(&format!("{ok_robot}{ok_wheel}")).replace("<ssd:Elements>", "<ssd:Elements><broken"),
+            "not well-formed XML",
+        ),
+        (
+            body(&format!("{ok_robot}{ok_wheel}")).replace(
+                "<ssd:Component name=\"wheel\" source=\"resources/WheelDrive.fmu\">",
+                "<ssd:Component name=\"wheel\" source=\"resources/WheelDrive.fmu\"><ssd:Connectors><ssd:Connector name=\"u\" kind=\"input\"><ssc:Integer/></ssd:Connector></ssd:Connectors>",
+            ),
+            "connector 'wheel.u' is declared Integer but the FMU's variable is Real",
+        ),
+    ];
+    for (ssd, needle) in cases {
+        let e = load_err(&ssd);
+        assert!(e.contains(needle), "expected '{needle}' in: {e}");
+        assert!(
+            e.contains("SystemStructure.ssd"),
+            "the error names the file: {e}"
+        );
+    }
+    let ghost = body(&format!(
+        "{ok_robot}\n<ssd:Connection startElement=\"ghost\" startConnector=\"x\" endElement=\"wheel\" endConnector=\"u\"/>"
+    ));
+    let (_dir, path) = system(&ghost);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let expected = text.lines().position(|l| l.contains("\"ghost\"")).unwrap() + 1;
+    let e = format!(
+        "{:#}",
+        Simulation::load(&path, Options::default()).err().unwrap()
+    );
+    assert!(
+        e.contains(&format!("SystemStructure.ssd:{expected}:")),
+        "the error names line {expected}: {e}"
+    );
+}
