@@ -192,3 +192,95 @@ fn bad_system_files_get_clear_errors() {
         "the error names line {expected}: {e}"
     );
 }
+
+fn pi_loop() -> PathBuf {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/ssp/pi_loop.ssp");
+    assert!(
+        path.is_file(),
+        "{} is missing: run `cargo run --release -- package` first",
+        path.display()
+    );
+    path
+}
+
+#[test]
+fn multi_rate_controllers_sample_on_their_own_grids() {
+    let options = Options {
+        stop_time: Some(1.0),
+        record: Some(vec![
+            "pi_R.u".into(),
+            "navigator.omega_Rref".into(),
+            "robot.omega_R".into(),
+        ]),
+        ..Options::default()
+    };
+    let mut sim = Simulation::load(&pi_loop(), options).unwrap();
+    assert_eq!(sim.step, 1e-3, "the gcd of 1, 2 and 10 ms");
+    let rec = sim.run().unwrap();
+    let (u, nav, omega) = (
+        rec.column("pi_R.u").unwrap(),
+        rec.column("navigator.omega_Rref").unwrap(),
+        rec.column("robot.omega_R").unwrap(),
+    );
+    let mut u_changes = 0;
+    for k in 1..u.len() {
+        if k % 2 == 1 {
+            assert_eq!(
+                u[k],
+                u[k - 1],
+                "PI (Ts = 2 ms) holds its output at t = {} ms",
+                k
+            );
+        } else if u[k] != u[k - 1] {
+            u_changes += 1;
+        }
+        if k % 10 != 0 {
+            assert_eq!(
+                nav[k],
+                nav[k - 1],
+                "navigator (Ts = 10 ms) holds at t = {} ms",
+                k
+            );
+        }
+        assert_ne!(
+            omega[k],
+            omega[k - 1],
+            "the plant moves at every step (t = {k} ms)"
+        );
+    }
+    assert!(
+        u_changes > 400,
+        "the PI output changes at its samples: {u_changes}"
+    );
+}
+
+#[test]
+fn the_pi_loop_reaches_the_final_posture() {
+    let options = Options {
+        record: Some(vec![
+            "navigator.rho".into(),
+            "navigator.alpha".into(),
+            "navigator.beta".into(),
+            "robot.i_R".into(),
+        ]),
+        ..Options::default()
+    };
+    let mut sim = Simulation::load(&pi_loop(), options).unwrap();
+    let rec = sim.run().unwrap();
+    let last = rec.rows.last().unwrap();
+    assert!((last[0] - 10.0).abs() < 1e-12);
+    assert!(last[1] < 1e-4, "rho at 10 s: {}", last[1]);
+    assert!(
+        last[2].abs() < 1e-3 && last[3].abs() < 1e-3,
+        "alpha, beta at 10 s: {last:?}"
+    );
+    let peak = rec
+        .column("robot.i_R")
+        .unwrap()
+        .iter()
+        .fold(0.0f64, |m, i| m.max(i.abs()));
+    assert!(
+        peak <= 1.0 + 1e-6,
+        "the current limit holds in the loop: {peak}"
+    );
+}
