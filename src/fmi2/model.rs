@@ -237,6 +237,18 @@ pub struct DefaultExperiment {
     pub tolerance: f64,
 }
 
+impl DefaultExperiment {
+    /// From t = 0 to `stop_time` at `step_size`, tolerance 1e-6.
+    pub const fn from_zero(stop_time: f64, step_size: f64) -> Self {
+        DefaultExperiment {
+            start_time: 0.0,
+            stop_time,
+            step_size,
+            tolerance: 1e-6,
+        }
+    }
+}
+
 /// Metadata of a model, written into the description.
 #[derive(Clone, Debug)]
 pub struct ModelInfo {
@@ -252,6 +264,32 @@ pub struct ModelInfo {
     pub needs_resources: bool,
     /// Longer documentation (HTML fragment) for the documentation page.
     pub documentation: &'static str,
+}
+
+/// The date every description of this project carries: fixed, so that the same source
+/// gives the same description and GUID; bump it with the version.
+pub const GENERATION_DATE: &str = "2026-12-13T00:00:00Z";
+
+impl ModelInfo {
+    /// An FMU of this project: named after its identifier, versioned with the crate, and
+    /// without resources (set `needs_resources` on the result when it has them).
+    pub fn of_project(
+        model_identifier: &'static str,
+        description: &'static str,
+        default_experiment: DefaultExperiment,
+        documentation: &'static str,
+    ) -> Self {
+        ModelInfo {
+            model_identifier,
+            model_name: model_identifier,
+            description,
+            version: env!("CARGO_PKG_VERSION"),
+            generation_date: GENERATION_DATE,
+            default_experiment,
+            needs_resources: false,
+            documentation,
+        }
+    }
 }
 
 pub const AUTHOR: &str = "diffdrive-fmu contributors";

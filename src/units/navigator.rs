@@ -68,22 +68,13 @@ impl PostureNavigator {
 
 impl Model for PostureNavigator {
     fn info() -> ModelInfo {
-        ModelInfo {
-            model_identifier: "PostureNavigator",
-            model_name: "PostureNavigator",
-            description: "Posture navigation controller of a differential-drive robot, \
+        ModelInfo::of_project(
+            "PostureNavigator",
+            "Posture navigation controller of a differential-drive robot, \
                           eqs. (25)-(35), with wheel references by eq. (6)",
-            version: "0.1.0",
-            generation_date: "2026-12-13T00:00:00Z",
-            default_experiment: DefaultExperiment {
-                start_time: 0.0,
-                stop_time: 10.0,
-                step_size: 0.01,
-                tolerance: 1e-6,
-            },
-            needs_resources: false,
-            documentation: DOCUMENTATION,
-        }
+            DefaultExperiment::from_zero(10.0, 0.01),
+            DOCUMENTATION,
+        )
     }
 
     fn variables() -> Vec<Variable<Self>> {

@@ -208,22 +208,13 @@ impl PiWheelController {
 
 impl Model for PiWheelController {
     fn info() -> ModelInfo {
-        ModelInfo {
-            model_identifier: "PiWheelController",
-            model_name: "PiWheelController",
-            description: "Discrete PI wheel-speed controller with pole-placement design and \
+        ModelInfo::of_project(
+            "PiWheelController",
+            "Discrete PI wheel-speed controller with pole-placement design and \
                           anti-windup, eqs. (21)-(22)",
-            version: "0.1.0",
-            generation_date: "2026-12-13T00:00:00Z",
-            default_experiment: DefaultExperiment {
-                start_time: 0.0,
-                stop_time: 1.0,
-                step_size: 0.002,
-                tolerance: 1e-6,
-            },
-            needs_resources: false,
-            documentation: DOCUMENTATION,
-        }
+            DefaultExperiment::from_zero(1.0, 0.002),
+            DOCUMENTATION,
+        )
     }
 
     fn variables() -> Vec<Variable<Self>> {

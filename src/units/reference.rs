@@ -66,22 +66,13 @@ impl LineReference {
 
 impl Model for LineReference {
     fn info() -> ModelInfo {
-        ModelInfo {
-            model_identifier: "LineReference",
-            model_name: "LineReference",
-            description: "Reference posture moving along a line (or a circle) and then \
+        ModelInfo::of_project(
+            "LineReference",
+            "Reference posture moving along a line (or a circle) and then \
                           stopping, Section 5",
-            version: "0.1.0",
-            generation_date: "2026-12-13T00:00:00Z",
-            default_experiment: DefaultExperiment {
-                start_time: 0.0,
-                stop_time: 10.0,
-                step_size: 0.01,
-                tolerance: 1e-6,
-            },
-            needs_resources: false,
-            documentation: DOCUMENTATION,
-        }
+            DefaultExperiment::from_zero(10.0, 0.01),
+            DOCUMENTATION,
+        )
     }
 
     fn variables() -> Vec<Variable<Self>> {

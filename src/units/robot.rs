@@ -84,22 +84,13 @@ impl super::HasDrive for DiffDriveRobot {
 
 impl Model for DiffDriveRobot {
     fn info() -> ModelInfo {
-        ModelInfo {
-            model_identifier: "DiffDriveRobot",
-            model_name: "DiffDriveRobot",
-            description: "Two-wheel differential-drive robot with DC motors, gearboxes and \
+        ModelInfo::of_project(
+            "DiffDriveRobot",
+            "Two-wheel differential-drive robot with DC motors, gearboxes and \
                           current-limiting drivers",
-            version: "0.1.0",
-            generation_date: "2026-12-13T00:00:00Z",
-            default_experiment: DefaultExperiment {
-                start_time: 0.0,
-                stop_time: 10.0,
-                step_size: 1e-3,
-                tolerance: 1e-6,
-            },
-            needs_resources: false,
-            documentation: DOCUMENTATION,
-        }
+            DefaultExperiment::from_zero(10.0, 1e-3),
+            DOCUMENTATION,
+        )
     }
 
     fn variables() -> Vec<Variable<Self>> {

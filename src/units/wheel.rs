@@ -47,22 +47,13 @@ impl super::HasDrive for WheelDrive {
 
 impl Model for WheelDrive {
     fn info() -> ModelInfo {
-        ModelInfo {
-            model_identifier: "WheelDrive",
-            model_name: "WheelDrive",
-            description: "One wheel of the robot: DC motor, gearbox, equivalent load and \
+        ModelInfo::of_project(
+            "WheelDrive",
+            "One wheel of the robot: DC motor, gearbox, equivalent load and \
                           current-limiting driver",
-            version: "0.1.0",
-            generation_date: "2026-12-13T00:00:00Z",
-            default_experiment: DefaultExperiment {
-                start_time: 0.0,
-                stop_time: 1.0,
-                step_size: 1e-3,
-                tolerance: 1e-6,
-            },
-            needs_resources: false,
-            documentation: DOCUMENTATION,
-        }
+            DefaultExperiment::from_zero(1.0, 1e-3),
+            DOCUMENTATION,
+        )
     }
 
     fn variables() -> Vec<Variable<Self>> {
