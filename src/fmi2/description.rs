@@ -315,6 +315,12 @@ pub fn problems<M: Model>() -> Vec<String> {
         if !names.insert(n) {
             out.push(format!("variable name '{n}' is declared twice"));
         }
+        if v.vr >= 65536 {
+            out.push(format!(
+                "value reference {} ('{n}') must be below 65536 (the dispatch is a table)",
+                v.vr
+            ));
+        }
         if !vrs.insert(v.vr) {
             out.push(format!("value reference {} ('{n}') is used twice", v.vr));
         }

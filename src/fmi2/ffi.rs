@@ -356,7 +356,7 @@ fn vr_arrays<'a, M: Model>(
     })
 }
 
-/// Shared body of fmi2Set*: reads the C values with `convert`, then sets them.
+/// Shared body of fmi2SetReal/Integer/Boolean: `convert` turns each C value into a `Value`.
 ///
 /// # Safety
 /// As for `with`; `vr` and `value` are NULL or hold `n` elements.
@@ -366,7 +366,7 @@ pub unsafe fn set_values<M: Model, T: Copy>(
     vr: *const fmi2ValueReference,
     n: usize,
     value: *const T,
-    convert: impl Fn(T) -> Result<Value<'static>, String>,
+    convert: fn(T) -> Value<'static>,
 ) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe {
@@ -381,14 +381,7 @@ pub unsafe fn set_values<M: Model, T: Copy>(
                     .instance
                     .error(&format!("{function}: value is NULL but nvr = {n}"));
             };
-            let mut values = Vec::with_capacity(n);
-            for &v in raw {
-                match convert(v) {
-                    Ok(v) => values.push(v),
-                    Err(e) => return comp.instance.error(&format!("{function}: {e}")),
-                }
-            }
-            comp.instance.set(function, vrs, &values)
+            comp.instance.set(function, vrs, |k| convert(raw[k]))
         })
     }
 }
@@ -421,8 +414,7 @@ pub unsafe fn set_strings<M: Model>(
                     None => return comp.instance.error(&format!("{F}: a string value is NULL")),
                 }
             }
-            let values: Vec<Value> = owned.iter().map(|s| Value::String(s)).collect();
-            comp.instance.set(F, vrs, &values)
+            comp.instance.set(F, vrs, |k| Value::String(&owned[k]))
         })
     }
 }
@@ -452,13 +444,8 @@ pub unsafe fn get_values<M: Model, T: Copy + Default>(
                     .instance
                     .error(&format!("{function}: value is NULL but nvr = {n}"));
             };
-            match comp.instance.get(function, ty, vrs, |_, a, m| read(a, m)) {
-                Ok(values) => {
-                    out.copy_from_slice(&values);
-                    Status::Ok
-                }
-                Err(s) => s,
-            }
+            comp.instance
+                .get(function, ty, vrs, |k, a, m| out[k] = read(a, m))
         })
     }
 }
@@ -503,20 +490,17 @@ pub unsafe fn get_strings<M: Model>(
                     .instance
                     .error(&format!("{F}: value is NULL but nvr = {n}"));
             };
+            let Component { instance, strings } = comp;
+            strings.clear();
             let read = |_, a: Access<M>, m: &mut M| match a {
-                Access::String(f) => c_string(f(m)),
+                Access::String(f) => strings.push(c_string(f(m))),
                 _ => unreachable!("type checked by Instance::get"),
             };
-            match comp.instance.get(F, VarType::String, vrs, read) {
-                Ok(strings) => {
-                    comp.strings = strings;
-                    for (o, s) in out.iter_mut().zip(&comp.strings) {
-                        *o = s.as_ptr();
-                    }
-                    Status::Ok
-                }
-                Err(s) => s,
+            let status = instance.get(F, VarType::String, vrs, read);
+            for (o, s) in out.iter_mut().zip(strings.iter()) {
+                *o = s.as_ptr();
             }
+            status
         })
     }
 }
@@ -969,11 +953,7 @@ macro_rules! export_fmu {
                 value: *const fmi2Real,
             ) -> fmi2Status {
                 // SAFETY: the importer passes arrays of n elements.
-                unsafe {
-                    ffi::set_values::<M, _>(c, "fmi2SetReal", vr, n, value, |v| {
-                        Ok(ffi_value::real(v))
-                    })
-                }
+                unsafe { ffi::set_values::<M, _>(c, "fmi2SetReal", vr, n, value, ffi_value::real) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2SetInteger(
@@ -984,9 +964,7 @@ macro_rules! export_fmu {
             ) -> fmi2Status {
                 // SAFETY: the importer passes arrays of n elements.
                 unsafe {
-                    ffi::set_values::<M, _>(c, "fmi2SetInteger", vr, n, value, |v| {
-                        Ok(ffi_value::integer(v))
-                    })
+                    ffi::set_values::<M, _>(c, "fmi2SetInteger", vr, n, value, ffi_value::integer)
                 }
             }
             #[unsafe(no_mangle)]
@@ -998,9 +976,7 @@ macro_rules! export_fmu {
             ) -> fmi2Status {
                 // SAFETY: the importer passes arrays of n elements.
                 unsafe {
-                    ffi::set_values::<M, _>(c, "fmi2SetBoolean", vr, n, value, |v| {
-                        Ok(ffi_value::boolean(v))
-                    })
+                    ffi::set_values::<M, _>(c, "fmi2SetBoolean", vr, n, value, ffi_value::boolean)
                 }
             }
             #[unsafe(no_mangle)]

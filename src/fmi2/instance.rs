@@ -2,7 +2,6 @@
 //! the variable table, time keeping, logging filters and FMU state. The C shims in
 //! `ffi.rs` only convert pointers and call into this.
 
-use std::collections::HashMap;
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
@@ -228,7 +227,9 @@ pub struct Instance<M: Model> {
     filter: LogFilter,
     initial_logging: bool,
     vars: Vec<Variable<M>>,
-    by_vr: HashMap<u32, usize>,
+    /// Index into `vars` by value reference (`NO_VAR` where none): a table, not a hash map,
+    /// because every Get and Set looks values up.
+    by_vr: Vec<usize>,
     pub core: Core<M>,
 }
 
@@ -260,6 +261,8 @@ fn fresh_core<M: Model>(vars: &[Variable<M>], ctx: &InstantiateContext) -> Resul
         terminated: false,
     })
 }
+
+const NO_VAR: usize = usize::MAX;
 
 /// A value as it crosses the API, before it is checked against the declaration.
 #[derive(Clone, Copy, Debug)]
@@ -312,7 +315,10 @@ impl<M: Model> Instance<M> {
             ));
         }
         let vars = M::variables();
-        let by_vr = vars.iter().enumerate().map(|(i, v)| (v.vr, i)).collect();
+        let mut by_vr = vec![NO_VAR; vars.iter().map(|v| v.vr as usize + 1).max().unwrap_or(0)];
+        for (i, v) in vars.iter().enumerate() {
+            by_vr[v.vr as usize] = i;
+        }
         let ctx = InstantiateContext {
             instance_name: name,
             resource_dir: resource_dir.as_deref(),
@@ -497,8 +503,8 @@ impl<M: Model> Instance<M> {
     fn lookup(&self, vr: u32, expected: VarType) -> Result<&Variable<M>, String> {
         let var = self
             .by_vr
-            .get(&vr)
-            .map(|&i| &self.vars[i])
+            .get(vr as usize)
+            .and_then(|&i| self.vars.get(i))
             .ok_or_else(|| format!("unknown value reference {vr}"))?;
         if var.var_type() != expected {
             return Err(format!(
@@ -567,16 +573,22 @@ impl<M: Model> Instance<M> {
 
     /// fmi2Set*: all values are checked before any is stored, so a refused call changes
     /// nothing.
-    pub fn set(&mut self, function: &str, vrs: &[u32], values: &[Value]) -> Status {
+    pub fn set<'v>(
+        &mut self,
+        function: &str,
+        vrs: &[u32],
+        value: impl Fn(usize) -> Value<'v>,
+    ) -> Status {
         if let Err(s) = self.allowed(function, SET) {
             return s;
         }
         let mut touched_tunable = false;
-        for (&vr, value) in vrs.iter().zip(values) {
+        for (k, &vr) in vrs.iter().enumerate() {
+            let value = value(k);
             let checked = self
                 .lookup(vr, value.var_type())
                 .map_err(Refusal::Error)
-                .and_then(|var| self.check_settable(var, *value).map(|_| var));
+                .and_then(|var| self.check_settable(var, value).map(|_| var));
             match checked {
                 Ok(var) => touched_tunable |= var.causality == Causality::Parameter,
                 Err(Refusal::Error(e)) => return self.error(&format!("{function}: {e}")),
@@ -585,12 +597,12 @@ impl<M: Model> Instance<M> {
         }
         let before = (touched_tunable && self.core.state == State::StepComplete)
             .then(|| self.core.model.clone());
-        for (&vr, value) in vrs.iter().zip(values) {
-            let access = self.vars[self.by_vr[&vr]].access;
-            match (access, value) {
-                (Access::Real(f), Value::Real(v)) => *f(&mut self.core.model) = *v,
-                (Access::Integer(f), Value::Integer(v)) => *f(&mut self.core.model) = *v,
-                (Access::Boolean(f), Value::Boolean(v)) => *f(&mut self.core.model) = *v,
+        for (k, &vr) in vrs.iter().enumerate() {
+            let access = self.vars[self.by_vr[vr as usize]].access;
+            match (access, value(k)) {
+                (Access::Real(f), Value::Real(v)) => *f(&mut self.core.model) = v,
+                (Access::Integer(f), Value::Integer(v)) => *f(&mut self.core.model) = v,
+                (Access::Boolean(f), Value::Boolean(v)) => *f(&mut self.core.model) = v,
                 (Access::String(f), Value::String(v)) => *f(&mut self.core.model) = v.to_string(),
                 _ => unreachable!("types were checked above"),
             }
@@ -616,32 +628,34 @@ impl<M: Model> Instance<M> {
     }
 
     /// fmi2Get*: brings the outputs up to date first (lazy evaluation), except in the
-    /// Error state where the model may be inconsistent.
-    pub fn get<T>(
+    /// Error state where the model may be inconsistent; `read(k, ..)` takes the k-th value.
+    pub fn get(
         &mut self,
         function: &str,
         ty: VarType,
         vrs: &[u32],
-        mut read: impl FnMut(usize, Access<M>, &mut M) -> T,
-    ) -> Result<Vec<T>, Status> {
-        self.allowed(function, GET)?;
+        mut read: impl FnMut(usize, Access<M>, &mut M),
+    ) -> Status {
+        if let Err(s) = self.allowed(function, GET) {
+            return s;
+        }
         for &vr in vrs {
             if let Err(e) = self.lookup(vr, ty) {
-                return Err(self.error(&format!("{function}: {e}")));
+                return self.error(&format!("{function}: {e}"));
             }
         }
         if self.core.outputs_stale && self.core.state != State::Error {
             self.core.model.calculate();
             self.core.outputs_stale = false;
         }
-        Ok(vrs
-            .iter()
-            .enumerate()
-            .map(|(k, vr)| {
-                let access = self.vars[self.by_vr[vr]].access;
-                read(k, access, &mut self.core.model)
-            })
-            .collect())
+        for (k, &vr) in vrs.iter().enumerate() {
+            read(
+                k,
+                self.vars[self.by_vr[vr as usize]].access,
+                &mut self.core.model,
+            );
+        }
+        Status::Ok
     }
 
     pub fn do_step(&mut self, tc: f64, h: f64) -> Status {

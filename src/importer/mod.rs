@@ -554,11 +554,17 @@ impl Instance {
 
     pub fn get_real(&mut self, vrs: &[u32]) -> Result<Vec<f64>, CallError> {
         let mut out = vec![0.0; vrs.len()];
+        self.get_real_into(vrs, &mut out).map(|_| out)
+    }
+
+    /// fmi2GetReal into a caller's buffer, for loops that must not allocate.
+    pub fn get_real_into(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<Status, CallError> {
+        assert_eq!(vrs.len(), out.len(), "one value per value reference");
         // SAFETY: a live component; both arrays hold vrs.len() elements.
         let s = unsafe {
             (self.api.fmi2GetReal)(self.component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
         };
-        self.check("fmi2GetReal", s).map(|_| out)
+        self.check("fmi2GetReal", s)
     }
 
     pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Result<Status, CallError> {

@@ -45,11 +45,14 @@ enum Action {
         vrs: Vec<u32>,
         slots: Vec<usize>,
     },
-    /// Write value slots into these inputs of a unit.
+    /// Write value slots into these inputs of a unit. `last` holds what was written last
+    /// time: a batch whose values did not change is not sent again (setting an input to
+    /// its current value changes nothing in an FMU).
     Set {
         unit: usize,
         vrs: Vec<u32>,
         slots: Vec<usize>,
+        last: Vec<f64>,
     },
 }
 
@@ -59,7 +62,10 @@ pub struct Simulation {
     units: Vec<Unit>,
     plan: Vec<Action>,
     slots: Vec<f64>,
-    record: Vec<(usize, u32)>,
+    /// Scratch space for one Get or Set batch, so a communication point allocates nothing.
+    batch: Vec<f64>,
+    /// What to record, as batches of value references per unit, in `record_names` order.
+    record: Vec<(usize, Vec<u32>)>,
     pub record_names: Vec<String>,
     pub step: f64,
     pub start_time: f64,
@@ -329,7 +335,13 @@ impl Simulation {
                         .iter()
                         .map(|vr| slot_of[&source_of[&(unit, *vr)]])
                         .collect();
-                    Action::Set { unit, vrs, slots }
+                    let last = vec![f64::NAN; vrs.len()];
+                    Action::Set {
+                        unit,
+                        vrs,
+                        slots,
+                        last,
+                    }
                 }
             })
             .collect();
@@ -369,6 +381,14 @@ impl Simulation {
                 }
             }
         }
+        let mut batches: Vec<(usize, Vec<u32>)> = Vec::new();
+        for (u, vr) in record {
+            match batches.last_mut() {
+                Some((last, vrs)) if *last == u => vrs.push(vr),
+                _ => batches.push((u, vec![vr])),
+            }
+        }
+        let record = batches;
         let periods: Vec<f64> = units.iter().map(|u| u.period).collect();
         let step = options
             .step
@@ -390,6 +410,7 @@ impl Simulation {
         }
         Ok(Simulation {
             slots: vec![0.0; outputs.len()],
+            batch: vec![0.0; outputs.len() + source_of.len()],
             desc,
             units,
             plan,
@@ -520,6 +541,7 @@ impl Simulation {
                     unit: u,
                     vrs: vec![vr],
                     slots: vec![],
+                    last: vec![],
                 }),
             }
         }
@@ -555,23 +577,36 @@ impl Simulation {
     }
 
     fn evaluate(&mut self) -> Result<()> {
-        for action in &self.plan {
+        for action in &mut self.plan {
             match action {
                 Action::Get { unit, vrs, slots } => {
                     let u = &mut self.units[*unit];
-                    let values = u
-                        .instance
-                        .get_real(vrs)
+                    let batch = &mut self.batch[..vrs.len()];
+                    u.instance
+                        .get_real_into(vrs, batch)
                         .with_context(|| format!("component '{}'", u.name))?;
-                    for (s, v) in slots.iter().zip(values) {
-                        self.slots[*s] = v;
+                    for (s, v) in slots.iter().zip(batch.iter()) {
+                        self.slots[*s] = *v;
                     }
                 }
-                Action::Set { unit, vrs, slots } => {
-                    let values: Vec<f64> = slots.iter().map(|s| self.slots[*s]).collect();
+                Action::Set {
+                    unit,
+                    vrs,
+                    slots,
+                    last,
+                } => {
+                    let mut changed = false;
+                    for (l, s) in last.iter_mut().zip(slots.iter()) {
+                        let v = self.slots[*s];
+                        changed |= v.to_bits() != l.to_bits();
+                        *l = v;
+                    }
+                    if !changed {
+                        continue;
+                    }
                     let u = &mut self.units[*unit];
                     u.instance
-                        .set_real(vrs, &values)
+                        .set_real(vrs, last)
                         .with_context(|| format!("component '{}'", u.name))?;
                 }
             }
@@ -580,23 +615,15 @@ impl Simulation {
     }
 
     fn sample(&mut self, t: f64) -> Result<Vec<f64>> {
-        let mut row = Vec::with_capacity(self.record.len() + 1);
-        row.push(t);
-        let mut k = 0;
-        while k < self.record.len() {
-            let unit = self.record[k].0;
-            let mut j = k;
-            while j < self.record.len() && self.record[j].0 == unit {
-                j += 1;
-            }
-            let vrs: Vec<u32> = self.record[k..j].iter().map(|r| r.1).collect();
-            let u = &mut self.units[unit];
-            row.extend(
-                u.instance
-                    .get_real(&vrs)
-                    .with_context(|| format!("component '{}'", u.name))?,
-            );
-            k = j;
+        let mut row = vec![0.0; self.record_names.len() + 1];
+        row[0] = t;
+        let mut at = 1;
+        for (unit, vrs) in &self.record {
+            let u = &mut self.units[*unit];
+            u.instance
+                .get_real_into(vrs, &mut row[at..at + vrs.len()])
+                .with_context(|| format!("component '{}'", u.name))?;
+            at += vrs.len();
         }
         Ok(row)
     }

@@ -191,8 +191,10 @@ const SIDE: [f64; 2] = [1.0, -1.0];
 /// Distance of a current from its slow manifold above which the integrator resolves the
 /// transient \[A\]. Left unresolved, a jump of `di` amperes costs `omega` about
 /// 2.5e-6 rad/s per ampere and per millisecond of step (through the centripetal terms):
-/// below 1e-3 A that is under 1.5e-8 at the 5 ms maximum substep.
-const TRANSIENT_CURRENT: f64 = 1e-3;
+/// below 1e-2 A that is under 1.3e-7 at the 5 ms maximum substep (2.5e-8 at 1 ms). A
+/// controller in the loop changes its voltage every few milliseconds by far less than a
+/// jump, so a lower bound would take most of its steps as ladders for no visible gain.
+const TRANSIENT_CURRENT: f64 = 1e-2;
 
 /// The plant as `x' = A_m x + g_m(x)` for one step's inputs.
 ///

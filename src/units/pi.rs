@@ -77,6 +77,10 @@ pub struct PiWheelController {
     pub time: f64,
     /// Present from leaving Initialization Mode on.
     pub sampler: Option<Sampler>,
+    /// The parameters `derived` was computed from: the design runs again only when they
+    /// change, not on every Get.
+    #[serde(skip)]
+    designed_for: Option<PiParams>,
 }
 
 // Value references: inputs 1.., output 10, parameters 100.., drive 120.., calculated 150...
@@ -191,9 +195,17 @@ impl PiWheelController {
     }
 
     /// The controller with the gains in use and the current (tunable) limits.
+    fn refresh_design(&mut self) {
+        if self.designed_for != Some(self.params) {
+            self.derived = self.design();
+            self.designed_for = Some(self.params);
+        }
+    }
+
+    /// The difference equation with the current gains and limits (after `refresh_design`).
     fn controller(&self) -> PiController {
         let mut pi = self.pi;
-        pi.gains = self.design().q();
+        pi.gains = self.derived.q();
         pi.u_min = self.params.drive.u_min;
         pi.u_max = self.params.drive.u_max;
         pi
@@ -383,7 +395,7 @@ impl Model for PiWheelController {
     }
 
     fn calculate(&mut self) {
-        self.derived = self.design();
+        self.refresh_design();
         self.u = if self.due() {
             self.controller().output(self.omega_ref - self.omega)
         } else {
@@ -398,6 +410,7 @@ impl Model for PiWheelController {
         sampler.check_step(h, log);
         if sampler.is_due(t) {
             sampler.take(t, log);
+            self.refresh_design();
             let mut pi = self.controller();
             self.held = pi.update(self.omega_ref - self.omega);
             self.pi = pi;
