@@ -107,8 +107,23 @@ fn run(cli: Cli) -> Result<()> {
             );
         }
         Cmd::Experiment { out } => {
+            let started = std::time::Instant::now();
             diffdrive::package::package(false)?;
-            diffdrive::experiment::open_loop(&out)?;
+            let packaged = started.elapsed().as_secs_f64();
+            let mut written = diffdrive::experiment::open_loop(&out)?;
+            written.extend(diffdrive::experiment::paper_experiment(&out)?);
+            println!(
+                "packaged the FMUs into {} and {} in {packaged:.1} s; wrote {} files in {} \
+                 ({:.1} s in all):",
+                diffdrive::package::fmu_dir().display(),
+                diffdrive::package::ssp_dir().display(),
+                written.len(),
+                out.display(),
+                started.elapsed().as_secs_f64()
+            );
+            for path in &written {
+                println!("  {}", path.display());
+            }
         }
     }
     Ok(())
