@@ -3,6 +3,7 @@
 pub mod fmi2;
 pub mod integrator;
 pub mod models;
+pub mod neural;
 pub mod units;
 
 #[cfg(feature = "tools")]

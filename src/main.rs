@@ -47,6 +47,13 @@ enum Cmd {
         #[arg(long)]
         show_order: bool,
     },
+    /// Generate training data on WheelDrive.fmu (Fig. 5) and train the inverse neural model
+    /// (eqs. 23-24) by Levenberg-Marquardt: `train generate`, `train fit`, or both.
+    ///
+    /// Without a subcommand: generate the dataset with the options below, train on it and
+    /// write the weights into the InverseNeuralController's resources
+    /// (fmu/inverse_neural_controller/resources/weights.json, shipped by `package`).
+    Train(Box<diffdrive::neural::cli::TrainArgs>),
     /// The main job: package the FMUs and run the experiment, writing results/.
     Experiment {
         /// Where the CSV files and plots go.
@@ -98,7 +105,7 @@ fn run(cli: Cli) -> Result<()> {
             diffdrive::experiment::write_csv(&out, &header, &rec.rows)?;
             let simulated = sim.stop_time - sim.start_time;
             println!(
-                "{}: {simulated} s at h = {} s in {wall:.3} s ({:.0} x real time); wrote {} ({} rows)",
+                "{}: {simulated} s at h = {} s in {wall:.5} s ({:.0} x real time); wrote {} ({} rows)",
                 system.display(),
                 sim.step,
                 simulated / wall,
@@ -106,6 +113,7 @@ fn run(cli: Cli) -> Result<()> {
                 rec.rows.len()
             );
         }
+        Cmd::Train(args) => diffdrive::neural::cli::run(*args)?,
         Cmd::Experiment { out } => {
             let started = std::time::Instant::now();
             diffdrive::package::package(false)?;

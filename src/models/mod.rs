@@ -1,5 +1,6 @@
 pub mod drive;
 pub mod navigator;
+pub mod neural;
 pub mod pi;
 pub mod reference;
 pub mod robot;

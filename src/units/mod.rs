@@ -2,6 +2,7 @@
 //! plain model from `crate::models`. `ALL` lists them for the packager and the tests.
 
 pub mod navigator;
+pub mod neural;
 pub mod pi;
 pub mod reference;
 pub mod robot;
@@ -39,6 +40,7 @@ pub const ALL: &[UnitEntry] = &[
     entry::<pi::PiWheelController>("pi_wheel_controller"),
     entry::<navigator::PostureNavigator>("posture_navigator"),
     entry::<reference::LineReference>("line_reference"),
+    entry::<neural::InverseNeuralController>("inverse_neural_controller"),
 ];
 
 /// A model with a drive, so that the drive's rows of the variable table are written once.

@@ -17,7 +17,14 @@ TARGET_DIR = Path(os.environ.get("CARGO_TARGET_DIR", REPO_ROOT / "target"))
 if not TARGET_DIR.is_absolute():
     TARGET_DIR = REPO_ROOT / TARGET_DIR
 FMU_DIR = TARGET_DIR / "fmu"
-MODEL_NAMES = ("DiffDriveRobot", "WheelDrive", "PiWheelController", "PostureNavigator", "LineReference")
+MODEL_NAMES = (
+    "DiffDriveRobot",
+    "WheelDrive",
+    "PiWheelController",
+    "PostureNavigator",
+    "LineReference",
+    "InverseNeuralController",
+)
 
 # The console scripts (fmpy, fmutool) of the interpreter running the tests (.venv/bin).
 VENV_BIN = Path(sys.executable).parent

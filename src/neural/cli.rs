@@ -1,0 +1,219 @@
+//! `diffdrive train`: generate the training data (Fig. 5) and train the inverse model
+//! (eqs. 23-24, Fig. 6); each step alone or both in one go.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow};
+use clap::{Args, Subcommand};
+
+use crate::neural::dataset::Dataset;
+use crate::neural::generate::{self, GenerateOptions};
+use crate::neural::train::{self, FitOptions};
+
+/// Where the trained weights go by default: the InverseNeuralController's resources,
+/// which the packager ships in the FMU.
+pub fn default_weights() -> PathBuf {
+    crate::package::workspace_root()
+        .join("fmu")
+        .join("inverse_neural_controller")
+        .join("resources")
+        .join("weights.json")
+}
+
+/// Where `diffdrive train` keeps the dataset it generates.
+pub fn default_dataset() -> PathBuf {
+    crate::package::target_dir()
+        .join("train")
+        .join("wheel_drive.csv")
+}
+
+#[derive(Args, Debug)]
+#[command(
+    args_conflicts_with_subcommands = true,
+    after_help = crate::neural::dataset::FORMAT_HELP
+)]
+pub struct TrainArgs {
+    #[command(subcommand)]
+    pub step: Option<TrainStep>,
+    #[command(flatten)]
+    pub generate: GenerateArgs,
+    #[command(flatten)]
+    pub fit: FitArgs,
+    /// The weights file to write [default: fmu/inverse_neural_controller/resources/weights.json].
+    #[arg(long, short)]
+    pub out: Option<PathBuf>,
+    /// Where to keep the generated dataset [default: target/train/wheel_drive.csv].
+    #[arg(long)]
+    pub data_out: Option<PathBuf>,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum TrainStep {
+    /// Drive WheelDrive.fmu with random voltage steps and write the sampled log (Fig. 5).
+    #[command(after_help = crate::neural::dataset::FORMAT_HELP)]
+    Generate {
+        /// The dataset (CSV) to write.
+        #[arg(long, short)]
+        out: PathBuf,
+        #[command(flatten)]
+        opts: GenerateArgs,
+    },
+    /// Train the inverse model (23) by Levenberg-Marquardt on a dataset (simulated or logged
+    /// on a real robot) and write the weights file.
+    #[command(after_help = crate::neural::dataset::FORMAT_HELP)]
+    Fit {
+        /// The dataset (CSV, format below).
+        #[arg(long)]
+        data: PathBuf,
+        /// The weights file to write [default: fmu/inverse_neural_controller/resources/weights.json].
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+        #[command(flatten)]
+        opts: FitArgs,
+    },
+}
+
+/// The excitation of the wheel.
+#[derive(Args, Debug, Clone)]
+pub struct GenerateArgs {
+    /// Lowest voltage step [V] (Table 3: 0).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub u_min: f64,
+    /// Highest voltage step [V] (Table 3: 4).
+    #[arg(long, default_value_t = 4.0, allow_negative_numbers = true)]
+    pub u_max: f64,
+    /// Shortest hold of a voltage step [s].
+    #[arg(long, default_value_t = 0.05)]
+    pub hold_min: f64,
+    /// Longest hold of a voltage step [s].
+    #[arg(long, default_value_t = 0.5)]
+    pub hold_max: f64,
+    /// Length of the run [s].
+    #[arg(long, default_value_t = 60.0)]
+    pub duration: f64,
+    /// Sample period dt_INN [s].
+    #[arg(long, default_value_t = 0.005)]
+    pub dt: f64,
+    /// Seed of the random steps.
+    #[arg(long, default_value_t = 1)]
+    pub data_seed: u64,
+    /// The wheel FMU [default: target/fmu/WheelDrive.fmu].
+    #[arg(long)]
+    pub fmu: Option<PathBuf>,
+    /// The driver's current limit I_max for the run [A] [default: the FMU's, Table 3's 1 A].
+    #[arg(long)]
+    pub i_max: Option<f64>,
+}
+
+impl GenerateArgs {
+    fn options(&self) -> GenerateOptions {
+        GenerateOptions {
+            fmu: self.fmu.clone().unwrap_or_else(generate::default_fmu),
+            u_min: self.u_min,
+            u_max: self.u_max,
+            hold_min: self.hold_min,
+            hold_max: self.hold_max,
+            duration: self.duration,
+            dt: self.dt,
+            seed: self.data_seed,
+            i_max: self.i_max,
+        }
+    }
+}
+
+/// The network and its training.
+#[derive(Args, Debug, Clone)]
+pub struct FitArgs {
+    /// Neurons per hidden layer, comma-separated (8: the 5-8-1 network; 10,6: two layers).
+    #[arg(long, value_delimiter = ',', default_value = "8")]
+    pub hidden: Vec<usize>,
+    /// Most Levenberg-Marquardt iterations.
+    #[arg(long, default_value_t = 1000)]
+    pub max_iterations: usize,
+    /// Seed of the initial weights.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Fractions of the contiguous training, validation and test blocks (Fig. 6).
+    #[arg(long, value_delimiter = ',', default_value = "0.7,0.15,0.15")]
+    pub split: Vec<f64>,
+    /// Stop after this many iterations without a validation improvement.
+    #[arg(long, default_value_t = 6)]
+    pub patience: usize,
+    /// Also write the scaled data, the initial weights and the trace of the fit (JSON) for
+    /// benches/train_vs_scipy.py.
+    #[arg(long)]
+    pub export_initial: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl FitArgs {
+    fn options(&self) -> Result<FitOptions> {
+        let split: [f64; 3] = self
+            .split
+            .as_slice()
+            .try_into()
+            .map_err(|_| anyhow!("--split takes three fractions, e.g. 0.7,0.15,0.15"))?;
+        Ok(FitOptions {
+            hidden: self.hidden.clone(),
+            max_iterations: self.max_iterations,
+            seed: self.seed,
+            split,
+            patience: self.patience,
+            progress: !self.quiet,
+        })
+    }
+}
+
+fn generate_to(opts: &GenerateArgs, out: &Path) -> Result<Dataset> {
+    let name = out
+        .file_name()
+        .map_or("dataset.csv".into(), |n| n.to_string_lossy().into_owned());
+    let data = generate::generate(&opts.options(), &name).map_err(|e| anyhow!(e))?;
+    generate::write(&data, out).map_err(|e| anyhow!(e))?;
+    println!(
+        "wrote {} ({} rows, {} s at dt = {} s)",
+        out.display(),
+        data.len(),
+        opts.duration,
+        data.dt
+    );
+    Ok(data)
+}
+
+fn fit_to(data: &Dataset, opts: &FitArgs, out: &Path) -> Result<()> {
+    let fit = train::fit(data, &opts.options()?).map_err(|e| anyhow!(e))?;
+    let json = fit.weights_file().to_json().map_err(|e| anyhow!(e))?;
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::write(out, json).with_context(|| format!("writing {}", out.display()))?;
+    println!("{}", fit.report());
+    println!("wrote {}", out.display());
+    if let Some(path) = &opts.export_initial {
+        let text = serde_json::to_string(&fit.export())?;
+        std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// Runs `diffdrive train`.
+pub fn run(args: TrainArgs) -> Result<()> {
+    match args.step {
+        Some(TrainStep::Generate { out, opts }) => {
+            generate_to(&opts, &out)?;
+        }
+        Some(TrainStep::Fit { data, out, opts }) => {
+            let data = Dataset::load(&data)?;
+            fit_to(&data, &opts, &out.unwrap_or_else(default_weights))?;
+        }
+        None => {
+            let data_out = args.data_out.unwrap_or_else(default_dataset);
+            let data = generate_to(&args.generate, &data_out)?;
+            fit_to(&data, &args.fit, &args.out.unwrap_or_else(default_weights))?;
+        }
+    }
+    Ok(())
+}
