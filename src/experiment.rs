@@ -1688,6 +1688,896 @@ pub fn open_loop(out: &Path) -> Result<Vec<PathBuf>> {
     Ok(written)
 }
 
+// ---------------------------------------------------------------------------------------
+// The neural loop against the PI loop (Fig. 10-12 overlays, the paper's claims) and the
+// uneven load of the Conclusions
+// ---------------------------------------------------------------------------------------
+
+/// The sum of `|y(k+1) - y(k)|`: how much a signal moves in all (its smoothness).
+pub fn total_variation(y: &[f64]) -> f64 {
+    y.windows(2).map(|w| (w[1] - w[0]).abs()).sum()
+}
+
+/// How often `y` crosses from below `-deadband` to above `deadband` or back: sign changes
+/// that a band of `deadband` around 0 does not hide (noise-free chatter counting).
+pub fn sign_changes(y: &[f64], deadband: f64) -> usize {
+    let mut last: Option<bool> = None;
+    let mut n = 0;
+    for &v in y {
+        let side = if v > deadband {
+            Some(true)
+        } else if v < -deadband {
+            Some(false)
+        } else {
+            None
+        };
+        if let Some(s) = side {
+            if last.is_some_and(|l| l != s) {
+                n += 1;
+            }
+            last = Some(s);
+        }
+    }
+    n
+}
+
+/// The RMS of `y` minus its centred moving average over `2 half + 1` samples: the
+/// high-frequency part of a signal (the moving average keeps the slow part).
+pub fn high_frequency_rms(y: &[f64], half: usize) -> f64 {
+    let n = y.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let mut prefix = vec![0.0; n + 1];
+    for k in 0..n {
+        prefix[k + 1] = prefix[k] + y[k];
+    }
+    let sum: f64 = (0..n)
+        .map(|k| {
+            let (a, b) = (k.saturating_sub(half), (k + half + 1).min(n));
+            let mean = (prefix[b] - prefix[a]) / (b - a) as f64;
+            (y[k] - mean).powi(2)
+        })
+        .sum();
+    (sum / n as f64).sqrt()
+}
+
+/// The velocity controller of a loop system: its instance names are `<prefix>_R`, `<prefix>_L`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Controller {
+    /// `pi_R`, `pi_L`: PiWheelController.
+    Pi,
+    /// `nn_R`, `nn_L`: InverseNeuralController.
+    Neural,
+}
+
+impl Controller {
+    pub fn prefix(self) -> &'static str {
+        match self {
+            Controller::Pi => "pi",
+            Controller::Neural => "nn",
+        }
+    }
+}
+
+/// The signals and parameters a loop comparison records for a controller.
+pub fn loop_record(ctrl: Controller) -> Vec<String> {
+    let p = ctrl.prefix();
+    let mut names: Vec<String> = PI_LOOP_SIGNALS
+        .iter()
+        .filter(|s| !s.starts_with("pi_"))
+        .map(|s| s.to_string())
+        .collect();
+    for wheel in ["R", "L"] {
+        for var in ["u", "U_min", "U_max"] {
+            names.push(format!("{p}_{wheel}.{var}"));
+        }
+    }
+    names.extend(
+        [
+            "robot.I_max",
+            "robot.tau_zR",
+            "robot.tau_zL",
+            "reference.speed",
+            "reference.duration",
+            "navigator.k_rho",
+            "navigator.nav_offset",
+        ]
+        .map(String::from),
+    );
+    names
+}
+
+/// Runs a loop system (the Section 5 schedule, 10 s) at a 1 ms communication step.
+pub fn run_loop(ssp: &Path, ctrl: Controller) -> Result<Recording> {
+    if !ssp.is_file() {
+        bail!(
+            "{}: not found; run `diffdrive package` first",
+            ssp.display()
+        );
+    }
+    let options = Options {
+        step: Some(1e-3),
+        record: Some(loop_record(ctrl)),
+        ..Options::default()
+    };
+    let mut sim =
+        Simulation::load(ssp, options).with_context(|| format!("loading {}", ssp.display()))?;
+    sim.run()
+        .with_context(|| format!("running {}", ssp.display()))
+}
+
+/// What the comparison measures on one loop run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoopSummary {
+    pub final_position_error: f64,
+    pub final_heading_error: f64,
+    pub rho_5: Option<f64>,
+    pub rho_8: Option<f64>,
+    pub rho_10: Option<f64>,
+    /// Mean rho while following the line (1.5 s .. the reference stop).
+    pub line_rho: Option<f64>,
+    /// Seconds after the reference stops until rho stays below 1 cm / 1 mm.
+    pub settle_1cm: Option<f64>,
+    pub settle_1mm: Option<f64>,
+    pub rms_v: f64,
+    pub rms_omega: f64,
+    /// Sign changes of omega - omega_ref beyond a 0.01 rad/s band, and the RMS of its part
+    /// faster than a 50 ms moving average.
+    pub omega_sign_changes: usize,
+    pub omega_hf_rms: f64,
+    pub peak_i: (f64, f64),
+    pub i_max: f64,
+    /// Seconds at either voltage bound, right and left controller.
+    pub bound_time: (f64, f64),
+    /// Total variation of i_R and i_L.
+    pub current_tv: (f64, f64),
+    pub t_end: f64,
+}
+
+pub const OMEGA_DEADBAND: f64 = 0.01;
+
+pub fn summarize_loop(rec: &Recording, ctrl: Controller, source: &str) -> Result<LoopSummary> {
+    let c = Columns::new(rec, source);
+    let t = c.get("time")?;
+    let t_end = *t.last().ok_or_else(|| anyhow!("{source}: empty"))?;
+    let last = |name: &str| -> Result<f64> {
+        c.get(name)?
+            .last()
+            .copied()
+            .ok_or_else(|| anyhow!("{source}: empty"))
+    };
+    let (x, y, phi) = (last("robot.x")?, last("robot.y")?, last("robot.phi")?);
+    let a = c.first("navigator.nav_offset")?;
+    let (_, _, dist, eph) = posture_error(
+        (x + a * phi.cos(), y + a * phi.sin(), phi),
+        (
+            last("reference.x_ref")?,
+            last("reference.y_ref")?,
+            last("reference.phi_ref")?,
+        ),
+    );
+    let rho = c.get("navigator.rho")?;
+    let duration = c.first("reference.duration")?;
+    let settle = |thr: f64| settled_below(&t, &rho, duration, thr).map(|ts| ts - duration);
+    let (v, v_ref) = (c.get("robot.v")?, c.get("navigator.v_ref")?);
+    let (om, om_ref) = (c.get("robot.omega")?, c.get("navigator.omega_ref")?);
+    let e_om: Vec<f64> = om.iter().zip(&om_ref).map(|(a, b)| a - b).collect();
+    let dt = if t.len() > 1 { t[1] - t[0] } else { 1e-3 };
+    let half = ((0.025 / dt).round() as usize).max(1);
+    let (i_r, i_l) = (c.get("robot.i_R")?, c.get("robot.i_L")?);
+    let p = ctrl.prefix();
+    let mut bound = [0.0; 2];
+    for (k, wheel) in ["R", "L"].iter().enumerate() {
+        let u = c.get(&format!("{p}_{wheel}.u"))?;
+        let (lo, hi) = (
+            c.first(&format!("{p}_{wheel}.U_min"))?,
+            c.first(&format!("{p}_{wheel}.U_max"))?,
+        );
+        let tol = 1e-9 * (1.0 + lo.abs().max(hi.abs()));
+        let (at_lo, at_hi) = time_at_bounds(&t, &u, lo, hi, tol);
+        bound[k] = at_lo + at_hi;
+    }
+    Ok(LoopSummary {
+        final_position_error: dist,
+        final_heading_error: eph,
+        rho_5: value_at(&t, &rho, 5.0),
+        rho_8: value_at(&t, &rho, 8.0),
+        rho_10: value_at(&t, &rho, 10.0),
+        line_rho: mean_between(&t, &rho, 1.5, duration),
+        settle_1cm: settle(1e-2),
+        settle_1mm: settle(1e-3),
+        rms_v: rms_difference(&v_ref, &v),
+        rms_omega: rms_difference(&om_ref, &om),
+        omega_sign_changes: sign_changes(&e_om, OMEGA_DEADBAND),
+        omega_hf_rms: high_frequency_rms(&e_om, half),
+        peak_i: (peak_abs(&t, &i_r).0, peak_abs(&t, &i_l).0),
+        i_max: c.first("robot.I_max")?,
+        bound_time: (bound[0], bound[1]),
+        current_tv: (total_variation(&i_r), total_variation(&i_l)),
+        t_end,
+    })
+}
+
+/// A markdown table with padded columns.
+pub fn markdown_table(header: &[&str], rows: &[Vec<String>]) -> String {
+    let esc = |s: &str| s.replace('|', "\\|");
+    let header: Vec<String> = header.iter().map(|h| esc(h)).collect();
+    let rows: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| r.iter().map(|c| esc(c)).collect())
+        .collect();
+    let mut width: Vec<usize> = header.iter().map(|h| h.chars().count()).collect();
+    for r in &rows {
+        for (w, c) in width.iter_mut().zip(r) {
+            *w = (*w).max(c.chars().count());
+        }
+    }
+    let line = |cells: &[String]| {
+        let mut s = String::from("|");
+        for (c, w) in cells.iter().zip(&width) {
+            write!(s, " {c}{} |", " ".repeat(w - c.chars().count())).unwrap();
+        }
+        s.push('\n');
+        s
+    };
+    let mut out = line(&header);
+    out.push('|');
+    for w in &width {
+        write!(out, "{}|", "-".repeat(w + 2)).unwrap();
+    }
+    out.push('\n');
+    for r in &rows {
+        out.push_str(&line(r));
+    }
+    out
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map(fmt_num).unwrap_or_else(|| "not reached".into())
+}
+
+/// (quantity, unit, value per summary) rows of the comparison.
+pub fn comparison_rows(s: &[&LoopSummary]) -> Vec<(String, &'static str, Vec<String>)> {
+    let row = |q: &str, unit: &'static str, f: &dyn Fn(&LoopSummary) -> String| {
+        (q.to_string(), unit, s.iter().map(|x| f(x)).collect())
+    };
+    vec![
+        row("final position error |midpoint - ref|", "m", &|x| {
+            fmt_num(x.final_position_error)
+        }),
+        row("final heading error", "rad", &|x| {
+            fmt_num(x.final_heading_error)
+        }),
+        row("rho at t = 5 s", "m", &|x| opt(x.rho_5)),
+        row("rho at t = 8 s", "m", &|x| opt(x.rho_8)),
+        row("rho at t = 10 s", "m", &|x| opt(x.rho_10)),
+        row(
+            "mean rho while following the line (1.5 .. 3 s)",
+            "m",
+            &|x| opt(x.line_rho),
+        ),
+        row("settling after the stop: rho < 1 cm", "s", &|x| {
+            opt(x.settle_1cm)
+        }),
+        row("settling after the stop: rho < 1 mm", "s", &|x| {
+            opt(x.settle_1mm)
+        }),
+        row("RMS of v_ref - v", "m/s", &|x| fmt_num(x.rms_v)),
+        row("RMS of omega_ref - omega", "rad/s", &|x| {
+            fmt_num(x.rms_omega)
+        }),
+        row(
+            "sign changes of omega - omega_ref (beyond +-0.01 rad/s)",
+            "",
+            &|x| x.omega_sign_changes.to_string(),
+        ),
+        row(
+            "high-frequency RMS of omega - omega_ref (minus 50 ms moving mean)",
+            "rad/s",
+            &|x| fmt_num(x.omega_hf_rms),
+        ),
+        row("peak |i_R|", "A", &|x| fmt_num(x.peak_i.0)),
+        row("peak |i_L|", "A", &|x| fmt_num(x.peak_i.1)),
+        row("time of u_R at a voltage bound", "s", &|x| {
+            fmt_num(x.bound_time.0)
+        }),
+        row("time of u_L at a voltage bound", "s", &|x| {
+            fmt_num(x.bound_time.1)
+        }),
+        row(
+            "total variation of i_R (sum of |i(k+1) - i(k)|)",
+            "A",
+            &|x| fmt_num(x.current_tv.0),
+        ),
+        row("total variation of i_L", "A", &|x| fmt_num(x.current_tv.1)),
+    ]
+}
+
+/// One of the paper's claims and what the measurements say about it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Verdict {
+    pub claim: &'static str,
+    pub confirmed: Option<bool>,
+    pub evidence: String,
+}
+
+impl Verdict {
+    pub fn word(&self) -> &'static str {
+        match self.confirmed {
+            Some(true) => "confirmed",
+            Some(false) => "not confirmed",
+            None => "partly confirmed",
+        }
+    }
+}
+
+/// `Some(true)` when every check holds, `Some(false)` when none does, `None` otherwise.
+fn all_or_none(checks: &[bool]) -> Option<bool> {
+    if checks.iter().all(|&c| c) {
+        Some(true)
+    } else if checks.iter().all(|&c| !c) {
+        Some(false)
+    } else {
+        None
+    }
+}
+
+/// `a < b` where "not reached" counts as infinitely late.
+fn earlier(a: Option<f64>, b: Option<f64>) -> bool {
+    a.unwrap_or(f64::INFINITY) < b.unwrap_or(f64::INFINITY)
+}
+
+/// The claims (a)-(d) decided from the PI and neural summaries.
+pub fn claims(pi: &LoopSummary, nn: &LoopSummary) -> Vec<Verdict> {
+    let mut v = Vec::new();
+    v.push(Verdict {
+        claim: "(a) the neural loop tracks v_ref nearly ideally (better than PI)",
+        confirmed: Some(nn.rms_v < pi.rms_v),
+        evidence: format!(
+            "RMS of v_ref - v: neural {} m/s vs PI {} m/s (ratio {})",
+            fmt_num(nn.rms_v),
+            fmt_num(pi.rms_v),
+            fmt_num(nn.rms_v / pi.rms_v)
+        ),
+    });
+    let osc = [
+        nn.omega_sign_changes > pi.omega_sign_changes,
+        nn.omega_hf_rms > pi.omega_hf_rms,
+    ];
+    v.push(Verdict {
+        claim: "(b) omega oscillates around omega_ref in the neural loop",
+        confirmed: all_or_none(&osc),
+        evidence: format!(
+            "sign changes of omega - omega_ref beyond +-{} rad/s: neural {} vs PI {}; \
+             high-frequency RMS: neural {} vs PI {} rad/s; RMS of omega_ref - omega: neural {} \
+             vs PI {} rad/s",
+            fmt_short(OMEGA_DEADBAND),
+            nn.omega_sign_changes,
+            pi.omega_sign_changes,
+            fmt_num(nn.omega_hf_rms),
+            fmt_num(pi.omega_hf_rms),
+            fmt_num(nn.rms_omega),
+            fmt_num(pi.rms_omega)
+        ),
+    });
+    let faster = [
+        earlier(nn.settle_1cm, pi.settle_1cm),
+        earlier(nn.settle_1mm, pi.settle_1mm),
+        nn.rho_5.unwrap_or(f64::INFINITY) < pi.rho_5.unwrap_or(f64::INFINITY),
+    ];
+    v.push(Verdict {
+        claim: "(c) the posture error decays faster with the neural loop",
+        confirmed: all_or_none(&faster),
+        evidence: format!(
+            "after the reference stops, rho < 1 cm after neural {} s vs PI {} s; rho < 1 mm \
+             after neural {} s vs PI {} s; rho at 5 s: neural {} m vs PI {} m",
+            opt(nn.settle_1cm),
+            opt(pi.settle_1cm),
+            opt(nn.settle_1mm),
+            opt(pi.settle_1mm),
+            opt(nn.rho_5),
+            opt(pi.rho_5)
+        ),
+    });
+    let smoother = [
+        pi.current_tv.0 < nn.current_tv.0,
+        pi.current_tv.1 < nn.current_tv.1,
+    ];
+    v.push(Verdict {
+        claim: "(d) the PI loop's currents are smoother",
+        confirmed: all_or_none(&smoother),
+        evidence: format!(
+            "total variation of i_R: PI {} A vs neural {} A; of i_L: PI {} A vs neural {} A",
+            fmt_num(pi.current_tv.0),
+            fmt_num(nn.current_tv.0),
+            fmt_num(pi.current_tv.1),
+            fmt_num(nn.current_tv.1)
+        ),
+    });
+    v
+}
+
+fn comparison_figures(out: &Path, pi: &Recording, nn: &Recording) -> Result<Vec<PathBuf>> {
+    let cp = Columns::new(pi, "the PI-loop run");
+    let cn = Columns::new(nn, "the neural-loop run");
+    let (tp, tn) = (cp.get("time")?, cn.get("time")?);
+    let t_range = Some((tn[0], *tn.last().unwrap()));
+    let stop = cn.first("reference.duration")?;
+    let mut written = Vec::new();
+
+    // Fig. 10: the neural loop's velocities with the PI loop's overlaid.
+    let mut panels = Vec::new();
+    for (var, reference, unit_label, title, color, labels) in [
+        (
+            "robot.v",
+            "navigator.v_ref",
+            "v [m/s]",
+            "linear velocity",
+            BLUE,
+            [
+                "v (neural loop)",
+                "v_ref (neural loop's navigator)",
+                "v (PI loop)",
+            ],
+        ),
+        (
+            "robot.omega",
+            "navigator.omega_ref",
+            "omega [rad/s]",
+            "angular velocity",
+            RED,
+            [
+                "omega (neural loop)",
+                "omega_ref (neural loop's navigator)",
+                "omega (PI loop)",
+            ],
+        ),
+    ] {
+        let (yn, yr, yp) = (cn.get(var)?, cn.get(reference)?, cp.get(var)?);
+        let mut p = Panel::new("t [s]", unit_label);
+        p.title = title;
+        p.x_range = t_range;
+        let yrange = span(&[&yn, &yr, &yp]);
+        p.y_range = Some(yrange);
+        if var == "robot.omega" {
+            p.legend = Legend::LowerRight;
+        }
+        p.series
+            .push(Series::new(labels[2], zip(&tp, &yp)).color(GRAY).width(2));
+        p.series
+            .push(Series::new(labels[0], zip(&tn, &yn)).color(color).width(2));
+        p.series
+            .push(Series::new(labels[1], zip(&tn, &yr)).dashed().color(DARK));
+        p.series.push(vline("reference stops", stop, yrange));
+        panels.push(p);
+    }
+    let p = out.join("fig10_velocities.png");
+    line_plot(
+        &p,
+        &Figure::new(
+            "Fig. 10: velocity tracking of the inverse neural velocity loops (PI overlaid)",
+            panels,
+        ),
+    )?;
+    written.push(p);
+
+    // Fig. 11: polar errors, PI vs neural.
+    let mut panels = Vec::new();
+    for (name, label) in [
+        ("rho", "rho [m]"),
+        ("alpha", "alpha [rad]"),
+        ("beta", "beta [rad]"),
+    ] {
+        let col = format!("navigator.{name}");
+        let (yp, yn) = (cp.get(&col)?, cn.get(&col)?);
+        let mut p = Panel::new("t [s]", label);
+        p.x_range = t_range;
+        let yrange = span(&[&yp, &yn, &[0.0]]);
+        p.y_range = Some(yrange);
+        p.series
+            .push(Series::new("PI loop", zip(&tp, &yp)).color(BLUE).width(2));
+        p.series.push(
+            Series::new("neural loop", zip(&tn, &yn))
+                .color(ORANGE)
+                .width(2),
+        );
+        p.series.push(vline("reference stops", stop, yrange));
+        panels.push(p);
+    }
+    let (rp, rn) = (cp.get("navigator.rho")?, cn.get("navigator.rho")?);
+    let (wp, wn) = (
+        window(&tp, stop, f64::INFINITY),
+        window(&tn, stop, f64::INFINITY),
+    );
+    let positive = |v: &[f64]| {
+        v.iter()
+            .copied()
+            .filter(|v| *v > 0.0)
+            .fold(f64::INFINITY, f64::min)
+    };
+    let lo = positive(&rp[wp.clone()]).min(positive(&rn[wn.clone()]));
+    let hi = rp[wp.clone()]
+        .iter()
+        .chain(&rn[wn.clone()])
+        .copied()
+        .fold(1e-2, f64::max);
+    let mut p = Panel::new("t [s]", "rho [m] (log scale)");
+    p.title = "rho after the reference stops, logarithmic axis";
+    p.y_log = true;
+    p.x_range = Some((stop, *tn.last().unwrap()));
+    p.y_range = Some((lo / 3.0, hi * 3.0));
+    p.series.push(
+        Series::new("PI loop", zip(&tp[wp.clone()], &rp[wp]))
+            .color(BLUE)
+            .width(2),
+    );
+    p.series.push(
+        Series::new("neural loop", zip(&tn[wn.clone()], &rn[wn]))
+            .color(ORANGE)
+            .width(2),
+    );
+    for (thr, label) in [(1e-2, "1 cm"), (1e-3, "1 mm")] {
+        p.series.push(
+            Series::new(label, vec![(stop, thr), (*tn.last().unwrap(), thr)])
+                .dashed()
+                .color(DARK)
+                .width(1),
+        );
+    }
+    panels.push(p);
+    let mut fig = Figure::new(
+        "Fig. 11: polar posture errors, PI vs inverse neural velocity loops",
+        panels,
+    );
+    fig.size = (1000, 1450);
+    let p = out.join("fig11_polar_errors_compare.png");
+    line_plot(&p, &fig)?;
+    written.push(p);
+
+    // Fig. 12: currents, PI vs neural.
+    let i_max = cn.first("robot.I_max")?;
+    let mut panels = Vec::new();
+    for (col, label) in [("robot.i_R", "i_R [A]"), ("robot.i_L", "i_L [A]")] {
+        let (yp, yn) = (cp.get(col)?, cn.get(col)?);
+        let mut p = Panel::new("t [s]", label);
+        p.x_range = t_range;
+        let yrange = span(&[&yp, &yn, &[i_max, -i_max]]);
+        p.y_range = Some(yrange);
+        p.series
+            .push(Series::new("PI loop", zip(&tp, &yp)).color(BLUE).width(1));
+        p.series.push(
+            Series::new("neural loop", zip(&tn, &yn))
+                .color(ORANGE)
+                .width(1),
+        );
+        for level in [i_max, -i_max] {
+            p.series.push(
+                Series::new(
+                    if level > 0.0 { "+-I_max" } else { "" },
+                    vec![(tn[0], level), (*tn.last().unwrap(), level)],
+                )
+                .dashed()
+                .color(DARK)
+                .width(1),
+            );
+        }
+        panels.push(p);
+    }
+    let p = out.join("fig12_currents_compare.png");
+    line_plot(
+        &p,
+        &Figure::new(
+            "Fig. 12: armature currents, PI vs inverse neural velocity loops",
+            panels,
+        ),
+    )?;
+    written.push(p);
+    Ok(written)
+}
+
+fn write_comparison_csv(
+    path: &Path,
+    names: &[&str],
+    rows: &[(String, &'static str, Vec<String>)],
+) -> Result<()> {
+    let mut w =
+        csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut header = vec!["quantity", "unit"];
+    header.extend_from_slice(names);
+    w.write_record(&header)
+        .with_context(|| format!("writing {}", path.display()))?;
+    for (q, unit, values) in rows {
+        let mut r = vec![q.as_str(), unit];
+        r.extend(values.iter().map(String::as_str));
+        w.write_record(&r)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    w.flush()
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+fn table_of(names: &[&str], rows: &[(String, &'static str, Vec<String>)]) -> String {
+    let mut header = vec!["quantity", "unit"];
+    header.extend_from_slice(names);
+    let cells: Vec<Vec<String>> = rows
+        .iter()
+        .map(|(q, u, v)| {
+            let mut r = vec![q.clone(), u.to_string()];
+            r.extend(v.iter().cloned());
+            r
+        })
+        .collect();
+    markdown_table(&header, &cells)
+}
+
+/// The neural loop beside the PI loop: runs both, writes the overlay figures and
+/// `comparison.md`/`.csv` with the claims, prints the table. Returns the files written.
+pub fn neural_comparison(out: &Path) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let pi = run_loop(&ssp_dir().join("pi_loop.ssp"), Controller::Pi)?;
+    let nn = run_loop(&ssp_dir().join("neural_loop.ssp"), Controller::Neural)?;
+    let sp = summarize_loop(&pi, Controller::Pi, "the PI-loop run")?;
+    let sn = summarize_loop(&nn, Controller::Neural, "the neural-loop run")?;
+    let mut written = comparison_figures(out, &pi, &nn)?;
+    let names = ["PI loop", "neural loop"];
+    let rows = comparison_rows(&[&sp, &sn]);
+    let table = table_of(&names, &rows);
+    let verdicts = claims(&sp, &sn);
+    let mut claims_md = String::new();
+    for v in &verdicts {
+        writeln!(
+            claims_md,
+            "- **{}**: {}. {}.",
+            v.claim,
+            v.word(),
+            v.evidence
+        )
+        .unwrap();
+    }
+    let md = format!(
+        "# PI vs inverse neural velocity loops\n\n\
+         The Section 5 experiment through the co-simulation master on `target/ssp/pi_loop.ssp` \
+         and `target/ssp/neural_loop.ssp` (one shipped model shared by both wheels), 10 s at a \
+         1 ms communication step. Written by `cargo run --release -- experiment`.\n\n{table}\n\
+         ## The paper's claims\n\nDecided by the code from the numbers above (\"partly\" when \
+         some of the checks hold and some do not).\n\n{claims_md}"
+    );
+    let md_path = out.join("comparison.md");
+    write_text(&md_path, &md)?;
+    let csv_path = out.join("comparison.csv");
+    write_comparison_csv(&csv_path, &names, &rows)?;
+    written.push(md_path);
+    written.push(csv_path);
+    println!("\nPI vs neural velocity loops:\n\n{table}\n{claims_md}");
+    Ok(written)
+}
+
+/// The data of `train generate` (Fig. 5: random voltage steps uniform in 0 .. 4 V, held
+/// 0.05 .. 0.5 s, sampled at 5 ms for 60 s) on WheelDrive.fmu loaded by a disturbance
+/// torque `tau_z`, which `train generate` has no option for; written in the dataset format
+/// `train fit` reads.
+pub fn generate_loaded_wheel_data(tau_z: f64, seed: u64, path: &Path) -> Result<()> {
+    let (u_min, u_max, hold_min, hold_max, dt, duration): (f64, f64, f64, f64, f64, f64) =
+        (0.0, 4.0, 0.05, 0.5, 0.005, 60.0);
+    let fmu_file = fmu_path("WheelDrive");
+    let fmu = Fmu::open(&fmu_file).map_err(|e| anyhow!("{}: {e}", fmu_file.display()))?;
+    let mut wheel = fmu.instantiate("wheel", false).map_err(|e| anyhow!(e))?;
+    let vr = |n: &str| fmu.vr(n).map_err(|e| anyhow!(e));
+    let (u_vr, omega_vr, tau_vr) = (vr("u")?, vr("omega")?, vr("tau_z")?);
+    wheel.set_real(&[tau_vr], &[tau_z])?;
+    wheel.initialize(0.0, None)?;
+    let mut rng = crate::neural::generate::rng(seed);
+    let uniform = crate::neural::generate::uniform;
+    let mut text = format!(
+        "# WheelDrive.fmu with tau_z = {tau_z} N.m driven by random voltage steps (Fig. 5): u \
+         uniform in [{u_min}, {u_max}] V, held {hold_min}..{hold_max} s, dt = {dt} s, \
+         {duration} s, seed {seed}\ntime,u,omega\n"
+    );
+    let (mut u, mut hold_left) = (0.0, 0usize);
+    for k in 0..(duration / dt).round() as usize {
+        let t = k as f64 * dt;
+        if hold_left == 0 {
+            u = u_min + (u_max - u_min) * uniform(&mut rng);
+            let hold = hold_min + (hold_max - hold_min) * uniform(&mut rng);
+            hold_left = ((hold / dt).round() as usize).max(1);
+        }
+        hold_left -= 1;
+        wheel.set_real(&[u_vr], &[u])?;
+        let omega = wheel.get_real(&[omega_vr])?[0];
+        writeln!(text, "{t:?},{u:?},{omega:?}").unwrap();
+        wheel.do_step(t, dt)?;
+    }
+    wheel.terminate()?;
+    write_text(path, &text)
+}
+
+/// Trains the inverse model on `data` with `diffdrive train fit` (this executable).
+fn fit_weights(data: &Path, weights: &Path) -> Result<()> {
+    let exe = std::env::current_exe().context("locating the diffdrive executable")?;
+    let done = std::process::Command::new(&exe)
+        .arg("train")
+        .arg("fit")
+        .arg("--data")
+        .arg(data)
+        .arg("--out")
+        .arg(weights)
+        .arg("--quiet")
+        .output()
+        .with_context(|| format!("running {} train fit", exe.display()))?;
+    if !done.status.success() {
+        bail!(
+            "train fit on {} failed: {}{}",
+            data.display(),
+            String::from_utf8_lossy(&done.stdout),
+            String::from_utf8_lossy(&done.stderr)
+        );
+    }
+    Ok(())
+}
+
+/// `ssd` with a `weights_file` binding on the component `component`.
+pub fn bind_weights_file(ssd: &str, component: &str, weights: &Path) -> Result<String> {
+    let start = ssd
+        .find(&format!("<ssd:Component name=\"{component}\""))
+        .ok_or_else(|| anyhow!("no component {component} in the system"))?;
+    let close = "</ssd:Connectors>";
+    let at = start
+        + ssd[start..]
+            .find(close)
+            .ok_or_else(|| anyhow!("component {component} has no connectors"))?
+        + close.len();
+    let path = weights.display().to_string();
+    if path.contains(['"', '<', '&']) {
+        bail!("{path}: a path with XML special characters");
+    }
+    let binding = format!(
+        "\n        <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>\n          \
+         <ssv:ParameterSet version=\"1.0\" name=\"weights\"><ssv:Parameters>\n            \
+         <ssv:Parameter name=\"weights_file\"><ssv:String value=\"{path}\"/></ssv:Parameter>\n          \
+         </ssv:Parameters></ssv:ParameterSet>\n        \
+         </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>"
+    );
+    Ok(format!("{}{binding}{}", &ssd[..at], &ssd[at..]))
+}
+
+/// The uneven-load system with one model per wheel, each trained on its own wheel's data
+/// (the right wheel loaded by the robot's tau_zR, the left by tau_zL); the data and the
+/// weights go to `out`. Returns the recording.
+fn run_per_wheel_models(out: &Path, tau: (f64, f64)) -> Result<Recording> {
+    let out = std::path::absolute(out).with_context(|| format!("resolving {}", out.display()))?;
+    let mut weights = Vec::new();
+    for (wheel, tau_z) in [("R", tau.0), ("L", tau.1)] {
+        let data = out.join(format!("uneven_wheel_{wheel}_data.csv"));
+        generate_loaded_wheel_data(tau_z, 1, &data)?;
+        let w = out.join(format!("uneven_wheel_{wheel}_weights.json"));
+        fit_weights(&data, &w)?;
+        weights.push(w);
+    }
+    let src = crate::package::workspace_root()
+        .join("examples")
+        .join("uneven_neural_shared")
+        .join("SystemStructure.ssd");
+    let ssd =
+        std::fs::read_to_string(&src).with_context(|| format!("reading {}", src.display()))?;
+    let ssd = bind_weights_file(&ssd, "nn_R", &weights[0])?;
+    let ssd = bind_weights_file(&ssd, "nn_L", &weights[1])?;
+    let dir = tempfile::Builder::new()
+        .prefix("diffdrive-uneven-")
+        .tempdir()
+        .context("creating a temporary directory for the per-wheel system")?;
+    let res = dir.path().join("resources");
+    std::fs::create_dir(&res).with_context(|| format!("creating {}", res.display()))?;
+    for name in [
+        "DiffDriveRobot",
+        "LineReference",
+        "PostureNavigator",
+        "InverseNeuralController",
+    ] {
+        let from = fmu_path(name);
+        std::fs::copy(&from, res.join(format!("{name}.fmu")))
+            .with_context(|| format!("copying {}", from.display()))?;
+    }
+    let path = dir.path().join("SystemStructure.ssd");
+    write_text(&path, &ssd)?;
+    run_loop(&path, Controller::Neural)
+}
+
+/// The uneven load: a disturbance torque on the right wheel, PI against the shared neural
+/// model. Writes `uneven_load.md`/`.csv` and prints the table.
+pub fn uneven_load(out: &Path) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let runs = [
+        ("PI", "uneven_pi", Controller::Pi),
+        (
+            "neural, shared model",
+            "uneven_neural_shared",
+            Controller::Neural,
+        ),
+    ];
+    let mut rows = Vec::new();
+    let mut tau = (f64::NAN, f64::NAN);
+    let row = |label: &str, system: &str, s: &LoopSummary| {
+        vec![
+            label.to_string(),
+            system.to_string(),
+            fmt_num(s.final_position_error),
+            fmt_num(s.final_heading_error),
+            opt(s.rho_5),
+            opt(s.rho_10),
+            opt(s.settle_1mm),
+            fmt_num(s.peak_i.0),
+            fmt_num(s.peak_i.1),
+        ]
+    };
+    for (label, system, ctrl) in runs {
+        let rec = run_loop(&ssp_dir().join(format!("{system}.ssp")), ctrl)?;
+        let c = Columns::new(&rec, system);
+        tau = (c.first("robot.tau_zR")?, c.first("robot.tau_zL")?);
+        let s = summarize_loop(&rec, ctrl, system)?;
+        rows.push(row(label, &format!("{system}.ssp"), &s));
+    }
+    let per_wheel = run_per_wheel_models(out, tau)?;
+    let s = summarize_loop(&per_wheel, Controller::Neural, "the per-wheel system")?;
+    rows.push(row(
+        "neural, one model per wheel",
+        "uneven_neural_shared + nn_R/nn_L.weights_file",
+        &s,
+    ));
+    let (tau_r, tau_l) = tau;
+    let header = [
+        "velocity loops",
+        "system",
+        "final position error [m]",
+        "final heading error [rad]",
+        "rho at 5 s [m]",
+        "rho at 10 s [m]",
+        "rho < 1 mm after the stop [s]",
+        "peak |i_R| [A]",
+        "peak |i_L| [A]",
+    ];
+    let table = markdown_table(&header, &rows);
+    let md = format!(
+        "# Uneven load\n\nThe Section 5 experiment with a disturbance torque on one wheel \
+         (the paper's Conclusions): tau_zR = {} N.m, tau_zL = {} N.m, bound in \
+         `examples/uneven_*/SystemStructure.ssd`. 10 s at a 1 ms communication step through \
+         the co-simulation master.\n\n{table}\n\
+         The per-wheel models: `train generate` has no disturbance-torque option, so the \
+         experiment generates the same Fig. 5 data (random steps 0 .. 4 V, held 0.05 .. 0.5 s, \
+         5 ms, 60 s, seed 1) on WheelDrive.fmu with each wheel's own tau_z \
+         (`uneven_wheel_R_data.csv`, `uneven_wheel_L_data.csv`), fits each with \
+         `diffdrive train fit` (defaults) into `uneven_wheel_R_weights.json` / \
+         `uneven_wheel_L_weights.json`, and binds them to nn_R.weights_file and \
+         nn_L.weights_file.\n",
+        fmt_short(tau_r),
+        fmt_short(tau_l)
+    );
+    let md_path = out.join("uneven_load.md");
+    write_text(&md_path, &md)?;
+    let csv_path = out.join("uneven_load.csv");
+    let mut w = csv::Writer::from_path(&csv_path)
+        .with_context(|| format!("creating {}", csv_path.display()))?;
+    w.write_record(header)
+        .with_context(|| format!("writing {}", csv_path.display()))?;
+    for r in &rows {
+        w.write_record(r)
+            .with_context(|| format!("writing {}", csv_path.display()))?;
+    }
+    w.flush()
+        .with_context(|| format!("writing {}", csv_path.display()))?;
+    println!(
+        "\nuneven load (tau_zR = {} N.m, tau_zL = {} N.m):\n\n{table}",
+        fmt_short(tau_r),
+        fmt_short(tau_l)
+    );
+    let mut written = vec![md_path, csv_path];
+    for wheel in ["R", "L"] {
+        written.push(out.join(format!("uneven_wheel_{wheel}_data.csv")));
+        written.push(out.join(format!("uneven_wheel_{wheel}_weights.json")));
+    }
+    Ok(written)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1844,6 +2734,75 @@ mod tests {
         let e = [-1.0, -0.5, 0.0, 0.3, 0.1, -0.2, -0.1, 0.0];
         assert_eq!(overshoot_undershoot(&e), Some((2, 3, 5)));
         assert_eq!(overshoot_undershoot(&[-1.0, -0.5]), None);
+    }
+
+    #[test]
+    fn smoothness_and_oscillation_measures() {
+        assert_eq!(total_variation(&[0.0, 1.0, -1.0, -1.0, 2.0]), 6.0);
+        assert_eq!(total_variation(&[]), 0.0);
+        // Crossings inside the band do not count; one dip below it does (twice).
+        assert_eq!(
+            sign_changes(&[1.0, 0.05, -0.05, 0.5, -1.0, 0.0, 2.0], 0.1),
+            2
+        );
+        assert_eq!(sign_changes(&[1.0, 2.0, 3.0], 0.1), 0);
+        // A slow ramp has almost no high-frequency part; an alternating sign has all of it.
+        let ramp: Vec<f64> = (0..1000).map(|k| k as f64 * 1e-3).collect();
+        let alt: Vec<f64> = (0..1000)
+            .map(|k| if k % 2 == 0 { 1.0 } else { -1.0 })
+            .collect();
+        assert!(high_frequency_rms(&ramp, 5) < 2e-3);
+        assert!(high_frequency_rms(&alt, 5) > 0.9);
+    }
+
+    fn summary(rms_v: f64, settle: f64, tv: f64, changes: usize) -> LoopSummary {
+        LoopSummary {
+            final_position_error: 0.0,
+            final_heading_error: 0.0,
+            rho_5: Some(settle * 1e-3),
+            rho_8: None,
+            rho_10: None,
+            line_rho: None,
+            settle_1cm: Some(settle),
+            settle_1mm: Some(2.0 * settle),
+            rms_v,
+            rms_omega: 0.1,
+            omega_sign_changes: changes,
+            omega_hf_rms: changes as f64,
+            peak_i: (1.0, 1.0),
+            i_max: 1.0,
+            bound_time: (0.0, 0.0),
+            current_tv: (tv, tv),
+            t_end: 10.0,
+        }
+    }
+
+    #[test]
+    fn claims_follow_the_numbers() {
+        let pi = summary(0.1, 2.0, 5.0, 3);
+        let nn = summary(0.05, 1.0, 50.0, 30);
+        let v = claims(&pi, &nn);
+        assert!(v.iter().all(|v| v.confirmed == Some(true)), "{v:?}");
+        let v = claims(&nn, &pi);
+        assert!(v.iter().all(|v| v.confirmed == Some(false)), "{v:?}");
+        let mut mixed = nn.clone();
+        mixed.settle_1mm = None;
+        assert_eq!(claims(&pi, &mixed)[2].confirmed, None);
+        assert_eq!(claims(&pi, &mixed)[2].word(), "partly confirmed");
+    }
+
+    #[test]
+    fn weights_file_binding_goes_into_the_named_component() {
+        let ssd = "<ssd:Component name=\"nn_R\" source=\"a\">\n<ssd:Connectors>\n</ssd:Connectors>\n\
+                   </ssd:Component><ssd:Component name=\"nn_L\" source=\"a\">\n\
+                   <ssd:Connectors></ssd:Connectors></ssd:Component>";
+        let out = bind_weights_file(ssd, "nn_L", Path::new("/w/l.json")).unwrap();
+        let at = out.find("weights_file").unwrap();
+        assert!(at > out.find("name=\"nn_L\"").unwrap());
+        assert!(out.contains("<ssv:String value=\"/w/l.json\"/>"));
+        assert_eq!(out.matches("ParameterBindings>").count(), 2);
+        assert!(bind_weights_file(ssd, "nn_X", Path::new("/w")).is_err());
+        assert!(bind_weights_file(ssd, "nn_R", Path::new("/a\"b")).is_err());
     }
 
     #[test]

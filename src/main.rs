@@ -120,6 +120,8 @@ fn run(cli: Cli) -> Result<()> {
             let packaged = started.elapsed().as_secs_f64();
             let mut written = diffdrive::experiment::open_loop(&out)?;
             written.extend(diffdrive::experiment::paper_experiment(&out)?);
+            written.extend(diffdrive::experiment::uneven_load(&out)?);
+            written.extend(diffdrive::experiment::neural_comparison(&out)?);
             println!(
                 "packaged the FMUs into {} and {} in {packaged:.1} s; wrote {} files in {} \
                  ({:.1} s in all):",

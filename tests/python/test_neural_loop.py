@@ -1,0 +1,152 @@
+"""The inverse neural velocity loop (examples/neural_loop/SystemStructure.ssd, packaged as
+target/ssp/neural_loop.ssp) wired by hand with FMPy's FMU2Slave, against the project's
+Rust master on the same Gauss-Seidel schedule (1 ms communication step).
+
+`run_neural_loop` is the PI loop of pi_loop_fmpy.py with the controllers `nn_R`, `nn_L`
+(InverseNeuralController, shipped weights) in place of `pi_R`, `pi_L`; the evaluation
+order is the same: reference, robot -> navigator and the controllers' `omega`; navigator
+-> the controllers' `omega_ref`; the controllers' `u` -> robot.
+"""
+
+import csv
+import math
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+
+from conftest import TARGET_DIR, fmu_file
+from pi_loop_fmpy import PARAMETERS, Component, axle_midpoint
+
+STOP = 10.0
+STEP = 1e-3
+N = round(STOP / STEP)
+GOAL = (1.5 * math.cos(math.pi / 4), 1.5 * math.sin(math.pi / 4), math.pi / 4)
+COMPONENTS = {
+    "robot": "DiffDriveRobot",
+    "reference": "LineReference",
+    "navigator": "PostureNavigator",
+    "nn_R": "InverseNeuralController",
+    "nn_L": "InverseNeuralController",
+}
+RECORD = (
+    "robot.x", "robot.y", "robot.phi", "robot.i_R", "robot.i_L",
+    "navigator.rho", "navigator.alpha", "navigator.beta",
+    "nn_R.u", "nn_L.u",
+)
+
+
+def run_neural_loop(stop_time=STOP, step=STEP, record=RECORD, parameters=PARAMETERS):
+    """Rows (time, *record) at every communication point, read after the evaluation at t."""
+    unzipped, c = {}, {}
+    try:
+        for name, model in COMPONENTS.items():
+            if model not in unzipped:
+                path = fmu_file(model)
+                unzipped[model] = (extract(path), read_model_description(path))
+            c[name] = Component(name, *unzipped[model])
+        robot, reference, navigator = c["robot"], c["reference"], c["navigator"]
+        nns = (c["nn_R"], c["nn_L"])
+        ref_out = reference.refs("x_ref", "y_ref", "phi_ref")
+        robot_out = robot.refs("x", "y", "phi", "omega_R", "omega_L")
+        nav_in = navigator.refs("x_ref", "y_ref", "phi_ref", "x", "y", "phi")
+        nav_out = navigator.refs("omega_Rref", "omega_Lref")
+        robot_u = robot.refs("u_R", "u_L")
+
+        def evaluate():
+            pose_ref = reference.fmu.getReal(ref_out)
+            x, y, phi, w_R, w_L = robot.fmu.getReal(robot_out)
+            navigator.fmu.setReal(nav_in, pose_ref + [x, y, phi])
+            nns[0].fmu.setReal(nns[0].refs("omega"), [w_R])
+            nns[1].fmu.setReal(nns[1].refs("omega"), [w_L])
+            w_Rref, w_Lref = navigator.fmu.getReal(nav_out)
+            nns[0].fmu.setReal(nns[0].refs("omega_ref"), [w_Rref])
+            nns[1].fmu.setReal(nns[1].refs("omega_ref"), [w_Lref])
+            u = [nn.fmu.getReal(nn.refs("u"))[0] for nn in nns]
+            robot.fmu.setReal(robot_u, u)
+
+        wanted = [(c[full.split(".", 1)[0]], c[full.split(".", 1)[0]].vr[full.split(".", 1)[1]])
+                  for full in record]
+        n = round(stop_time / step)
+        for comp in c.values():
+            comp.fmu.instantiate(visible=False, loggingOn=False)
+            values = parameters.get(comp.name, {})
+            if values:
+                comp.fmu.setReal(comp.refs(*values), list(values.values()))
+        for comp in c.values():
+            comp.fmu.setupExperiment(startTime=0.0, stopTime=n * step)
+            comp.fmu.enterInitializationMode()
+        evaluate()
+        for comp in c.values():
+            comp.fmu.exitInitializationMode()
+        rows = []
+        for k in range(n + 1):
+            t = k * step
+            evaluate()
+            rows.append(tuple([t] + [comp.fmu.getReal([vr])[0] for comp, vr in wanted]))
+            if k == n:
+                break
+            for comp in c.values():
+                comp.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=step)
+        for comp in c.values():
+            comp.fmu.terminate()
+    finally:
+        for comp in c.values():
+            try:
+                comp.fmu.freeInstance()
+            except Exception:
+                pass  # not instantiated
+        for unzipdir, _ in unzipped.values():
+            shutil.rmtree(unzipdir, ignore_errors=True)
+    dtype = [("time", np.float64)] + [(name, np.float64) for name in record]
+    return np.array(rows, dtype=dtype)
+
+
+@pytest.fixture(scope="session")
+def fmpy_neural():
+    return run_neural_loop()
+
+
+@pytest.fixture(scope="session")
+def master_neural(tmp_path_factory):
+    ssp = TARGET_DIR / "ssp" / "neural_loop.ssp"
+    binary = TARGET_DIR / "release" / "diffdrive"
+    for path in (ssp, binary):
+        if not path.is_file():
+            pytest.fail(f"{path} is missing: run `cargo run --release -- package` first", pytrace=False)
+    out = tmp_path_factory.mktemp("master") / "neural_loop.csv"
+    done = subprocess.run(
+        [str(binary), "simulate", str(ssp), "--step", str(STEP), "--record", ",".join(RECORD),
+         "-o", str(out)],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert done.returncode == 0, f"diffdrive simulate failed:\n{done.stdout}\n{done.stderr}"
+    with open(out, newline="") as f:
+        rows = list(csv.reader(f))
+    header, data = rows[0], np.array([[float(v) for v in r] for r in rows[1:]])
+    assert header == ["time", *RECORD]
+    return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def test_fmpy_neural_loop_converges(fmpy_neural):
+    first, last = fmpy_neural[0], fmpy_neural[-1]
+    assert (first["robot.x"], first["robot.y"], first["robot.phi"]) == (0.5, 0.0, math.pi)
+    assert len(fmpy_neural) == N + 1 and last["time"] == pytest.approx(STOP, abs=1e-12)
+    assert last["navigator.rho"] < 1e-3
+    xm, ym = axle_midpoint(last["robot.x"], last["robot.y"], last["robot.phi"])
+    assert math.hypot(xm - GOAL[0], ym - GOAL[1]) < 1e-3
+    assert abs(last["robot.phi"] - GOAL[2]) < 1e-2
+    # the controllers did drive the motors, within the driver's current limit (1 A)
+    for wheel in ("robot.i_R", "robot.i_L"):
+        peak = float(np.max(np.abs(fmpy_neural[wheel])))
+        assert 0.1 < peak <= 1.0 + 1e-6, (wheel, peak)
+
+
+def test_fmpy_neural_loop_equals_the_master(fmpy_neural, master_neural):
+    assert len(master_neural["time"]) == len(fmpy_neural) == N + 1
+    worst = {name: float(np.max(np.abs(master_neural[name] - fmpy_neural[name])))
+             for name in ("time", *RECORD)}
+    print("max |master - FMPy neural loop|:", worst)
+    assert max(worst.values()) <= 1e-9, worst
