@@ -89,6 +89,7 @@ fn main() {
         dt: 0.005,
         seed: 1,
         i_max: None,
+        tau_z: 0.0,
     };
     let data = generate::generate(&opts, "wheel_drive.csv").unwrap_or_else(|e| panic!("{e}"));
     let fit = train::fit(&data, &FitOptions::default()).unwrap();

@@ -2353,62 +2353,47 @@ pub fn neural_comparison(out: &Path) -> Result<Vec<PathBuf>> {
     Ok(written)
 }
 
-/// The data of `train generate` (Fig. 5: random voltage steps uniform in 0 .. 4 V, held
-/// 0.05 .. 0.5 s, sampled at 5 ms for 60 s) on WheelDrive.fmu loaded by a disturbance
-/// torque `tau_z`, which `train generate` has no option for; written in the dataset format
-/// `train fit` reads.
+/// The data of `train generate` (Fig. 5, its defaults) on WheelDrive.fmu loaded by a
+/// disturbance torque `tau_z`, written in the dataset format `train fit` reads.
 pub fn generate_loaded_wheel_data(tau_z: f64, seed: u64, path: &Path) -> Result<()> {
-    let (u_min, u_max, hold_min, hold_max, dt, duration): (f64, f64, f64, f64, f64, f64) =
-        (0.0, 4.0, 0.05, 0.5, 0.005, 60.0);
-    let fmu_file = fmu_path("WheelDrive");
-    let fmu = Fmu::open(&fmu_file).map_err(|e| anyhow!("{}: {e}", fmu_file.display()))?;
-    let mut wheel = fmu.instantiate("wheel", false).map_err(|e| anyhow!(e))?;
-    let vr = |n: &str| fmu.vr(n).map_err(|e| anyhow!(e));
-    let (u_vr, omega_vr, tau_vr) = (vr("u")?, vr("omega")?, vr("tau_z")?);
-    wheel.set_real(&[tau_vr], &[tau_z])?;
-    wheel.initialize(0.0, None)?;
-    let mut rng = crate::neural::generate::rng(seed);
-    let uniform = crate::neural::generate::uniform;
-    let mut text = format!(
-        "# WheelDrive.fmu with tau_z = {tau_z} N.m driven by random voltage steps (Fig. 5): u \
-         uniform in [{u_min}, {u_max}] V, held {hold_min}..{hold_max} s, dt = {dt} s, \
-         {duration} s, seed {seed}\ntime,u,omega\n"
-    );
-    let (mut u, mut hold_left) = (0.0, 0usize);
-    for k in 0..(duration / dt).round() as usize {
-        let t = k as f64 * dt;
-        if hold_left == 0 {
-            u = u_min + (u_max - u_min) * uniform(&mut rng);
-            let hold = hold_min + (hold_max - hold_min) * uniform(&mut rng);
-            hold_left = ((hold / dt).round() as usize).max(1);
-        }
-        hold_left -= 1;
-        wheel.set_real(&[u_vr], &[u])?;
-        let omega = wheel.get_real(&[omega_vr])?[0];
-        writeln!(text, "{t:?},{u:?},{omega:?}").unwrap();
-        wheel.do_step(t, dt)?;
-    }
-    wheel.terminate()?;
-    write_text(path, &text)
+    let (tau_z, seed) = (tau_z.to_string(), seed.to_string());
+    run_train(&[
+        "generate".as_ref(),
+        "--tau-z".as_ref(),
+        tau_z.as_ref(),
+        "--data-seed".as_ref(),
+        seed.as_ref(),
+        "--out".as_ref(),
+        path.as_os_str(),
+    ])
 }
 
-/// Trains the inverse model on `data` with `diffdrive train fit` (this executable).
+/// Trains the inverse model on `data` with `train fit` (its defaults).
 fn fit_weights(data: &Path, weights: &Path) -> Result<()> {
+    run_train(&[
+        "fit".as_ref(),
+        "--data".as_ref(),
+        data.as_os_str(),
+        "--out".as_ref(),
+        weights.as_os_str(),
+        "--quiet".as_ref(),
+    ])
+}
+
+/// Runs `diffdrive train ARGS` (this executable), so the experiment trains exactly as a
+/// user would.
+fn run_train(args: &[&std::ffi::OsStr]) -> Result<()> {
     let exe = std::env::current_exe().context("locating the diffdrive executable")?;
     let done = std::process::Command::new(&exe)
         .arg("train")
-        .arg("fit")
-        .arg("--data")
-        .arg(data)
-        .arg("--out")
-        .arg(weights)
-        .arg("--quiet")
+        .args(args)
         .output()
-        .with_context(|| format!("running {} train fit", exe.display()))?;
+        .with_context(|| format!("running {} train", exe.display()))?;
     if !done.status.success() {
         bail!(
-            "train fit on {} failed: {}{}",
-            data.display(),
+            "{} train {:?} failed: {}{}",
+            exe.display(),
+            args,
             String::from_utf8_lossy(&done.stdout),
             String::from_utf8_lossy(&done.stderr)
         );

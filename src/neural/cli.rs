@@ -103,6 +103,10 @@ pub struct GenerateArgs {
     /// The driver's current limit I_max for the run [A] [default: the FMU's, Table 3's 1 A].
     #[arg(long)]
     pub i_max: Option<f64>,
+    /// A constant disturbance torque on the wheel [N.m] (positive brakes): the data of a
+    /// loaded wheel, to train a model for that wheel alone.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub tau_z: f64,
 }
 
 impl GenerateArgs {
@@ -117,6 +121,7 @@ impl GenerateArgs {
             dt: self.dt,
             seed: self.data_seed,
             i_max: self.i_max,
+            tau_z: self.tau_z,
         }
     }
 }

@@ -29,6 +29,9 @@ pub struct GenerateOptions {
     pub seed: u64,
     /// The driver's current limit for the run (the FMU's `I_max`); `None` keeps its default.
     pub i_max: Option<f64>,
+    /// A constant disturbance torque on the wheel for the run \[N m\] (positive brakes):
+    /// data of a loaded wheel, for a model trained per wheel.
+    pub tau_z: f64,
 }
 
 /// A uniform number in `[0, 1)` from the top 53 bits of the stream.
@@ -50,6 +53,7 @@ impl GenerateOptions {
             self.hold_max,
             self.duration,
             self.dt,
+            self.tau_z,
         ]
         .iter()
         .all(|v| v.is_finite());
@@ -89,6 +93,9 @@ pub fn generate(opts: &GenerateOptions, name: &str) -> Result<Dataset, String> {
     if let Some(i_max) = opts.i_max {
         wheel.set_real(&[fmu.vr("I_max")?], &[i_max]).map_err(e)?;
     }
+    wheel
+        .set_real(&[fmu.vr("tau_z")?], &[opts.tau_z])
+        .map_err(e)?;
     wheel.initialize(0.0, None).map_err(e)?;
     let i_max = wheel.get_real(&[fmu.vr("I_max")?]).map_err(e)?[0];
     let (u_vr, omega_vr) = (fmu.vr("u")?, fmu.vr("omega")?);
@@ -122,6 +129,12 @@ pub fn generate(opts: &GenerateOptions, name: &str) -> Result<Dataset, String> {
         u: Vec::with_capacity(n),
         omega: Vec::with_capacity(n),
     };
+    if opts.tau_z != 0.0 {
+        data.comments.push(format!(
+            "the wheel is loaded by a disturbance torque tau_z = {} N.m",
+            opts.tau_z
+        ));
+    }
     let mut u = 0.0;
     let mut hold_left = 0usize;
     for k in 0..n {
