@@ -480,3 +480,46 @@ fn a_saved_state_resumes_the_same_run() {
     inst.free_state(state).unwrap();
     inst.free_state(restored).unwrap();
 }
+
+#[test]
+fn tau_z_generates_the_data_of_a_braked_wheel() {
+    let dir = tempfile::tempdir().unwrap();
+    let read = |tau_z: &str| {
+        let path = dir.path().join(format!("d{tau_z}.csv"));
+        ok(&[
+            "train",
+            "generate",
+            "--duration",
+            "5",
+            "--tau-z",
+            tau_z,
+            "--out",
+            path_str(&path),
+        ]);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let rows: Vec<(f64, f64)> = text
+            .lines()
+            .filter(|l| !l.starts_with('#') && !l.starts_with("time"))
+            .map(|l| {
+                let f: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+                (f[1], f[2])
+            })
+            .collect();
+        (text, rows)
+    };
+    let (free_text, free) = read("0");
+    let (braked_text, braked) = read("0.003");
+    assert_eq!(free.len(), braked.len());
+    assert!(
+        free.iter().zip(&braked).all(|(a, b)| a.0 == b.0),
+        "same voltage steps"
+    );
+    let mean = |r: &[(f64, f64)]| r.iter().map(|x| x.1).sum::<f64>() / r.len() as f64;
+    assert!(
+        mean(&braked) < mean(&free) - 1.0,
+        "{} vs {}",
+        mean(&braked),
+        mean(&free)
+    );
+    assert!(braked_text.contains("tau_z = 0.003 N.m") && !free_text.contains("tau_z"));
+}
