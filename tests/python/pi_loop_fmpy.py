@@ -67,9 +67,10 @@ class Component:
         return [self.vr[n] for n in names]
 
 
-def run_pi_loop(fmu_dir=FMU_DIR, stop_time=10.0, step=1e-3, record=RECORD,
-                parameters=PARAMETERS, timings=None):
-    """Runs the loop from 0 to `stop_time` at communication step `step`.
+def run_loop(controller="PiWheelController", controllers=("pi_R", "pi_L"), fmu_dir=FMU_DIR,
+             stop_time=10.0, step=1e-3, record=RECORD, parameters=PARAMETERS, timings=None):
+    """Runs the loop from 0 to `stop_time` at communication step `step`, with the wheel
+    controllers `controllers` (instance names) of the FMU `controller`.
 
     Returns a NumPy structured array with the fields `time` and `record`
     ("component.variable"), one row per communication point including t = 0, read after
@@ -81,7 +82,11 @@ def run_pi_loop(fmu_dir=FMU_DIR, stop_time=10.0, step=1e-3, record=RECORD,
     unzipped = {}  # model -> (unzip dir, model description); the two PIs share one
     c = {}
     try:
-        for name, model in COMPONENTS.items():
+        components = dict(COMPONENTS)
+        for name in ("pi_R", "pi_L"):
+            del components[name]
+        components.update({name: controller for name in controllers})
+        for name, model in components.items():
             if model not in unzipped:
                 path = fmu_dir / f"{model}.fmu"
                 if not path.is_file():
@@ -89,7 +94,7 @@ def run_pi_loop(fmu_dir=FMU_DIR, stop_time=10.0, step=1e-3, record=RECORD,
                 unzipped[model] = (extract(path), read_model_description(path))
             c[name] = Component(name, *unzipped[model])
         robot, reference, navigator = c["robot"], c["reference"], c["navigator"]
-        pis = (c["pi_R"], c["pi_L"])
+        pis = tuple(c[name] for name in controllers)
 
         # value references of the connections
         ref_out = reference.refs("x_ref", "y_ref", "phi_ref")
@@ -165,6 +170,13 @@ def run_pi_loop(fmu_dir=FMU_DIR, stop_time=10.0, step=1e-3, record=RECORD,
         timings["loop"] = finished - looping
     dtype = [("time", np.float64)] + [(name, np.float64) for name in record]
     return np.array(rows, dtype=dtype)
+
+
+def run_pi_loop(fmu_dir=FMU_DIR, stop_time=10.0, step=1e-3, record=RECORD,
+                parameters=PARAMETERS, timings=None):
+    """The PI loop of `examples/pi_loop` (see `run_loop`)."""
+    return run_loop(fmu_dir=fmu_dir, stop_time=stop_time, step=step, record=record,
+                    parameters=parameters, timings=timings)
 
 
 def axle_midpoint(x, y, phi, d=0.005):

@@ -10,27 +10,18 @@ order is the same: reference, robot -> navigator and the controllers' `omega`; n
 
 import csv
 import math
-import shutil
 import subprocess
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
 
 from conftest import TARGET_DIR, fmu_file
-from pi_loop_fmpy import PARAMETERS, Component, axle_midpoint
+from pi_loop_fmpy import PARAMETERS, axle_midpoint, run_loop
 
 STOP = 10.0
 STEP = 1e-3
 N = round(STOP / STEP)
 GOAL = (1.5 * math.cos(math.pi / 4), 1.5 * math.sin(math.pi / 4), math.pi / 4)
-COMPONENTS = {
-    "robot": "DiffDriveRobot",
-    "reference": "LineReference",
-    "navigator": "PostureNavigator",
-    "nn_R": "InverseNeuralController",
-    "nn_L": "InverseNeuralController",
-}
 RECORD = (
     "robot.x", "robot.y", "robot.phi", "robot.i_R", "robot.i_L",
     "navigator.rho", "navigator.alpha", "navigator.beta",
@@ -40,68 +31,10 @@ RECORD = (
 
 def run_neural_loop(stop_time=STOP, step=STEP, record=RECORD, parameters=PARAMETERS):
     """Rows (time, *record) at every communication point, read after the evaluation at t."""
-    unzipped, c = {}, {}
-    try:
-        for name, model in COMPONENTS.items():
-            if model not in unzipped:
-                path = fmu_file(model)
-                unzipped[model] = (extract(path), read_model_description(path))
-            c[name] = Component(name, *unzipped[model])
-        robot, reference, navigator = c["robot"], c["reference"], c["navigator"]
-        nns = (c["nn_R"], c["nn_L"])
-        ref_out = reference.refs("x_ref", "y_ref", "phi_ref")
-        robot_out = robot.refs("x", "y", "phi", "omega_R", "omega_L")
-        nav_in = navigator.refs("x_ref", "y_ref", "phi_ref", "x", "y", "phi")
-        nav_out = navigator.refs("omega_Rref", "omega_Lref")
-        robot_u = robot.refs("u_R", "u_L")
-
-        def evaluate():
-            pose_ref = reference.fmu.getReal(ref_out)
-            x, y, phi, w_R, w_L = robot.fmu.getReal(robot_out)
-            navigator.fmu.setReal(nav_in, pose_ref + [x, y, phi])
-            nns[0].fmu.setReal(nns[0].refs("omega"), [w_R])
-            nns[1].fmu.setReal(nns[1].refs("omega"), [w_L])
-            w_Rref, w_Lref = navigator.fmu.getReal(nav_out)
-            nns[0].fmu.setReal(nns[0].refs("omega_ref"), [w_Rref])
-            nns[1].fmu.setReal(nns[1].refs("omega_ref"), [w_Lref])
-            u = [nn.fmu.getReal(nn.refs("u"))[0] for nn in nns]
-            robot.fmu.setReal(robot_u, u)
-
-        wanted = [(c[full.split(".", 1)[0]], c[full.split(".", 1)[0]].vr[full.split(".", 1)[1]])
-                  for full in record]
-        n = round(stop_time / step)
-        for comp in c.values():
-            comp.fmu.instantiate(visible=False, loggingOn=False)
-            values = parameters.get(comp.name, {})
-            if values:
-                comp.fmu.setReal(comp.refs(*values), list(values.values()))
-        for comp in c.values():
-            comp.fmu.setupExperiment(startTime=0.0, stopTime=n * step)
-            comp.fmu.enterInitializationMode()
-        evaluate()
-        for comp in c.values():
-            comp.fmu.exitInitializationMode()
-        rows = []
-        for k in range(n + 1):
-            t = k * step
-            evaluate()
-            rows.append(tuple([t] + [comp.fmu.getReal([vr])[0] for comp, vr in wanted]))
-            if k == n:
-                break
-            for comp in c.values():
-                comp.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=step)
-        for comp in c.values():
-            comp.fmu.terminate()
-    finally:
-        for comp in c.values():
-            try:
-                comp.fmu.freeInstance()
-            except Exception:
-                pass  # not instantiated
-        for unzipdir, _ in unzipped.values():
-            shutil.rmtree(unzipdir, ignore_errors=True)
-    dtype = [("time", np.float64)] + [(name, np.float64) for name in record]
-    return np.array(rows, dtype=dtype)
+    for model in ("DiffDriveRobot", "LineReference", "PostureNavigator", "InverseNeuralController"):
+        fmu_file(model)  # a missing FMU fails with the packaging hint
+    return run_loop(controller="InverseNeuralController", controllers=("nn_R", "nn_L"),
+                    stop_time=stop_time, step=step, record=record, parameters=parameters)
 
 
 @pytest.fixture(scope="session")
