@@ -95,7 +95,9 @@ fn feedthrough_orders_the_evaluation_without_delay() {
         vec![
             "get robot[omega_R]",
             "set wheel[u]",
-            "get wheel[u_applied]",
+            // The recorded wheel.u rides on the wheel's Get after its Set; robot.u_R has no
+            // robot Get after its Set, so it is read on its own before each row.
+            "get wheel[u_applied, u]",
             "set robot[u_R]"
         ]
     );

@@ -115,6 +115,7 @@ unsafe fn array_mut<'a, T>(ptr: *mut T, n: usize) -> Option<&'a mut [T]> {
 ///
 /// # Safety
 /// `c` is NULL or a pointer returned by this FMU's fmi2Instantiate and not yet freed.
+#[inline]
 pub unsafe fn with<M: Model>(
     c: fmi2Component,
     f: impl FnOnce(&mut Component<M>) -> Status,
@@ -343,6 +344,7 @@ pub unsafe fn simple<M: Model>(c: fmi2Component, f: fn(&mut Instance<M>) -> Stat
     unsafe { with::<M>(c, |comp| f(&mut comp.instance)) }
 }
 
+#[inline]
 fn vr_arrays<'a, M: Model>(
     comp: &mut Component<M>,
     function: &str,
@@ -382,6 +384,63 @@ pub unsafe fn set_values<M: Model, T: Copy>(
                     .error(&format!("{function}: value is NULL but nvr = {n}"));
             };
             comp.instance.set(function, vrs, |k| convert(raw[k]))
+        })
+    }
+}
+
+/// fmi2SetReal, through the instance's packed Real table.
+///
+/// # Safety
+/// As for `with`; `vr` and `value` are NULL or hold `n` elements.
+pub unsafe fn set_reals<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *const fmi2Real,
+) -> fmi2Status {
+    const F: &str = "fmi2SetReal";
+    // SAFETY: forwarded contract.
+    unsafe {
+        with::<M>(c, |comp| {
+            comp.instance.trace(|| format!("{F}(nvr = {n})"));
+            let vrs = match vr_arrays(comp, F, vr, n) {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            let Some(values) = array(value, n) else {
+                return comp
+                    .instance
+                    .error(&format!("{F}: value is NULL but nvr = {n}"));
+            };
+            comp.instance.set_real(vrs, values)
+        })
+    }
+}
+
+/// fmi2GetReal, through the instance's packed Real table.
+///
+/// # Safety
+/// As for `with`; `vr` and `value` are NULL or hold `n` elements.
+pub unsafe fn get_reals<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    const F: &str = "fmi2GetReal";
+    // SAFETY: forwarded contract.
+    unsafe {
+        with::<M>(c, |comp| {
+            let vrs = match vr_arrays(comp, F, vr, n) {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            let Some(out) = array_mut(value, n) else {
+                return comp
+                    .instance
+                    .error(&format!("{F}: value is NULL but nvr = {n}"));
+            };
+            comp.instance.get_real(vrs, out)
         })
     }
 }
@@ -450,12 +509,6 @@ pub unsafe fn get_values<M: Model, T: Copy + Default>(
     }
 }
 
-pub fn read_real<M>(a: Access<M>, m: &mut M) -> f64 {
-    match a {
-        Access::Real(f) => *f(m),
-        _ => unreachable!("type checked by Instance::get"),
-    }
-}
 pub fn read_integer<M>(a: Access<M>, m: &mut M) -> fmi2Integer {
     match a {
         Access::Integer(f) => *f(m),
@@ -881,17 +934,7 @@ macro_rules! export_fmu {
                 value: *mut fmi2Real,
             ) -> fmi2Status {
                 // SAFETY: the importer passes arrays of n elements.
-                unsafe {
-                    ffi::get_values::<M, _>(
-                        c,
-                        "fmi2GetReal",
-                        VarType::Real,
-                        vr,
-                        n,
-                        value,
-                        ffi::read_real,
-                    )
-                }
+                unsafe { ffi::get_reals::<M>(c, vr, n, value) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2GetInteger(
@@ -953,7 +996,7 @@ macro_rules! export_fmu {
                 value: *const fmi2Real,
             ) -> fmi2Status {
                 // SAFETY: the importer passes arrays of n elements.
-                unsafe { ffi::set_values::<M, _>(c, "fmi2SetReal", vr, n, value, ffi_value::real) }
+                unsafe { ffi::set_reals::<M>(c, vr, n, value) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2SetInteger(
@@ -1171,10 +1214,7 @@ macro_rules! export_fmu {
 
 /// Conversions of C values for the Set shims.
 pub mod value {
-    use super::{Value, fmi2Boolean, fmi2Integer, fmi2Real};
-    pub fn real(v: fmi2Real) -> Value<'static> {
-        Value::Real(v)
-    }
+    use super::{Value, fmi2Boolean, fmi2Integer};
     pub fn integer(v: fmi2Integer) -> Value<'static> {
         Value::Integer(v)
     }

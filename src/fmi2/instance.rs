@@ -230,7 +230,73 @@ pub struct Instance<M: Model> {
     /// Index into `vars` by value reference (`NO_VAR` where none): a table, not a hash map,
     /// because every Get and Set looks values up.
     by_vr: Vec<usize>,
+    /// The Real variables by value reference, packed for the hot path of fmi2GetReal and
+    /// fmi2SetReal (`None` where no Real variable has that reference).
+    reals: Vec<Option<RealSlot<M>>>,
     pub core: Core<M>,
+}
+
+/// When fmi2Set* may change a variable.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum SetRule {
+    Never,
+    Always,
+    /// Fixed parameters: until initialization is left.
+    BeforeStepping,
+}
+
+impl SetRule {
+    fn of<M>(var: &Variable<M>) -> SetRule {
+        match (var.causality, var.variability) {
+            (_, Variability::Constant) => SetRule::Never,
+            (Causality::Input, _) | (Causality::Parameter, Variability::Tunable) => SetRule::Always,
+            (Causality::Parameter, _) => SetRule::BeforeStepping,
+            _ => SetRule::Never,
+        }
+    }
+    fn allows(self, state: State) -> bool {
+        match self {
+            SetRule::Never => false,
+            SetRule::Always => true,
+            SetRule::BeforeStepping => state != State::StepComplete,
+        }
+    }
+}
+
+/// What fmi2SetReal and fmi2GetReal need of a Real variable, in 32 bytes.
+struct RealSlot<M> {
+    access: fn(&mut M) -> &mut f64,
+    rule: SetRule,
+    parameter: bool,
+    /// The declared range, infinite where none is declared.
+    min: f64,
+    max: f64,
+}
+
+impl<M> Clone for RealSlot<M> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<M> Copy for RealSlot<M> {}
+
+impl<M> RealSlot<M> {
+    fn of(var: &Variable<M>) -> Option<Self> {
+        match var.access {
+            Access::Real(access) => Some(RealSlot {
+                access,
+                rule: SetRule::of(var),
+                parameter: var.causality == Causality::Parameter,
+                min: var.min.unwrap_or(f64::NEG_INFINITY),
+                max: var.max.unwrap_or(f64::INFINITY),
+            }),
+            _ => None,
+        }
+    }
+    /// Whether `value` may be stored in `state`; a refusal is explained by `check_settable`.
+    fn accepts(&self, value: f64, state: State) -> bool {
+        self.rule.allows(state) && value.is_finite() && value >= self.min && value <= self.max
+    }
 }
 
 fn fresh_core<M: Model>(vars: &[Variable<M>], ctx: &InstantiateContext) -> Result<Core<M>, String> {
@@ -316,8 +382,10 @@ impl<M: Model> Instance<M> {
         }
         let vars = M::variables();
         let mut by_vr = vec![NO_VAR; vars.iter().map(|v| v.vr as usize + 1).max().unwrap_or(0)];
+        let mut reals = vec![None; by_vr.len()];
         for (i, v) in vars.iter().enumerate() {
             by_vr[v.vr as usize] = i;
+            reals[v.vr as usize] = RealSlot::of(v);
         }
         let ctx = InstantiateContext {
             instance_name: name,
@@ -333,6 +401,7 @@ impl<M: Model> Instance<M> {
             initial_logging: logging_on,
             vars,
             by_vr,
+            reals,
             core,
         })
     }
@@ -372,15 +441,21 @@ impl<M: Model> Instance<M> {
     }
 
     /// The state check at the top of every call.
+    #[inline]
     pub fn allowed(&mut self, function: &str, mask: Mask) -> Result<(), Status> {
         if mask.contains(self.core.state) {
             Ok(())
         } else {
-            let state = self.core.state;
-            Err(self.error(&format!(
-                "illegal call sequence: {function} is not allowed in state {state:?}"
-            )))
+            Err(self.illegal_call(function))
         }
+    }
+
+    #[cold]
+    fn illegal_call(&mut self, function: &str) -> Status {
+        let state = self.core.state;
+        self.error(&format!(
+            "illegal call sequence: {function} is not allowed in state {state:?}"
+        ))
     }
 
     pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> Status {
@@ -518,15 +593,7 @@ impl<M: Model> Instance<M> {
     }
 
     fn check_settable(&self, var: &Variable<M>, value: Value) -> Result<(), Refusal> {
-        let state = self.core.state;
-        let allowed = match (var.causality, var.variability) {
-            (_, Variability::Constant) => false,
-            (Causality::Input, _) => true,
-            (Causality::Parameter, Variability::Tunable) => true,
-            (Causality::Parameter, _) => state != State::StepComplete,
-            _ => false,
-        };
-        if !allowed {
+        if !SetRule::of(var).allows(self.core.state) {
             let what = if var.is_settable() {
                 format!(
                     "'{}' is a {} {} and cannot change after initialization",
@@ -571,6 +638,20 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
+    /// Explains why a value was refused, with the status that goes with it.
+    #[cold]
+    fn refuse(&mut self, function: &str, vr: u32, value: Value) -> Status {
+        let checked = self
+            .lookup(vr, value.var_type())
+            .map_err(Refusal::Error)
+            .and_then(|var| self.check_settable(var, value));
+        match checked {
+            Err(Refusal::Error(e)) => self.error(&format!("{function}: {e}")),
+            Err(Refusal::Discard(e)) => self.discard(&format!("{function}: {e}")),
+            Ok(()) => self.error(&format!("{function}: value reference {vr} was refused")),
+        }
+    }
+
     /// fmi2Set*: all values are checked before any is stored, so a refused call changes
     /// nothing.
     pub fn set<'v>(
@@ -582,7 +663,7 @@ impl<M: Model> Instance<M> {
         if let Err(s) = self.allowed(function, SET) {
             return s;
         }
-        let mut touched_tunable = false;
+        let mut touched_parameter = false;
         for (k, &vr) in vrs.iter().enumerate() {
             let value = value(k);
             let checked = self
@@ -590,13 +671,11 @@ impl<M: Model> Instance<M> {
                 .map_err(Refusal::Error)
                 .and_then(|var| self.check_settable(var, value).map(|_| var));
             match checked {
-                Ok(var) => touched_tunable |= var.causality == Causality::Parameter,
-                Err(Refusal::Error(e)) => return self.error(&format!("{function}: {e}")),
-                Err(Refusal::Discard(e)) => return self.discard(&format!("{function}: {e}")),
+                Ok(var) => touched_parameter |= var.causality == Causality::Parameter,
+                Err(_) => return self.refuse(function, vr, value),
             }
         }
-        let before = (touched_tunable && self.core.state == State::StepComplete)
-            .then(|| self.core.model.clone());
+        let before = self.snapshot_if_stepping(touched_parameter);
         for (k, &vr) in vrs.iter().enumerate() {
             let access = self.vars[self.by_vr[vr as usize]].access;
             match (access, value(k)) {
@@ -607,13 +686,46 @@ impl<M: Model> Instance<M> {
                 _ => unreachable!("types were checked above"),
             }
         }
-        if let Some(before) = before
-            && let Err(e) = self.core.model.check_parameters()
-        {
-            self.core.model = before;
-            return self.discard(&format!("{function}: {e}; the parameters are unchanged"));
+        self.finish_set(function, before)
+    }
+
+    /// fmi2SetReal: [`Self::set`] through the packed Real table.
+    pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Status {
+        const F: &str = "fmi2SetReal";
+        if let Err(s) = self.allowed(F, SET) {
+            return s;
         }
-        if touched_tunable && self.core.state == State::StepComplete {
+        let state = self.core.state;
+        let mut touched_parameter = false;
+        for (&vr, &v) in vrs.iter().zip(values) {
+            match self.reals.get(vr as usize) {
+                Some(Some(slot)) if slot.accepts(v, state) => touched_parameter |= slot.parameter,
+                _ => return self.refuse(F, vr, Value::Real(v)),
+            }
+        }
+        let before = self.snapshot_if_stepping(touched_parameter);
+        for (&vr, &v) in vrs.iter().zip(values) {
+            if let Some(slot) = self.reals[vr as usize] {
+                *(slot.access)(&mut self.core.model) = v;
+            }
+        }
+        self.finish_set(F, before)
+    }
+
+    /// The model before a parameter change while stepping, to roll an inconsistent set back.
+    fn snapshot_if_stepping(&self, touched_parameter: bool) -> Option<M> {
+        (touched_parameter && self.core.state == State::StepComplete)
+            .then(|| self.core.model.clone())
+    }
+
+    /// After the values of a Set are stored: a parameter change while stepping that breaks
+    /// a relation between parameters is rolled back.
+    fn finish_set(&mut self, function: &str, before: Option<M>) -> Status {
+        if let Some(before) = before {
+            if let Err(e) = self.core.model.check_parameters() {
+                self.core.model = before;
+                return self.discard(&format!("{function}: {e}; the parameters are unchanged"));
+            }
             self.emit(
                 Status::Ok,
                 EVENTS,
@@ -644,10 +756,7 @@ impl<M: Model> Instance<M> {
                 return self.error(&format!("{function}: {e}"));
             }
         }
-        if self.core.outputs_stale && self.core.state != State::Error {
-            self.core.model.calculate();
-            self.core.outputs_stale = false;
-        }
+        self.refresh_outputs();
         for (k, &vr) in vrs.iter().enumerate() {
             read(
                 k,
@@ -656,6 +765,45 @@ impl<M: Model> Instance<M> {
             );
         }
         Status::Ok
+    }
+
+    /// fmi2GetReal: [`Self::get`] through the packed Real table.
+    pub fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Status {
+        const F: &str = "fmi2GetReal";
+        if let Err(s) = self.allowed(F, GET) {
+            return s;
+        }
+        if let Some(&vr) = vrs
+            .iter()
+            .find(|&&vr| !matches!(self.reals.get(vr as usize), Some(Some(_))))
+        {
+            return self.unreadable(F, vr, VarType::Real);
+        }
+        self.refresh_outputs();
+        for (o, &vr) in out.iter_mut().zip(vrs) {
+            if let Some(slot) = self.reals[vr as usize] {
+                *o = *(slot.access)(&mut self.core.model);
+            }
+        }
+        Status::Ok
+    }
+
+    #[cold]
+    fn unreadable(&mut self, function: &str, vr: u32, ty: VarType) -> Status {
+        let why = match self.lookup(vr, ty) {
+            Err(e) => e,
+            Ok(_) => format!("value reference {vr} cannot be read"),
+        };
+        self.error(&format!("{function}: {why}"))
+    }
+
+    /// Lazy evaluation: the outputs are computed when read after a change, except in the
+    /// Error state where the model may be inconsistent.
+    fn refresh_outputs(&mut self) {
+        if self.core.outputs_stale && self.core.state != State::Error {
+            self.core.model.calculate();
+            self.core.outputs_stale = false;
+        }
     }
 
     pub fn do_step(&mut self, tc: f64, h: f64) -> Status {
@@ -739,5 +887,93 @@ impl<M: Model> Instance<M> {
     pub fn deserialize_state(&mut self, bytes: &[u8]) -> Result<Core<M>, Status> {
         super::state::deserialize(&self.guid, bytes)
             .map_err(|e| self.error(&format!("fmi2DeSerializeFMUstate: {e}")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::units::navigator::PostureNavigator;
+    use proptest::prelude::*;
+    use std::sync::{Arc, Mutex};
+
+    #[derive(Clone, Default)]
+    struct Messages(Arc<Mutex<Vec<String>>>);
+    impl LogSink for Messages {
+        fn log(&self, status: Status, category: &str, message: &str) {
+            let line = format!("{status:?} {category} {message}");
+            self.0.lock().unwrap().push(line);
+        }
+    }
+
+    fn instance(log: &Messages, stepping: bool) -> Instance<PostureNavigator> {
+        let guid = description::guid::<PostureNavigator>();
+        let mut inst = Instance::new("n", &guid, None, false, Box::new(log.clone())).unwrap();
+        if stepping {
+            assert_eq!(inst.setup_experiment(None, 0.0, None), Status::Ok);
+            assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+            assert_eq!(inst.exit_initialization_mode(), Status::Ok);
+        }
+        inst
+    }
+
+    /// Value references to try: every declared one and some that do not exist.
+    fn references() -> Vec<u32> {
+        let mut vrs: Vec<u32> = PostureNavigator::variables().iter().map(|v| v.vr).collect();
+        vrs.extend([9999, 65535]);
+        vrs
+    }
+
+    fn value() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            -5.0..5.0f64,
+            Just(f64::NAN),
+            Just(f64::INFINITY),
+            Just(-1e9),
+            Just(0.0),
+        ]
+    }
+
+    proptest! {
+        /// The packed fast path of fmi2SetReal/fmi2GetReal answers every call exactly as
+        /// the general path does: the same status, messages and resulting state.
+        #[test]
+        fn packed_real_path_agrees_with_the_general_path(
+            stepping in any::<bool>(),
+            calls in prop::collection::vec(
+                prop::collection::vec((0..40usize, value()), 1..4), 1..6),
+        ) {
+            let vrs = references();
+            let (fast_log, general_log) = (Messages::default(), Messages::default());
+            let mut fast = instance(&fast_log, stepping);
+            let mut general = instance(&general_log, stepping);
+            for call in calls {
+                let refs: Vec<u32> = call.iter().map(|(i, _)| vrs[i % vrs.len()]).collect();
+                let values: Vec<f64> = call.iter().map(|(_, v)| *v).collect();
+                let a = fast.set_real(&refs, &values);
+                let b = general.set("fmi2SetReal", &refs, |k| Value::Real(values[k]));
+                prop_assert_eq!(a, b);
+                let mut out_fast = vec![0.0; refs.len()];
+                let a = fast.get_real(&refs, &mut out_fast);
+                let mut out_general = vec![0.0; refs.len()];
+                let b = general.get("fmi2GetReal", VarType::Real, &refs, |k, access, m| {
+                    if let Access::Real(f) = access {
+                        out_general[k] = *f(m);
+                    }
+                });
+                prop_assert_eq!(a, b);
+                if a == Status::Ok {
+                    let same = out_fast.iter().zip(&out_general).all(|(x, y)| x.to_bits() == y.to_bits());
+                    prop_assert!(same, "{:?} != {:?}", out_fast, out_general);
+                }
+                prop_assert_eq!(fast.state(), general.state());
+            }
+            prop_assert_eq!(&*fast_log.0.lock().unwrap(), &*general_log.0.lock().unwrap());
+            let (a, b) = (fast.save_state(), general.save_state());
+            prop_assert_eq!(
+                fast.serialize_state(&a).unwrap(),
+                general.serialize_state(&b).unwrap()
+            );
+        }
     }
 }

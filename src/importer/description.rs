@@ -140,8 +140,7 @@ impl ModelDescription {
                         .ok_or("an output Unknown has no valid index")?;
                     let deps = get("dependencies").map(|d| {
                         d.split_whitespace()
-                            .filter_map(|x| x.parse::<usize>().ok())
-                            .map(|x| x - 1)
+                            .filter_map(|x| x.parse::<usize>().ok()?.checked_sub(1))
                             .collect()
                     });
                     md.output_dependencies.push((index - 1, deps));

@@ -454,7 +454,16 @@ impl Instance {
         std::mem::take(&mut *self.log.lock().unwrap_or_else(|e| e.into_inner()))
     }
 
+    #[inline]
     fn check(&self, function: &'static str, status: fmi2Status) -> Result<Status, CallError> {
+        if status == fmi2OK {
+            return Ok(Status::Ok);
+        }
+        self.failed(function, status)
+    }
+
+    #[cold]
+    fn failed(&self, function: &'static str, status: fmi2Status) -> Result<Status, CallError> {
         let status = Status::from_c(status).unwrap_or(Status::Fatal);
         if status <= Status::Warning {
             return Ok(status);

@@ -7,7 +7,7 @@
 
 pub mod ssd;
 
-use std::collections::{HashMap, HashSet, VecDeque};
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
@@ -64,8 +64,11 @@ pub struct Simulation {
     slots: Vec<f64>,
     /// Scratch space for one Get or Set batch, so a communication point allocates nothing.
     batch: Vec<f64>,
-    /// What to record, as batches of value references per unit, in `record_names` order.
-    record: Vec<(usize, Vec<u32>)>,
+    /// The slot of each recorded column, in `record_names` order.
+    record_slots: Vec<usize>,
+    /// Recorded variables no Get of the plan can carry, read before a row is taken:
+    /// (unit, value references, slots).
+    record_gets: Vec<(usize, Vec<u32>, Vec<usize>)>,
     pub record_names: Vec<String>,
     pub step: f64,
     pub start_time: f64,
@@ -323,7 +326,7 @@ impl Simulation {
         let plan = Self::plan(&units, &source_of, &outputs)?;
         let slot_of: HashMap<(usize, u32), usize> =
             outputs.iter().enumerate().map(|(i, o)| (*o, i)).collect();
-        let plan = plan
+        let plan: Vec<Action> = plan
             .into_iter()
             .map(|a| match a {
                 Action::Get { unit, vrs, .. } => {
@@ -381,14 +384,34 @@ impl Simulation {
                 }
             }
         }
-        let mut batches: Vec<(usize, Vec<u32>)> = Vec::new();
+        // A recorded variable rides on a Get of the plan where one reads its unit after
+        // every input it depends on is set: no FMI call of its own at each point.
+        let mut plan = plan;
+        let mut slot_count = outputs.len();
+        let mut record_slots = Vec::with_capacity(record.len());
+        let mut record_gets: Vec<(usize, Vec<u32>, Vec<usize>)> = Vec::new();
         for (u, vr) in record {
-            match batches.last_mut() {
-                Some((last, vrs)) if *last == u => vrs.push(vr),
-                _ => batches.push((u, vec![vr])),
+            if let Some(&s) = slot_of.get(&(u, vr)) {
+                record_slots.push(s);
+                continue;
+            }
+            let s = slot_count;
+            slot_count += 1;
+            record_slots.push(s);
+            match Self::settled_get(&mut plan, &units[u], u, vr) {
+                Some(Action::Get { vrs, slots, .. }) => {
+                    vrs.push(vr);
+                    slots.push(s);
+                }
+                _ => match record_gets.last_mut() {
+                    Some((last, vrs, slots)) if *last == u => {
+                        vrs.push(vr);
+                        slots.push(s);
+                    }
+                    _ => record_gets.push((u, vec![vr], vec![s])),
+                },
             }
         }
-        let record = batches;
         let periods: Vec<f64> = units.iter().map(|u| u.period).collect();
         let step = options
             .step
@@ -409,12 +432,13 @@ impl Simulation {
             bail!("stop time {stop_time} is not after the start time {start_time}");
         }
         Ok(Simulation {
-            slots: vec![0.0; outputs.len()],
-            batch: vec![0.0; outputs.len() + source_of.len()],
+            slots: vec![0.0; slot_count],
+            batch: vec![0.0; slot_count + source_of.len()],
             desc,
             units,
             plan,
-            record,
+            record_slots,
+            record_gets,
             record_names,
             step,
             start_time,
@@ -422,6 +446,42 @@ impl Simulation {
             options,
             _unpacked: None,
         })
+    }
+
+    /// The first Get of `unit` in the plan after which no Set of `unit` changes an input
+    /// that `vr` depends on (every input, unless it is an output with declared
+    /// dependencies), so the value read there is the one at the end of the evaluation.
+    fn settled_get<'p>(
+        plan: &'p mut [Action],
+        of: &Unit,
+        unit: usize,
+        vr: u32,
+    ) -> Option<&'p mut Action> {
+        let md = &of.fmu.description;
+        let index = md.variables.iter().position(|v| v.value_reference == vr)?;
+        let declared = (md.variables[index].causality == "output")
+            .then(|| {
+                md.output_dependencies
+                    .iter()
+                    .find(|(i, _)| *i == index)
+                    .and_then(|(_, d)| d.as_ref())
+            })
+            .flatten();
+        let depends_on = |input_vr: u32| match declared {
+            None => true,
+            Some(deps) => deps.iter().any(|&i| {
+                md.variables
+                    .get(i)
+                    .is_some_and(|v| v.value_reference == input_vr)
+            }),
+        };
+        let last_relevant_set = plan
+            .iter()
+            .rposition(|a| matches!(a, Action::Set { unit: u, vrs, .. } if *u == unit && vrs.iter().any(|&v| depends_on(v))));
+        let first = last_relevant_set.map_or(0, |i| i + 1);
+        plan[first..]
+            .iter_mut()
+            .find(|a| matches!(a, Action::Get { unit: u, .. } if *u == unit))
     }
 
     /// Orders the connected variables by feedthrough; batches consecutive calls per unit.
@@ -485,16 +545,50 @@ impl Simulation {
                 }
             }
         }
-        let mut ready: VecDeque<Node> =
-            nodes.iter().filter(|n| indegree[n] == 0).copied().collect();
+        // A topological order that makes few FMI calls: outputs are read as soon as they
+        // are ready (one Get per unit), and a unit's inputs are set once all of them are
+        // ready (one Set per unit) unless feedthrough forces a partial set.
+        let unit_of = |n: &Node| match *n {
+            Node::Out(u, _) | Node::In(u, _) => u,
+        };
+        let mut ready: Vec<Node> = nodes.iter().filter(|n| indegree[n] == 0).copied().collect();
+        let mut emitted: HashSet<Node> = HashSet::new();
         let mut order = Vec::new();
-        while let Some(n) = ready.pop_front() {
-            order.push(n);
-            for m in edges.get(&n).into_iter().flatten() {
-                let d = indegree.get_mut(m).unwrap();
-                *d -= 1;
-                if *d == 0 {
-                    ready.push_back(*m);
+        while !ready.is_empty() {
+            let pick: Vec<Node> =
+                if let Some(out) = ready.iter().find(|n| matches!(n, Node::Out(..))) {
+                    let u = unit_of(out);
+                    ready
+                        .iter()
+                        .filter(|n| matches!(n, Node::Out(..)) && unit_of(n) == u)
+                        .copied()
+                        .collect()
+                } else {
+                    let complete = |u: usize| {
+                        nodes
+                            .iter()
+                            .filter(|n| {
+                                matches!(n, Node::In(..)) && unit_of(n) == u && !emitted.contains(n)
+                            })
+                            .all(|n| ready.contains(n))
+                    };
+                    let u = ready
+                        .iter()
+                        .map(unit_of)
+                        .find(|&u| complete(u))
+                        .unwrap_or_else(|| unit_of(&ready[0]));
+                    ready.iter().filter(|n| unit_of(n) == u).copied().collect()
+                };
+            ready.retain(|n| !pick.contains(n));
+            for n in pick {
+                emitted.insert(n);
+                order.push(n);
+                for m in edges.get(&n).into_iter().flatten() {
+                    let d = indegree.get_mut(m).unwrap();
+                    *d -= 1;
+                    if *d == 0 {
+                        ready.push(*m);
+                    }
                 }
             }
         }
@@ -615,16 +709,19 @@ impl Simulation {
     }
 
     fn sample(&mut self, t: f64) -> Result<Vec<f64>> {
-        let mut row = vec![0.0; self.record_names.len() + 1];
-        row[0] = t;
-        let mut at = 1;
-        for (unit, vrs) in &self.record {
+        for (unit, vrs, slots) in &self.record_gets {
             let u = &mut self.units[*unit];
+            let batch = &mut self.batch[..vrs.len()];
             u.instance
-                .get_real_into(vrs, &mut row[at..at + vrs.len()])
+                .get_real_into(vrs, batch)
                 .with_context(|| format!("component '{}'", u.name))?;
-            at += vrs.len();
+            for (s, v) in slots.iter().zip(batch.iter()) {
+                self.slots[*s] = *v;
+            }
         }
+        let mut row = Vec::with_capacity(self.record_slots.len() + 1);
+        row.push(t);
+        row.extend(self.record_slots.iter().map(|&s| self.slots[s]));
         Ok(row)
     }
 

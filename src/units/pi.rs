@@ -196,7 +196,7 @@ impl PiWheelController {
 
     /// The controller with the gains in use and the current (tunable) limits.
     fn refresh_design(&mut self) {
-        if self.designed_for != Some(self.params) {
+        if self.designed_for.as_ref() != Some(&self.params) {
             self.derived = self.design();
             self.designed_for = Some(self.params);
         }
