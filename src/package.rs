@@ -28,14 +28,22 @@ pub fn fmu_path(model_name: &str) -> PathBuf {
     fmu_dir().join(format!("{model_name}.fmu"))
 }
 
-/// `cargo build` of the FMU crates, release profile unless `debug`.
+/// The cargo profile the FMU binaries are built with (see Cargo.toml), and its directory
+/// under the target directory.
+fn fmu_profile(debug: bool) -> (&'static str, &'static str) {
+    if debug {
+        ("dev", "debug")
+    } else {
+        ("fmu-release", "fmu-release")
+    }
+}
+
+/// `cargo build` of the FMU crates, with the `fmu-release` profile unless `debug`.
 pub fn build_binaries(debug: bool) -> Result<()> {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let mut cmd = Command::new(cargo);
     cmd.arg("build").current_dir(workspace_root());
-    if !debug {
-        cmd.arg("--release");
-    }
+    cmd.args(["--profile", fmu_profile(debug).0]);
     for unit in ALL {
         cmd.args(["-p", unit.crate_name]);
     }
@@ -160,7 +168,7 @@ pub fn refresh_descriptions() -> Result<Vec<String>> {
 /// The whole `package` command: build, write each .fmu, refresh the descriptions.
 pub fn package(debug: bool) -> Result<Vec<PathBuf>> {
     build_binaries(debug)?;
-    let profile = if debug { "debug" } else { "release" };
+    let profile = fmu_profile(debug).1;
     std::fs::create_dir_all(fmu_dir())?;
     let mut written = Vec::new();
     for unit in ALL {

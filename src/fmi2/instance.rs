@@ -686,6 +686,9 @@ impl<M: Model> Instance<M> {
                 _ => unreachable!("types were checked above"),
             }
         }
+        if touched_parameter {
+            self.core.model.parameters_changed();
+        }
         self.finish_set(function, before)
     }
 
@@ -708,6 +711,9 @@ impl<M: Model> Instance<M> {
             if let Some(slot) = self.reals[vr as usize] {
                 *(slot.access)(&mut self.core.model) = v;
             }
+        }
+        if touched_parameter {
+            self.core.model.parameters_changed();
         }
         self.finish_set(F, before)
     }

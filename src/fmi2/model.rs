@@ -336,6 +336,10 @@ pub trait Model: Default + Clone + Serialize + DeserializeOwned + Send + 'static
         Ok(())
     }
 
+    /// After fmi2Set* stored a parameter value (in any state), so that a model can drop
+    /// what it derived from its parameters instead of comparing them on every call.
+    fn parameters_changed(&mut self) {}
+
     /// Leaving Initialization Mode: set the initial state from the parameters.
     fn exit_initialization(&mut self, _start_time: f64, _log: &mut dyn Log) -> Result<(), String> {
         Ok(())

@@ -77,10 +77,11 @@ pub struct PiWheelController {
     pub time: f64,
     /// Present from leaving Initialization Mode on.
     pub sampler: Option<Sampler>,
-    /// The parameters `derived` was computed from: the design runs again only when they
-    /// change, not on every Get.
+    /// Whether `derived` belongs to the current parameters: the design runs again after a
+    /// parameter changes, not on every Get (false after a state is read back, so the design
+    /// is redone then).
     #[serde(skip)]
-    designed_for: Option<PiParams>,
+    design_current: bool,
 }
 
 // Value references: inputs 1.., output 10, parameters 100.., drive 120.., calculated 150...
@@ -196,9 +197,9 @@ impl PiWheelController {
 
     /// The controller with the gains in use and the current (tunable) limits.
     fn refresh_design(&mut self) {
-        if self.designed_for.as_ref() != Some(&self.params) {
+        if !self.design_current {
             self.derived = self.design();
-            self.designed_for = Some(self.params);
+            self.design_current = true;
         }
     }
 
@@ -392,6 +393,10 @@ impl Model for PiWheelController {
             self.params.ts
         ));
         Ok(())
+    }
+
+    fn parameters_changed(&mut self) {
+        self.design_current = false;
     }
 
     fn calculate(&mut self) {
