@@ -17,7 +17,7 @@ pub fn time_tolerance(t: f64) -> f64 {
 }
 
 /// Sample instants `start + k ts` and the index of the next one not yet taken.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct Sampler {
     ts: f64,
     start: f64,
@@ -25,6 +25,10 @@ pub struct Sampler {
     next: u64,
     /// Whether the "not the sampled-data loop" warning was given (it is given once).
     warned: bool,
+    /// The bits of the last step found to divide `ts`, so that a fixed step is checked
+    /// once, not at every call (0: none yet).
+    #[serde(skip)]
+    divisor_checked: u64,
 }
 
 impl Sampler {
@@ -35,6 +39,7 @@ impl Sampler {
             start,
             next: 0,
             warned: false,
+            divisor_checked: 0,
         }
     }
 
@@ -69,7 +74,12 @@ impl Sampler {
 
     /// Checks a communication step; warns once when it does not divide `Ts`.
     pub fn check_step(&mut self, h: f64, log: &mut dyn Log) {
-        if !self.warned && !self.divides(h) {
+        if self.warned || h.to_bits() == self.divisor_checked {
+            return;
+        }
+        if self.divides(h) {
+            self.divisor_checked = h.to_bits();
+        } else {
             self.warned = true;
             log.warning(&format!(
                 "communication step h = {h} s does not divide Ts = {} s; the controller \
