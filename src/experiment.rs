@@ -1412,8 +1412,15 @@ pub fn write_csv(path: &Path, header: &[&str], rows: &[Vec<f64>]) -> Result<()> 
         csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
     w.write_record(header)
         .with_context(|| format!("writing {}", path.display()))?;
+    // Shortest round-trip digits, formatted without an allocation per value.
+    let mut digits: Vec<ryu::Buffer> = Vec::new();
     for row in rows {
-        w.write_record(row.iter().map(|v| format!("{v:?}")))
+        digits.resize_with(row.len(), ryu::Buffer::new);
+        let fields = row
+            .iter()
+            .zip(digits.iter_mut())
+            .map(|(v, d)| d.format(*v).as_bytes());
+        w.write_record(fields)
             .with_context(|| format!("writing {}", path.display()))?;
     }
     w.flush()

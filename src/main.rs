@@ -92,7 +92,9 @@ fn run(cli: Cli) -> Result<()> {
                 record_every: every,
                 progress: true,
             };
+            let loading = std::time::Instant::now();
             let mut sim = diffdrive::master::Simulation::load(&system, options)?;
+            let loaded = loading.elapsed().as_secs_f64();
             if show_order {
                 for line in sim.plan_text() {
                     println!("{line}");
@@ -101,16 +103,22 @@ fn run(cli: Cli) -> Result<()> {
             let started = std::time::Instant::now();
             let rec = sim.run()?;
             let wall = started.elapsed().as_secs_f64();
+            let writing = std::time::Instant::now();
             let header: Vec<&str> = rec.header.iter().map(String::as_str).collect();
             diffdrive::experiment::write_csv(&out, &header, &rec.rows)?;
+            let written = writing.elapsed().as_secs_f64();
             let simulated = sim.stop_time - sim.start_time;
             println!(
-                "{}: {simulated} s at h = {} s in {wall:.5} s ({:.0} x real time); wrote {} ({} rows)",
+                "{}: {simulated} s at h = {} s in {wall:.5} s ({:.0} x real time); wrote {} ({} rows) \
+                 in {written:.3} s; loading the system ({} FMUs for {} components) took \
+                 {loaded:.3} s",
                 system.display(),
                 sim.step,
                 simulated / wall,
                 out.display(),
-                rec.rows.len()
+                rec.rows.len(),
+                sim.loaded_fmus(),
+                sim.components()
             );
         }
         Cmd::Train(args) => diffdrive::neural::cli::run(*args)?,

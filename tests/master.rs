@@ -286,3 +286,84 @@ fn the_pi_loop_reaches_the_final_posture() {
         "the current limit holds in the loop: {peak}"
     );
 }
+
+/// Two wheels from one source, driven at 1 V and 2 V, recording their speeds.
+fn two_wheels(source: &str) -> String {
+    let wheel = |name: &str, u: f64| {
+        format!(
+            r#"<ssd:Component name="{name}" source="resources/{source}">
+  <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
+    <ssv:ParameterSet version="1.0" name="p"><ssv:Parameters>
+      <ssv:Parameter name="u"><ssv:Real value="{u}"/></ssv:Parameter>
+      <ssv:Parameter name="tau_z"><ssv:Real value="0"/></ssv:Parameter>
+    </ssv:Parameters></ssv:ParameterSet>
+  </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+</ssd:Component>"#
+        )
+    };
+    format!(
+        "  <ssd:System name=\"s\">\n<ssd:Elements>\n{}\n{}\n</ssd:Elements>\n  </ssd:System>",
+        wheel("a", 1.0),
+        wheel("b", 2.0)
+    )
+}
+
+fn run_two_wheels(dir: &std::path::Path, path: &std::path::Path) -> (usize, f64, f64) {
+    assert!(dir.is_dir());
+    let options = Options {
+        step: Some(1e-3),
+        record: Some(vec!["a.omega".into(), "b.omega".into()]),
+        ..Options::default()
+    };
+    let mut sim = Simulation::load(path, options).unwrap();
+    let rec = sim.run().unwrap();
+    let last = rec.rows.last().unwrap().clone();
+    (sim.loaded_fmus(), last[1], last[2])
+}
+
+#[test]
+fn components_of_one_source_share_its_binary_unless_it_forbids() {
+    let (dir, path) = system(&two_wheels("WheelDrive.fmu"));
+    let (loaded, a, b) = run_two_wheels(dir.path(), &path);
+    assert_eq!(
+        loaded, 1,
+        "one unpacked, loaded WheelDrive for both components"
+    );
+    assert!(
+        a > 1.0 && (b / a - 2.0).abs() < 1e-3,
+        "independent instances: {a}, {b}"
+    );
+
+    // The same FMU declaring canBeInstantiatedOnlyOncePerProcess gets a copy per component.
+    let once = dir.path().join("resources/WheelDriveOnce.fmu");
+    let mut archive =
+        zip::ZipArchive::new(std::fs::File::open(common::fmu_file("WheelDrive")).unwrap()).unwrap();
+    let mut out = zip::ZipWriter::new(std::fs::File::create(&once).unwrap());
+    for i in 0..archive.len() {
+        let mut entry = archive.by_index(i).unwrap();
+        let name = entry.name().to_string();
+        let mut bytes = Vec::new();
+        std::io::Read::read_to_end(&mut entry, &mut bytes).unwrap();
+        if name == "modelDescription.xml" {
+            let xml = String::from_utf8(bytes).unwrap().replace(
+                r#"canBeInstantiatedOnlyOncePerProcess="false""#,
+                r#"canBeInstantiatedOnlyOncePerProcess="true""#,
+            );
+            bytes = xml.into_bytes();
+        }
+        out.start_file(name, zip::write::SimpleFileOptions::default())
+            .unwrap();
+        std::io::Write::write_all(&mut out, &bytes).unwrap();
+    }
+    out.finish().unwrap();
+    std::fs::write(
+        &path,
+        std::fs::read_to_string(&path)
+            .unwrap()
+            .replace("WheelDrive.fmu", "WheelDriveOnce.fmu"),
+    )
+    .unwrap();
+    let (loaded, a_once, b_once) = run_two_wheels(dir.path(), &path);
+    assert_eq!(loaded, 2, "one binary per component");
+    assert_eq!((a_once, b_once), (a, b));
+}

@@ -9,6 +9,7 @@ pub mod ssd;
 
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 
 use anyhow::{Context, Result, anyhow, bail};
 
@@ -31,7 +32,9 @@ pub struct Options {
 
 struct Unit {
     name: String,
-    fmu: Fmu,
+    /// Shared by the components of one source (unpacked and loaded once) unless the FMU
+    /// can be instantiated only once per process.
+    fmu: Rc<Fmu>,
     instance: Instance,
     period: f64,
 }
@@ -141,6 +144,7 @@ impl Simulation {
     fn build(desc: SystemDesc, base: &Path, options: Options) -> Result<Simulation> {
         let at = |line: usize| format!("{}:{line}", desc.file.display());
         let mut units = Vec::new();
+        let mut loaded: HashMap<PathBuf, Rc<Fmu>> = HashMap::new();
         for c in &desc.components {
             if units.iter().any(|u: &Unit| u.name == c.name) {
                 bail!("{}: component name '{}' is used twice", at(c.line), c.name);
@@ -154,8 +158,19 @@ impl Simulation {
                     c.source
                 );
             }
-            let fmu = Fmu::open(&source)
-                .map_err(|e| anyhow!("{}: component '{}': {e}", at(c.line), c.name))?;
+            let fmu = match loaded.get(&source) {
+                Some(fmu) if !fmu.description.can_be_instantiated_only_once_per_process => {
+                    Rc::clone(fmu)
+                }
+                _ => {
+                    let fmu = Rc::new(
+                        Fmu::open(&source)
+                            .map_err(|e| anyhow!("{}: component '{}': {e}", at(c.line), c.name))?,
+                    );
+                    loaded.insert(source.clone(), Rc::clone(&fmu));
+                    fmu
+                }
+            };
             for con in &c.connectors {
                 let var = fmu.description.variable(&con.name).ok_or_else(|| {
                     anyhow!(
@@ -640,6 +655,20 @@ impl Simulation {
             }
         }
         Ok(plan)
+    }
+
+    /// How many FMU binaries are loaded: one per source, or one per component for FMUs
+    /// that can be instantiated only once per process.
+    pub fn loaded_fmus(&self) -> usize {
+        let mut seen: Vec<*const Fmu> = self.units.iter().map(|u| Rc::as_ptr(&u.fmu)).collect();
+        seen.sort();
+        seen.dedup();
+        seen.len()
+    }
+
+    /// The components, in the order of the system file.
+    pub fn components(&self) -> usize {
+        self.units.len()
     }
 
     /// The evaluation order as text, for users and tests: `get robot[x, y]`, `set nav[x]`, ...
