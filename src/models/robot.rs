@@ -404,7 +404,7 @@ impl RobotPlant {
     /// Advance the state by `h` seconds with the inputs held constant. On failure the
     /// state is unchanged.
     pub fn step(&mut self, inputs: &RobotInputs, h: f64) -> Result<(), StepFailure> {
-        if self.cached_for != Some(self.params) {
+        if self.cached_for.as_ref() != Some(&self.params) {
             self.integrator.clear_cache();
             self.cached_for = Some(self.params);
         }

@@ -194,7 +194,7 @@ impl WheelPlant {
 
     /// Advance by `h` seconds with the inputs held; on failure the state is unchanged.
     pub fn step(&mut self, inputs: &WheelInputs, h: f64) -> Result<(), StepFailure> {
-        if self.cached_for != Some(self.params) {
+        if self.cached_for.as_ref() != Some(&self.params) {
             self.integrator.clear_cache();
             self.cached_for = Some(self.params);
         }
