@@ -31,7 +31,7 @@ use std::fmt;
 /// The mode `m` stays valid while all of its guards are non-negative; when guard `k` goes
 /// negative the system enters `mode_after_crossing(m, k)`. `linear_part` must not change
 /// while an [`Etdrk4`] caches its coefficients: call [`Etdrk4::clear_cache`] when it does.
-pub trait PiecewiseAffineSystem<const N: usize, const K: usize> {
+pub trait PiecewiseAffineSystem<const N: usize, const K: usize, const Q: usize = 0> {
     /// Discrete mode selecting the linear part.
     type Mode: Copy + PartialEq + fmt::Debug;
 
@@ -45,6 +45,14 @@ pub trait PiecewiseAffineSystem<const N: usize, const K: usize> {
 
     /// `g_m(x) = x' - A_m x`.
     fn remainder(&self, mode: Self::Mode, x: &SVector<f64, N>) -> SVector<f64, N>;
+
+    /// `f_m(x) = q'`: the derivatives of the quadrature states `q`, which neither `A_m`,
+    /// `g_m` nor the guards depend on (positions integrated from velocities). ETDRK4 on a
+    /// state whose row and column of `A` are zero is classical RK4, so they are integrated
+    /// with RK4's weights at ETDRK4's stages, and the matrices stay `N x N`.
+    fn quadrature(&self, _mode: Self::Mode, _x: &SVector<f64, N>) -> SVector<f64, Q> {
+        SVector::zeros()
+    }
 
     /// The mode a state is in; all of that mode's guards must be non-negative at `x`.
     fn mode_at(&self, x: &SVector<f64, N>) -> Self::Mode;
@@ -105,6 +113,29 @@ impl fmt::Display for StepFailure {
 
 impl std::error::Error for StepFailure {}
 
+/// A state of a [`PiecewiseAffineSystem`]: `x`, which evolves under `A_m x + g_m(x)`, and
+/// the quadrature states `q`, which evolve under `f_m(x)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Point<const N: usize, const Q: usize> {
+    pub x: SVector<f64, N>,
+    pub q: SVector<f64, Q>,
+}
+
+impl<const N: usize> From<SVector<f64, N>> for Point<N, 0> {
+    fn from(x: SVector<f64, N>) -> Self {
+        Point {
+            x,
+            q: SVector::zeros(),
+        }
+    }
+}
+
+impl<const N: usize, const Q: usize> Point<N, Q> {
+    fn is_finite(&self) -> bool {
+        self.x.iter().chain(self.q.iter()).all(|v| v.is_finite())
+    }
+}
+
 /// Counters for checking that the cache is warm and that switches are being located.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct IntegratorStats {
@@ -163,6 +194,8 @@ struct Coefficients<const N: usize> {
     w_mid: SMatrix<f64, N, N>,
     /// `h (4 phi_3 - phi_2)`, weight of the end stage.
     w_end: SMatrix<f64, N, N>,
+    /// The step, for the RK4 weights of the quadrature states.
+    h: f64,
 }
 
 /// `phi_0 .. phi_3` of one matrix.
@@ -185,6 +218,7 @@ impl<const N: usize> Coefficients<N> {
             w_start: (phi1 - phi2 * 3.0 + phi3 * 4.0) * h,
             w_mid: (phi2 - phi3 * 2.0) * (2.0 * h),
             w_end: (phi3 * 4.0 - phi2) * h,
+            h,
         }
     }
 }
@@ -275,9 +309,9 @@ impl<const N: usize, M> Default for Etdrk4<N, M> {
 
 /// A point of a trial trajectory used while locating a switch.
 #[derive(Clone, Copy)]
-struct GuardSample<const N: usize, const K: usize> {
+struct GuardSample<const N: usize, const K: usize, const Q: usize> {
     t: f64,
-    x: SVector<f64, N>,
+    p: Point<N, Q>,
     guards: [f64; K],
     rates: [f64; K],
 }
@@ -313,20 +347,20 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
         self.stats
     }
 
-    /// Advance `x` by `h` seconds. Fails on a bad `h` or a non-finite result.
-    pub fn step<S, const K: usize>(
+    /// Advance `p` by `h` seconds. Fails on a bad `h` or a non-finite result.
+    pub fn step<S, const K: usize, const Q: usize>(
         &mut self,
         system: &S,
-        x: &SVector<f64, N>,
+        p: &Point<N, Q>,
         h: f64,
-    ) -> Result<SVector<f64, N>, StepFailure>
+    ) -> Result<Point<N, Q>, StepFailure>
     where
-        S: PiecewiseAffineSystem<N, K, Mode = M>,
+        S: PiecewiseAffineSystem<N, K, Q, Mode = M>,
     {
         if !(h.is_finite() && h >= 0.0) {
             return Err(StepFailure::InvalidStepSize(h));
         }
-        let mut state = *x;
+        let mut state = *p;
         if h > 0.0 {
             let substeps = (h / self.max_substep)
                 .ceil()
@@ -336,7 +370,7 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
                 state = self.substep(system, &state, substep);
             }
         }
-        if state.iter().all(|v| v.is_finite()) {
+        if state.is_finite() {
             self.stats.steps += 1;
             Ok(state)
         } else {
@@ -346,41 +380,46 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
 
     /// One substep: a single segment, or a graded ladder of segments while a fast
     /// transient is under way.
-    fn substep<S, const K: usize>(
+    fn substep<S, const K: usize, const Q: usize>(
         &mut self,
         system: &S,
-        x0: &SVector<f64, N>,
+        p0: &Point<N, Q>,
         h: f64,
-    ) -> SVector<f64, N>
+    ) -> Point<N, Q>
     where
-        S: PiecewiseAffineSystem<N, K, Mode = M>,
+        S: PiecewiseAffineSystem<N, K, Q, Mode = M>,
     {
-        let mode = Self::starting_mode(system, x0);
+        let mode = Self::starting_mode(system, &p0.x);
         let rungs = system
-            .fast_transient(mode, x0)
+            .fast_transient(mode, &p0.x)
             .map_or(0, |tau| ladder_rungs(h, tau));
         if rungs == 0 {
-            return self.segment(system, mode, x0, h);
+            return self.segment(system, mode, p0, h);
         }
         self.stats.ladders += 1;
         self.prepare_ladder(system, mode, h, rungs);
-        let mut x = *x0;
+        let mut p = *p0;
         let mut mode = mode;
         for k in 0..=rungs {
             if k > 0 {
-                mode = Self::starting_mode(system, &x);
+                mode = Self::starting_mode(system, &p.x);
             }
             let rung = h * 0.5f64.powi(ladder_level(rungs, k) as i32);
-            x = self.segment(system, mode, &x, rung);
+            p = self.segment(system, mode, &p, rung);
         }
-        x
+        p
     }
 
     /// Cache the coefficients of every rung of the ladder over `h` in `mode` from one
     /// [`phi_levels`] (rungs taken in another mode, after a switch, are built singly).
-    fn prepare_ladder<S, const K: usize>(&mut self, system: &S, mode: M, h: f64, rungs: u32)
-    where
-        S: PiecewiseAffineSystem<N, K, Mode = M>,
+    fn prepare_ladder<S, const K: usize, const Q: usize>(
+        &mut self,
+        system: &S,
+        mode: M,
+        h: f64,
+        rungs: u32,
+    ) where
+        S: PiecewiseAffineSystem<N, K, Q, Mode = M>,
     {
         let rung = |level: u32| h * 0.5f64.powi(level as i32);
         if (1..=rungs).all(|level| self.lookup(mode, rung(level)).is_some()) {
@@ -397,36 +436,36 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
     }
 
     /// One cached step of length `h` from `mode`, continued across located mode switches.
-    fn segment<S, const K: usize>(
+    fn segment<S, const K: usize, const Q: usize>(
         &mut self,
         system: &S,
         mut mode: M,
-        x0: &SVector<f64, N>,
+        p0: &Point<N, Q>,
         h: f64,
-    ) -> SVector<f64, N>
+    ) -> Point<N, Q>
     where
-        S: PiecewiseAffineSystem<N, K, Mode = M>,
+        S: PiecewiseAffineSystem<N, K, Q, Mode = M>,
     {
-        let mut x = *x0;
+        let mut p = *p0;
         let mut remaining = h;
         let mut switches = 0;
         loop {
             // Only the full segment is cached: pieces after a switch have arbitrary lengths.
-            let x_end = if remaining == h {
+            let p_end = if remaining == h {
                 let entry = self.cached(system, mode, h);
                 self.stats.stages += 1;
-                Self::etdrk4(system, mode, &self.coefficients[entry], &x)
+                Self::etdrk4(system, mode, &self.coefficients[entry], &p)
             } else {
-                self.fresh_step(system, mode, &x, remaining)
+                self.fresh_step(system, mode, &p, remaining)
             };
             if switches == MAX_SWITCHES_PER_SEGMENT {
-                return x_end;
+                return p_end;
             }
-            let guards_end = system.guards(mode, &x_end);
+            let guards_end = system.guards(mode, &p_end.x);
             if !guards_end.iter().any(|g| *g < 0.0) {
-                return x_end;
+                return p_end;
             }
-            let event = self.locate_switch(system, mode, &x, &x_end, guards_end, remaining);
+            let event = self.locate_switch(system, mode, &p, &p_end, guards_end, remaining);
             for (k, g) in event.guards.iter().enumerate() {
                 if *g < 0.0 {
                     mode = system.mode_after_crossing(mode, k);
@@ -434,10 +473,10 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
             }
             self.stats.switches_located += 1;
             switches += 1;
-            x = event.x;
+            p = event.p;
             remaining -= event.t;
             if remaining <= 0.0 {
-                return x;
+                return p;
             }
         }
     }
@@ -445,9 +484,9 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
     /// The mode at the start of a step. A guard within `GUARD_AMBIGUITY` of zero that is
     /// decreasing means the state is on the switching surface and leaving the mode; it is
     /// put in the next mode at once instead of locating a switch at t = 0 (or chattering).
-    fn starting_mode<S, const K: usize>(system: &S, x: &SVector<f64, N>) -> M
+    fn starting_mode<S, const K: usize, const Q: usize>(system: &S, x: &SVector<f64, N>) -> M
     where
-        S: PiecewiseAffineSystem<N, K, Mode = M>,
+        S: PiecewiseAffineSystem<N, K, Q, Mode = M>,
     {
         let mut mode = system.mode_at(x);
         // Two rounds at most: the surface of a limiter is left to one side only.
@@ -467,9 +506,9 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
     }
 
     /// Index of the cache entry for (mode, h), building it if missing.
-    fn cached<S, const K: usize>(&mut self, system: &S, mode: M, h: f64) -> usize
+    fn cached<S, const K: usize, const Q: usize>(&mut self, system: &S, mode: M, h: f64) -> usize
     where
-        S: PiecewiseAffineSystem<N, K, Mode = M>,
+        S: PiecewiseAffineSystem<N, K, Q, Mode = M>,
     {
         if let Some(index) = self.lookup(mode, h) {
             return index;
@@ -519,32 +558,35 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
     }
 
     /// An ETDRK4 step of an arbitrary length, not cached.
-    fn fresh_step<S, const K: usize>(
+    fn fresh_step<S, const K: usize, const Q: usize>(
         &mut self,
         system: &S,
         mode: M,
-        x: &SVector<f64, N>,
+        p: &Point<N, Q>,
         h: f64,
-    ) -> SVector<f64, N>
+    ) -> Point<N, Q>
     where
-        S: PiecewiseAffineSystem<N, K, Mode = M>,
+        S: PiecewiseAffineSystem<N, K, Q, Mode = M>,
     {
         self.stats.coefficient_builds += 1;
         self.stats.stages += 1;
         let coefficients = Coefficients::new(&system.linear_part(mode), h);
-        Self::etdrk4(system, mode, &coefficients, x)
+        Self::etdrk4(system, mode, &coefficients, p)
     }
 
-    /// Cox-Matthews ETDRK4: exact for `A_m` and for constant `g`, fourth order otherwise.
-    fn etdrk4<S, const K: usize>(
+    /// Cox-Matthews ETDRK4: exact for `A_m` and for constant `g`, fourth order otherwise;
+    /// the quadrature states take RK4's weights at the same stages (what ETDRK4 reduces
+    /// to for them).
+    fn etdrk4<S, const K: usize, const Q: usize>(
         system: &S,
         mode: M,
         c: &Coefficients<N>,
-        x: &SVector<f64, N>,
-    ) -> SVector<f64, N>
+        p: &Point<N, Q>,
+    ) -> Point<N, Q>
     where
-        S: PiecewiseAffineSystem<N, K, Mode = M>,
+        S: PiecewiseAffineSystem<N, K, Q, Mode = M>,
     {
+        let x = &p.x;
         let g_start = system.remainder(mode, x);
         let decayed_half = c.e_half * x;
         let a = decayed_half + c.p_half * g_start;
@@ -553,36 +595,46 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
         let g_b = system.remainder(mode, &b);
         let end = c.e_half * a + c.p_half * (g_b * 2.0 - g_start);
         let g_end = system.remainder(mode, &end);
-        c.e_full * x + c.w_start * g_start + c.w_mid * (g_a + g_b) + c.w_end * g_end
+        let q_rate = if Q == 0 {
+            SVector::zeros()
+        } else {
+            system.quadrature(mode, x)
+                + (system.quadrature(mode, &a) + system.quadrature(mode, &b)) * 2.0
+                + system.quadrature(mode, &end)
+        };
+        Point {
+            x: c.e_full * x + c.w_start * g_start + c.w_mid * (g_a + g_b) + c.w_end * g_end,
+            q: p.q + q_rate * (c.h / 6.0),
+        }
     }
 
     /// Find where the first guard of `mode` crosses zero on the step from `x0` (t = 0) to
     /// `x_end` (t = `h`). Returns a point just past the crossing (its crossed guards are
     /// negative), so that the next mode starts with its own guards non-negative.
-    fn locate_switch<S, const K: usize>(
+    fn locate_switch<S, const K: usize, const Q: usize>(
         &mut self,
         system: &S,
         mode: M,
-        x0: &SVector<f64, N>,
-        x_end: &SVector<f64, N>,
+        p0: &Point<N, Q>,
+        p_end: &Point<N, Q>,
         guards_end: [f64; K],
         h: f64,
-    ) -> GuardSample<N, K>
+    ) -> GuardSample<N, K, Q>
     where
-        S: PiecewiseAffineSystem<N, K, Mode = M>,
+        S: PiecewiseAffineSystem<N, K, Q, Mode = M>,
     {
         let a = system.linear_part(mode);
-        let sample = |t: f64, x: SVector<f64, N>, guards: [f64; K]| {
-            let xdot = a * x + system.remainder(mode, &x);
+        let sample = |t: f64, p: Point<N, Q>, guards: [f64; K]| {
+            let xdot = a * p.x + system.remainder(mode, &p.x);
             GuardSample {
                 t,
-                x,
+                p,
                 guards,
-                rates: system.guard_rates(mode, &x, &xdot),
+                rates: system.guard_rates(mode, &p.x, &xdot),
             }
         };
-        let mut before = sample(0.0, *x0, system.guards(mode, x0).map(|g| g.max(0.0)));
-        let mut after = sample(h, *x_end, guards_end);
+        let mut before = sample(0.0, *p0, system.guards(mode, &p0.x).map(|g| g.max(0.0)));
+        let mut after = sample(h, *p_end, guards_end);
         for _ in 0..MAX_LOCATION_TRIALS {
             let width = after.t - before.t;
             if width <= LOCATION_TIME_TOLERANCE {
@@ -608,9 +660,9 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
             if t >= after.t {
                 break;
             }
-            let x = self.fresh_step(system, mode, x0, t);
-            let guards = system.guards(mode, &x);
-            let trial = sample(t, x, guards);
+            let p = self.fresh_step(system, mode, p0, t);
+            let guards = system.guards(mode, &p.x);
+            let trial = sample(t, p, guards);
             if guards.iter().any(|g| *g < 0.0) {
                 let converged = (0..K).all(|k| {
                     guards[k] >= 0.0 || -guards[k] <= trial.rates[k].abs() * LOCATION_TIME_TOLERANCE
@@ -784,8 +836,9 @@ mod tests {
         // x(t) = 1 - e^-t reaches 0.5 at ln 2, then decays: x(1) = 0.5 e^-(1 - ln 2).
         let mut stepper = Etdrk4::<1, u8>::with_max_substep(f64::INFINITY);
         let x = stepper
-            .step(&Relay, &SVector::<f64, 1>::new(0.0), 1.0)
-            .unwrap();
+            .step(&Relay, &SVector::<f64, 1>::new(0.0).into(), 1.0)
+            .unwrap()
+            .x;
         let exact = 0.5 * (-(1.0 - 2f64.ln())).exp();
         assert!((x[0] - exact).abs() < 1e-9, "{} vs {exact}", x[0]);
         assert_eq!(stepper.stats().switches_located, 1);
@@ -796,7 +849,7 @@ mod tests {
         let mut stepper = Etdrk4::<1, u8>::default();
         let mut x = SVector::<f64, 1>::new(0.6);
         for _ in 0..10 {
-            x = stepper.step(&Relay, &x, 1e-3).unwrap();
+            x = stepper.step(&Relay, &x.into(), 1e-3).unwrap().x;
         }
         assert_eq!(stepper.stats().coefficient_builds, 1);
         assert!((x[0] - 0.6 * (-0.01f64).exp()).abs() < 1e-15);
@@ -805,7 +858,7 @@ mod tests {
     #[test]
     fn bad_steps_are_refused() {
         let mut stepper = Etdrk4::<1, u8>::default();
-        let x = SVector::<f64, 1>::new(0.0);
+        let x = SVector::<f64, 1>::new(0.0).into();
         assert_eq!(
             stepper.step(&Relay, &x, -1.0),
             Err(StepFailure::InvalidStepSize(-1.0))
@@ -815,7 +868,7 @@ mod tests {
             Err(StepFailure::InvalidStepSize(_))
         ));
         assert_eq!(
-            stepper.step(&Relay, &SVector::<f64, 1>::new(f64::NAN), 1e-3),
+            stepper.step(&Relay, &SVector::<f64, 1>::new(f64::NAN).into(), 1e-3),
             Err(StepFailure::NonFiniteState)
         );
         assert!(!StepFailure::NonFiniteState.to_string().is_empty());

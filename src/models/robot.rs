@@ -5,7 +5,7 @@
 //! passes the current-limiting driver of [`DriveParams::applied_voltage`].
 
 use crate::integrator::{
-    DEFAULT_MAX_SUBSTEP, Etdrk4, IntegratorStats, PiecewiseAffineSystem, StepFailure,
+    DEFAULT_MAX_SUBSTEP, Etdrk4, IntegratorStats, PiecewiseAffineSystem, Point, StepFailure,
 };
 use crate::models::drive::{DriveParams, LimiterMode};
 use nalgebra::{SMatrix, SVector};
@@ -179,12 +179,33 @@ fn body_accelerations(p: &RobotParams, s: &RobotState, inp: &RobotInputs) -> (f6
 /// Limiter modes of the (right, left) drives.
 type RobotMode = [LimiterMode; 2];
 
-/// State indices.
-const PHI: usize = 2;
-const V: usize = 3;
-const OMEGA: usize = 4;
+/// Indices in the integrator's state `[phi, v, omega, i_R, i_L]`; the position `x, y` is
+/// its quadrature part (nothing depends on it), so the matrices of a step are 5 x 5.
+const PHI: usize = 0;
+const V: usize = 1;
+const OMEGA: usize = 2;
 /// Current of wheel j (0 right, 1 left).
-const CURRENT: [usize; 2] = [5, 6];
+const CURRENT: [usize; 2] = [3, 4];
+
+/// The integrator's view of a state.
+fn to_point(s: &RobotState) -> Point<5, 2> {
+    Point {
+        x: SVector::<f64, 5>::new(s.phi, s.v, s.omega, s.i_r, s.i_l),
+        q: SVector::<f64, 2>::new(s.x, s.y),
+    }
+}
+
+fn from_point(p: &Point<5, 2>) -> RobotState {
+    RobotState {
+        x: p.q[0],
+        y: p.q[1],
+        phi: p.x[PHI],
+        v: p.x[V],
+        omega: p.x[OMEGA],
+        i_r: p.x[CURRENT[0]],
+        i_l: p.x[CURRENT[1]],
+    }
+}
 /// `omega_wheel = (v + SIDE[j] b omega) / r`.
 const SIDE: [f64; 2] = [1.0, -1.0];
 
@@ -225,27 +246,27 @@ impl<'a> RobotSystem<'a> {
         }
     }
 
-    fn wheel_speed(&self, x: &SVector<f64, 7>, wheel: usize) -> f64 {
+    fn wheel_speed(&self, x: &SVector<f64, 5>, wheel: usize) -> f64 {
         (x[V] + SIDE[wheel] * self.p.b * x[OMEGA]) / self.p.r
     }
 
-    fn wheel_acceleration(&self, xdot: &SVector<f64, 7>, wheel: usize) -> f64 {
+    fn wheel_acceleration(&self, xdot: &SVector<f64, 5>, wheel: usize) -> f64 {
         self.wheel_speed(xdot, wheel)
     }
 }
 
-impl PiecewiseAffineSystem<7, 4> for RobotSystem<'_> {
+impl PiecewiseAffineSystem<5, 4, 2> for RobotSystem<'_> {
     type Mode = RobotMode;
     /// Volts: a command this close to the limiter threshold changes the applied voltage
     /// by less than 1e-10 V whichever mode is picked.
     const GUARD_AMBIGUITY: f64 = 1e-10;
 
-    fn linear_part(&self, mode: RobotMode) -> SMatrix<f64, 7, 7> {
+    fn linear_part(&self, mode: RobotMode) -> SMatrix<f64, 5, 5> {
         let p = self.p;
         let d = &p.drive;
         let k = d.motor_constant();
         let friction = 2.0 * d.b_e / (p.r * p.r);
-        let mut a = SMatrix::<f64, 7, 7>::zeros();
+        let mut a = SMatrix::<f64, 5, 5>::zeros();
         a[(PHI, OMEGA)] = 1.0;
         a[(V, V)] = -friction / self.mass;
         a[(OMEGA, OMEGA)] = -friction * p.b * p.b / self.inertia;
@@ -262,15 +283,12 @@ impl PiecewiseAffineSystem<7, 4> for RobotSystem<'_> {
         a
     }
 
-    fn remainder(&self, mode: RobotMode, x: &SVector<f64, 7>) -> SVector<f64, 7> {
+    fn remainder(&self, mode: RobotMode, x: &SVector<f64, 5>) -> SVector<f64, 5> {
         let p = self.p;
         let d = &p.drive;
-        let (phi, v, omega) = (x[PHI], x[V], x[OMEGA]);
-        let (sin_phi, cos_phi) = phi.sin_cos();
+        let (v, omega) = (x[V], x[OMEGA]);
         let inp = self.inputs;
-        let mut g = SVector::<f64, 7>::zeros();
-        g[0] = v * cos_phi - p.d * omega * sin_phi;
-        g[1] = v * sin_phi + p.d * omega * cos_phi;
+        let mut g = SVector::<f64, 5>::zeros();
         g[V] = (p.m * p.d * omega * omega - (inp.tau_zr + inp.tau_zl) / p.r) / self.mass;
         g[OMEGA] = (-p.m * p.d * v * omega - p.b / p.r * (inp.tau_zr - inp.tau_zl)) / self.inertia;
         for wheel in 0..2 {
@@ -284,7 +302,18 @@ impl PiecewiseAffineSystem<7, 4> for RobotSystem<'_> {
         g
     }
 
-    fn mode_at(&self, x: &SVector<f64, 7>) -> RobotMode {
+    /// The kinematics of the point `(x, y)`, eq. (2) for the point at distance `d`.
+    fn quadrature(&self, _mode: RobotMode, x: &SVector<f64, 5>) -> SVector<f64, 2> {
+        let (phi, v, omega) = (x[PHI], x[V], x[OMEGA]);
+        let (sin_phi, cos_phi) = phi.sin_cos();
+        let d = self.p.d;
+        SVector::<f64, 2>::new(
+            v * cos_phi - d * omega * sin_phi,
+            v * sin_phi + d * omega * cos_phi,
+        )
+    }
+
+    fn mode_at(&self, x: &SVector<f64, 5>) -> RobotMode {
         let commands = [self.inputs.u_r, self.inputs.u_l];
         [0, 1].map(|wheel| {
             self.p
@@ -295,7 +324,7 @@ impl PiecewiseAffineSystem<7, 4> for RobotSystem<'_> {
 
     /// Per wheel two guards: Normal stays while `-s_high >= 0` and `s_low >= 0`, High while
     /// `s_high >= 0`, Low while `-s_low >= 0` (see [`DriveParams::limiter_margins`]).
-    fn guards(&self, mode: RobotMode, x: &SVector<f64, 7>) -> [f64; 4] {
+    fn guards(&self, mode: RobotMode, x: &SVector<f64, 5>) -> [f64; 4] {
         let mut guards = [f64::INFINITY; 4];
         for wheel in 0..2 {
             let (high, low) = self
@@ -315,8 +344,8 @@ impl PiecewiseAffineSystem<7, 4> for RobotSystem<'_> {
     fn guard_rates(
         &self,
         mode: RobotMode,
-        _x: &SVector<f64, 7>,
-        xdot: &SVector<f64, 7>,
+        _x: &SVector<f64, 5>,
+        xdot: &SVector<f64, 5>,
     ) -> [f64; 4] {
         let mut rates = [0.0; 4];
         for wheel in 0..2 {
@@ -335,12 +364,18 @@ impl PiecewiseAffineSystem<7, 4> for RobotSystem<'_> {
     /// A current more than [`TRANSIENT_CURRENT`] off its slow manifold (the quasi-steady
     /// current the mode drives towards, corrected to first order for the drift of the
     /// back-EMF) is a transient with time constant `L_a / R_a`.
-    fn fast_transient(&self, mode: RobotMode, x: &SVector<f64, 7>) -> Option<f64> {
+    fn fast_transient(&self, mode: RobotMode, x: &SVector<f64, 5>) -> Option<f64> {
         let d = &self.p.drive;
         let k = d.motor_constant();
         let tau_e = d.l_a / d.r_a;
-        let (v_dot, omega_dot) =
-            body_accelerations(self.p, &RobotState::from_array((*x).into()), self.inputs);
+        let (v_dot, omega_dot) = body_accelerations(
+            self.p,
+            &from_point(&Point {
+                x: *x,
+                q: SVector::zeros(),
+            }),
+            self.inputs,
+        );
         let off_manifold = (0..2).any(|wheel| {
             let slow_current = match mode[wheel] {
                 LimiterMode::Normal => {
@@ -383,7 +418,7 @@ pub struct RobotPlant {
     #[serde(default = "default_max_substep")]
     max_substep: f64,
     #[serde(skip)]
-    integrator: Etdrk4<7, RobotMode>,
+    integrator: Etdrk4<5, RobotMode>,
     /// Parameters the integrator's cache was built for.
     #[serde(skip)]
     cached_for: Option<RobotParams>,
@@ -410,9 +445,8 @@ impl RobotPlant {
         }
         self.integrator.set_max_substep(self.max_substep);
         let system = RobotSystem::new(&self.params, inputs);
-        let x = SVector::<f64, 7>::from(self.state.to_array());
-        let next = self.integrator.step(&system, &x, h)?;
-        self.state = RobotState::from_array(next.into());
+        let next = self.integrator.step(&system, &to_point(&self.state), h)?;
+        self.state = from_point(&next);
         Ok(())
     }
 
@@ -448,8 +482,8 @@ fn default_max_substep() -> f64 {
 mod tests {
     use super::*;
 
-    fn state_vector(s: &RobotState) -> SVector<f64, 7> {
-        SVector::from(s.to_array())
+    fn state_vector(s: &RobotState) -> SVector<f64, 5> {
+        to_point(s).x
     }
 
     /// The mode decomposition must reproduce `derivatives` in every mode's region.
@@ -480,9 +514,11 @@ mod tests {
                 let x = state_vector(&s);
                 let mode = system.mode_at(&x);
                 let split = system.linear_part(mode) * x + system.remainder(mode, &x);
-                let direct = state_vector(&derivatives(&p, &s, &inp));
-                let err = (split - direct).abs().max();
-                assert!(err < 1e-9 * direct.abs().max(), "{mode:?}: {err:e}");
+                let direct = to_point(&derivatives(&p, &s, &inp));
+                let err = (split - direct.x).abs().max();
+                assert!(err < 1e-9 * direct.x.abs().max(), "{mode:?}: {err:e}");
+                let err = (system.quadrature(mode, &x) - direct.q).abs().max();
+                assert!(err < 1e-15, "{mode:?}: position rates {err:e}");
                 assert!(system.guards(mode, &x).iter().all(|g| *g >= 0.0));
             }
         }

@@ -201,7 +201,7 @@ impl WheelPlant {
         self.integrator.set_max_substep(self.max_substep);
         let system = WheelSystem::new(&self.params, inputs);
         let x = SVector::<f64, 2>::new(self.state.omega, self.state.i);
-        let next = self.integrator.step(&system, &x, h)?;
+        let next = self.integrator.step(&system, &x.into(), h)?.x;
         self.state = WheelState {
             omega: next[0],
             i: next[1],
