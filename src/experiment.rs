@@ -2534,10 +2534,10 @@ pub fn uneven_load(out: &Path) -> Result<Vec<PathBuf>> {
          (the paper's Conclusions): tau_zR = {} N.m, tau_zL = {} N.m, bound in \
          `examples/uneven_*/SystemStructure.ssd`. 10 s at a 1 ms communication step through \
          the co-simulation master.\n\n{table}\n\
-         The per-wheel models: `train generate` has no disturbance-torque option, so the \
-         experiment generates the same Fig. 5 data (random steps 0 .. 4 V, held 0.05 .. 0.5 s, \
-         5 ms, 60 s, seed 1) on WheelDrive.fmu with each wheel's own tau_z \
-         (`uneven_wheel_R_data.csv`, `uneven_wheel_L_data.csv`), fits each with \
+         The per-wheel models: the experiment generates the Fig. 5 data (random steps \
+         0 .. 4 V, held 0.05 .. 0.5 s, 5 ms, 60 s, seed 1) on WheelDrive.fmu with each \
+         wheel's own torque (`diffdrive train generate --tau-z`; \
+         `uneven_wheel_R_data.csv`, `uneven_wheel_L_data.csv`), fits each with \
          `diffdrive train fit` (defaults) into `uneven_wheel_R_weights.json` / \
          `uneven_wheel_L_weights.json`, and binds them to nn_R.weights_file and \
          nn_L.weights_file.\n",
