@@ -272,10 +272,24 @@ fn phi_levels<const N: usize>(x: &SMatrix<f64, N, N>, min_halvings: usize) -> Ve
     levels
 }
 
-/// Key of a cache entry: the exact bits of the step size and the mode.
+/// Step sizes within this many units in the last place of each other share a cache
+/// entry (2^12 ulp: 1e-12 relative). A master that computes each step as a difference of
+/// communication times passes steps that differ in their last bits; without this, every
+/// such step would rebuild the coefficients (10-40 us instead of 0.4 us). Using the
+/// coefficients of a step 1e-12 longer or shorter changes a step's result by about 1e-12
+/// of its increment, far below the method's error.
+const STEP_KEY_ULPS_LOG2: u32 = 12;
+
+/// The cache key of a step size: its bits rounded to a multiple of 2^STEP_KEY_ULPS_LOG2
+/// ulp (positive finite steps only, where the bit pattern is monotonic in the value).
+fn step_key(h: f64) -> u64 {
+    (h.to_bits() + (1 << (STEP_KEY_ULPS_LOG2 - 1))) >> STEP_KEY_ULPS_LOG2
+}
+
+/// Key of a cache entry: the (rounded) step size and the mode.
 #[derive(Clone, Copy, Debug)]
 struct CacheKey<M> {
-    h_bits: u64,
+    step: u64,
     mode: M,
     last_used: u64,
 }
@@ -520,8 +534,8 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
 
     /// Index of the entry for (mode, h), marking it used.
     fn lookup(&mut self, mode: M, h: f64) -> Option<usize> {
-        let h_bits = h.to_bits();
-        let matches = |key: &CacheKey<M>| key.h_bits == h_bits && key.mode == mode;
+        let step = step_key(h);
+        let matches = |key: &CacheKey<M>| key.step == step && key.mode == mode;
         let index = if self.keys.get(self.last_hit).is_some_and(matches) {
             self.last_hit
         } else {
@@ -537,7 +551,7 @@ impl<const N: usize, M: Copy + PartialEq + fmt::Debug> Etdrk4<N, M> {
     fn insert(&mut self, mode: M, h: f64, coefficients: Coefficients<N>) -> usize {
         self.clock += 1;
         let key = CacheKey {
-            h_bits: h.to_bits(),
+            step: step_key(h),
             mode,
             last_used: self.clock,
         };
@@ -853,6 +867,34 @@ mod tests {
         }
         assert_eq!(stepper.stats().coefficient_builds, 1);
         assert!((x[0] - 0.6 * (-0.01f64).exp()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn steps_that_differ_in_their_last_bits_share_the_cache() {
+        // h as a master computes it from communication times: (k + 1) h - k h, over
+        // 0.15 s (the relay stays in its first mode).
+        let h = 1e-3;
+        let mut exact = Etdrk4::<1, u8>::default();
+        let mut jittered = Etdrk4::<1, u8>::default();
+        let (mut x, mut y) = (SVector::<f64, 1>::new(0.6), SVector::<f64, 1>::new(0.6));
+        let mut distinct = std::collections::HashSet::new();
+        for k in 0..150 {
+            let hk = (k + 1) as f64 * h - k as f64 * h;
+            distinct.insert(hk.to_bits());
+            x = exact.step(&Relay, &x.into(), h).unwrap().x;
+            y = jittered.step(&Relay, &y.into(), hk).unwrap().x;
+        }
+        assert!(distinct.len() > 5, "the steps differ: {}", distinct.len());
+        // One entry, or two if a rounding boundary of the key falls among them.
+        let builds = jittered.stats().coefficient_builds;
+        assert!(builds <= 2, "{builds} coefficient builds");
+        assert!((x[0] - y[0]).abs() < 1e-12, "{} vs {}", x[0], y[0]);
+        // Steps that really differ get their own entries.
+        let mut two = Etdrk4::<1, u8>::default();
+        for hk in [h, h * (1.0 + 1e-9), h, h * (1.0 + 1e-9)] {
+            two.step(&Relay, &x.into(), hk).unwrap();
+        }
+        assert_eq!(two.stats().coefficient_builds, 2);
     }
 
     #[test]
