@@ -295,7 +295,7 @@ struct CacheKey<M> {
 }
 
 /// ETDRK4 stepper with a small least-recently-used cache of coefficients, keyed on the
-/// mode and the exact bits of the (sub)step size.
+/// mode and the (sub)step size, rounded as [`step_key`] does.
 #[derive(Clone, Debug)]
 pub struct Etdrk4<const N: usize, M> {
     /// Keys apart from the (large) coefficients, so that a lookup scans a few cache lines.
