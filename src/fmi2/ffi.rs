@@ -344,18 +344,55 @@ pub unsafe fn simple<M: Model>(c: fmi2Component, f: fn(&mut Instance<M>) -> Stat
     unsafe { with::<M>(c, |comp| f(&mut comp.instance)) }
 }
 
+/// `with` for a Get or Set: the value-reference array and the values, checked first
+/// (NULL with `n > 0` is an error naming the function).
+///
+/// # Safety
+/// As for `with`; `vr` and `value` are NULL or hold `n` elements.
 #[inline]
-fn vr_arrays<'a, M: Model>(
-    comp: &mut Component<M>,
+unsafe fn with_values<M: Model, T>(
+    c: fmi2Component,
     function: &str,
     vr: *const fmi2ValueReference,
     n: usize,
-) -> Result<&'a [u32], Status> {
-    // SAFETY: vr is NULL or holds n elements by the standard's contract.
-    unsafe { array(vr, n) }.ok_or_else(|| {
-        comp.instance
-            .error(&format!("{function}: vr is NULL but nvr = {n}"))
-    })
+    value: *const T,
+    f: impl FnOnce(&mut Component<M>, &[u32], &[T]) -> Status,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with::<M>(c, |comp| match (array(vr, n), array(value, n)) {
+            (Some(vrs), Some(values)) => f(comp, vrs, values),
+            (vrs, _) => comp.instance.error(&null_array(function, vrs.is_none(), n)),
+        })
+    }
+}
+
+/// [`with_values`] for a Get, whose values are written.
+///
+/// # Safety
+/// As for `with`; `vr` and `value` are NULL or hold `n` elements.
+#[inline]
+unsafe fn with_values_mut<M: Model, T>(
+    c: fmi2Component,
+    function: &str,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *mut T,
+    f: impl FnOnce(&mut Component<M>, &[u32], &mut [T]) -> Status,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with::<M>(c, |comp| match (array(vr, n), array_mut(value, n)) {
+            (Some(vrs), Some(values)) => f(comp, vrs, values),
+            (vrs, _) => comp.instance.error(&null_array(function, vrs.is_none(), n)),
+        })
+    }
+}
+
+#[cold]
+fn null_array(function: &str, vr_is_null: bool, n: usize) -> String {
+    let which = if vr_is_null { "vr" } else { "value" };
+    format!("{function}: {which} is NULL but nvr = {n}")
 }
 
 /// Shared body of fmi2SetReal/Integer/Boolean: `convert` turns each C value into a `Value`.
@@ -372,17 +409,8 @@ pub unsafe fn set_values<M: Model, T: Copy>(
 ) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe {
-        with::<M>(c, |comp| {
+        with_values::<M, T>(c, function, vr, n, value, |comp, vrs, raw| {
             comp.instance.trace(|| format!("{function}(nvr = {n})"));
-            let vrs = match vr_arrays(comp, function, vr, n) {
-                Ok(v) => v,
-                Err(s) => return s,
-            };
-            let Some(raw) = array(value, n) else {
-                return comp
-                    .instance
-                    .error(&format!("{function}: value is NULL but nvr = {n}"));
-            };
             comp.instance.set(function, vrs, |k| convert(raw[k]))
         })
     }
@@ -401,17 +429,8 @@ pub unsafe fn set_reals<M: Model>(
     const F: &str = "fmi2SetReal";
     // SAFETY: forwarded contract.
     unsafe {
-        with::<M>(c, |comp| {
+        with_values::<M, _>(c, F, vr, n, value, |comp, vrs, values| {
             comp.instance.trace(|| format!("{F}(nvr = {n})"));
-            let vrs = match vr_arrays(comp, F, vr, n) {
-                Ok(v) => v,
-                Err(s) => return s,
-            };
-            let Some(values) = array(value, n) else {
-                return comp
-                    .instance
-                    .error(&format!("{F}: value is NULL but nvr = {n}"));
-            };
             comp.instance.set_real(vrs, values)
         })
     }
@@ -430,16 +449,7 @@ pub unsafe fn get_reals<M: Model>(
     const F: &str = "fmi2GetReal";
     // SAFETY: forwarded contract.
     unsafe {
-        with::<M>(c, |comp| {
-            let vrs = match vr_arrays(comp, F, vr, n) {
-                Ok(v) => v,
-                Err(s) => return s,
-            };
-            let Some(out) = array_mut(value, n) else {
-                return comp
-                    .instance
-                    .error(&format!("{F}: value is NULL but nvr = {n}"));
-            };
+        with_values_mut::<M, _>(c, F, vr, n, value, |comp, vrs, out| {
             comp.instance.get_real(vrs, out)
         })
     }
@@ -456,16 +466,7 @@ pub unsafe fn set_strings<M: Model>(
     const F: &str = "fmi2SetString";
     // SAFETY: forwarded contract.
     unsafe {
-        with::<M>(c, |comp| {
-            let vrs = match vr_arrays(comp, F, vr, n) {
-                Ok(v) => v,
-                Err(s) => return s,
-            };
-            let Some(raw) = array(value, n) else {
-                return comp
-                    .instance
-                    .error(&format!("{F}: value is NULL but nvr = {n}"));
-            };
+        with_values::<M, _>(c, F, vr, n, value, |comp, vrs, raw| {
             let mut owned = Vec::with_capacity(n);
             for &p in raw {
                 match read_str(p) {
@@ -493,16 +494,7 @@ pub unsafe fn get_values<M: Model, T: Copy + Default>(
 ) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe {
-        with::<M>(c, |comp| {
-            let vrs = match vr_arrays(comp, function, vr, n) {
-                Ok(v) => v,
-                Err(s) => return s,
-            };
-            let Some(out) = array_mut(value, n) else {
-                return comp
-                    .instance
-                    .error(&format!("{function}: value is NULL but nvr = {n}"));
-            };
+        with_values_mut::<M, T>(c, function, vr, n, value, |comp, vrs, out| {
             comp.instance
                 .get(function, ty, vrs, |k, a, m| out[k] = read(a, m))
         })
@@ -533,16 +525,7 @@ pub unsafe fn get_strings<M: Model>(
     const F: &str = "fmi2GetString";
     // SAFETY: forwarded contract.
     unsafe {
-        with::<M>(c, |comp| {
-            let vrs = match vr_arrays(comp, F, vr, n) {
-                Ok(v) => v,
-                Err(s) => return s,
-            };
-            let Some(out) = array_mut(value, n) else {
-                return comp
-                    .instance
-                    .error(&format!("{F}: value is NULL but nvr = {n}"));
-            };
+        with_values_mut::<M, _>(c, F, vr, n, value, |comp, vrs, out| {
             let Component { instance, strings } = comp;
             strings.clear();
             let read = |_, a: Access<M>, m: &mut M| match a {
