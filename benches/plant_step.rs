@@ -7,91 +7,27 @@
 
 use criterion::{BenchmarkId, Criterion};
 use diffdrive::models::robot::{RobotInputs, RobotParams, RobotPlant, RobotState, derivatives};
-use ode_solvers::dop853::Dop853;
-use ode_solvers::{OutputType, SVector, System};
+
+#[path = "../tests/common/scenario.rs"]
+mod scenario;
+use scenario::{RUN_TIME, robot_inputs, robot_reference};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-const RUN_TIME: f64 = 2.0;
 /// RK4 substeps per millisecond. 15 (66.7 us) is just beyond RK4's stability limit for the
 /// electrical pole at -R_a/L_a = -43200 1/s (|h lambda| <= 2.785, h <= 64 us).
 const RK4_SUBSTEPS: [u32; 6] = [15, 16, 20, 50, 100, 200];
 
-/// (start time, u_r, u_l, tau_zr, tau_zl), the scenario of `tests/plant_accuracy.rs`:
-/// current-limited starts, turns both ways, braking at the current limit, disturbances.
-const SCHEDULE: [(f64, f64, f64, f64, f64); 10] = [
-    (0.00, 4.0, 4.0, 0.0, 0.0),
-    (0.20, 4.0, 2.0, 0.0, 0.0),
-    (0.43, 1.0, 3.5, 0.0, 0.0),
-    (0.60, 0.0, 0.0, 0.0, 0.0),
-    (0.77, 3.0, 3.0, 2e-3, 0.0),
-    (0.91, -1.0, 4.0, 0.0, 0.0),
-    (1.18, 2.5, 2.5, 0.0, 1e-3),
-    (1.35, 4.0, 0.5, 0.0, 0.0),
-    (1.62, 0.0, 0.0, 0.0, 0.0),
-    (1.80, 2.0, 4.0, 0.0, 0.0),
-];
-
-/// Inputs at time `t` of the schedule, repeated every `RUN_TIME`.
+/// Inputs at time `t` of the scenario, repeated every `RUN_TIME`.
 fn inputs_at(t: f64) -> RobotInputs {
-    let t = t % RUN_TIME;
-    let row = SCHEDULE
-        .iter()
-        .rev()
-        .find(|row| row.0 <= t + 1e-9)
-        .unwrap_or(&SCHEDULE[0]);
-    RobotInputs {
-        u_r: row.1,
-        u_l: row.2,
-        tau_zr: row.3,
-        tau_zl: row.4,
-    }
-}
-
-struct RobotRhs {
-    params: RobotParams,
-    inputs: RobotInputs,
-}
-
-impl System<f64, SVector<f64, 7>> for RobotRhs {
-    fn system(&self, _t: f64, y: &SVector<f64, 7>, dy: &mut SVector<f64, 7>) {
-        let s = RobotState::from_array((*y).into());
-        *dy = SVector::from(derivatives(&self.params, &s, &self.inputs).to_array());
-    }
+    robot_inputs(t % RUN_TIME)
 }
 
 /// Dop853 reference at the communication points of step `h`.
 fn reference(params: &RobotParams, h: f64) -> Vec<[f64; 7]> {
-    let steps = (RUN_TIME / h).round() as usize;
-    let mut y = SVector::<f64, 7>::zeros();
-    (0..steps)
-        .map(|k| {
-            let rhs = RobotRhs {
-                params: *params,
-                inputs: inputs_at(k as f64 * h),
-            };
-            let mut solver = Dop853::from_param(
-                rhs,
-                0.0,
-                h,
-                h,
-                y,
-                1e-13,
-                1e-13,
-                0.9,
-                0.0,
-                0.333,
-                6.0,
-                h,
-                0.0,
-                u32::MAX,
-                u32::MAX,
-                OutputType::Sparse,
-            );
-            solver.integrate().expect("reference integration failed");
-            y = *solver.y_out().last().expect("no reference output");
-            y.into()
-        })
+    robot_reference(params, h, 1e-13)
+        .iter()
+        .map(RobotState::to_array)
         .collect()
 }
 

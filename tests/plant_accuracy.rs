@@ -7,67 +7,26 @@
 
 use diffdrive::integrator::DEFAULT_MAX_SUBSTEP;
 use diffdrive::models::drive::DriveParams;
-use diffdrive::models::robot::{RobotInputs, RobotParams, RobotPlant, RobotState, derivatives};
+use diffdrive::models::robot::{RobotInputs, RobotParams, RobotPlant, RobotState};
 use diffdrive::models::wheel::{self, WheelInputs, WheelParams, WheelPlant, WheelState};
-use ode_solvers::dop853::Dop853;
-use ode_solvers::{OutputType, SVector, System};
+use ode_solvers::{SVector, System};
+
+#[path = "common/scenario.rs"]
+mod scenario;
+use scenario::{RUN_TIME, RobotRhs, dop853, robot_inputs, robot_reference};
 
 /// Reference tolerance (relative and absolute).
 const REFERENCE_TOLERANCE: f64 = 1e-13;
-const RUN_TIME: f64 = 2.0;
 /// Tolerances met when every call is a single step (no internal substeps).
 const UNSPLIT_TOLERANCE_10MS: f64 = 1e-5;
 const UNSPLIT_TOLERANCE_100MS: f64 = 1e-2;
 const STATE_NAMES: [&str; 7] = ["x", "y", "phi", "v", "omega", "i_r", "i_l"];
-
-/// (start time, u_r, u_l, tau_zr, tau_zl): changes every 0.14-0.27 s. Full voltage from
-/// rest (both currents limited at +I_max), left and right turns, zero commands at speed
-/// (limited at -I_max while braking), a command below u_min, and disturbance torques.
-const SCHEDULE: [(f64, f64, f64, f64, f64); 10] = [
-    (0.00, 4.0, 4.0, 0.0, 0.0),
-    (0.20, 4.0, 2.0, 0.0, 0.0),
-    (0.43, 1.0, 3.5, 0.0, 0.0),
-    (0.60, 0.0, 0.0, 0.0, 0.0),
-    (0.77, 3.0, 3.0, 2e-3, 0.0),
-    (0.91, -1.0, 4.0, 0.0, 0.0),
-    (1.18, 2.5, 2.5, 0.0, 1e-3),
-    (1.35, 4.0, 0.5, 0.0, 0.0),
-    (1.62, 0.0, 0.0, 0.0, 0.0),
-    (1.80, 2.0, 4.0, 0.0, 0.0),
-];
-
-/// Inputs held over the communication interval starting at `t`.
-fn robot_inputs(t: f64) -> RobotInputs {
-    let row = SCHEDULE
-        .iter()
-        .rev()
-        .find(|row| row.0 <= t + 1e-9)
-        .unwrap_or(&SCHEDULE[0]);
-    RobotInputs {
-        u_r: row.1,
-        u_l: row.2,
-        tau_zr: row.3,
-        tau_zl: row.4,
-    }
-}
 
 fn wheel_inputs(t: f64) -> WheelInputs {
     let inp = robot_inputs(t);
     WheelInputs {
         u: inp.u_r,
         tau_z: inp.tau_zr,
-    }
-}
-
-struct RobotRhs {
-    params: RobotParams,
-    inputs: RobotInputs,
-}
-
-impl System<f64, SVector<f64, 7>> for RobotRhs {
-    fn system(&self, _t: f64, y: &SVector<f64, 7>, dy: &mut SVector<f64, 7>) {
-        let s = RobotState::from_array((*y).into());
-        *dy = SVector::from(derivatives(&self.params, &s, &self.inputs).to_array());
     }
 }
 
@@ -85,52 +44,6 @@ impl System<f64, SVector<f64, 2>> for WheelRhs {
         let d = wheel::derivatives(&self.params, &s, &self.inputs);
         *dy = SVector::<f64, 2>::new(d.omega, d.i);
     }
-}
-
-/// Dop853 over [0, h], stiffness detection off (the electrical pole makes the problem
-/// mildly stiff; at this tolerance accuracy, not stability, sets the step).
-fn dop853<const N: usize, F: System<f64, SVector<f64, N>>>(
-    rhs: F,
-    y0: SVector<f64, N>,
-    h: f64,
-    tolerance: f64,
-) -> SVector<f64, N> {
-    let mut solver = Dop853::from_param(
-        rhs,
-        0.0,
-        h,
-        h,
-        y0,
-        tolerance,
-        tolerance,
-        0.9,
-        0.0,
-        0.333,
-        6.0,
-        h,
-        0.0,
-        u32::MAX,
-        u32::MAX,
-        OutputType::Sparse,
-    );
-    solver.integrate().expect("reference integration failed");
-    *solver.y_out().last().expect("reference produced no output")
-}
-
-/// Reference states at t = h, 2h, ... RUN_TIME.
-fn robot_reference(params: &RobotParams, h: f64, tolerance: f64) -> Vec<RobotState> {
-    let steps = (RUN_TIME / h).round() as usize;
-    let mut y = SVector::<f64, 7>::zeros();
-    (0..steps)
-        .map(|k| {
-            let rhs = RobotRhs {
-                params: *params,
-                inputs: robot_inputs(k as f64 * h),
-            };
-            y = dop853(rhs, y, h, tolerance);
-            RobotState::from_array(y.into())
-        })
-        .collect()
 }
 
 fn robot_run(params: &RobotParams, h: f64) -> (Vec<RobotState>, RobotPlant) {
