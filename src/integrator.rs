@@ -321,6 +321,54 @@ impl<const N: usize, M> Default for Etdrk4<N, M> {
     }
 }
 
+/// An [`Etdrk4`] whose cached coefficients belong to one set of parameters: a step with
+/// other parameters clears the cache first. The part every plant around a
+/// [`PiecewiseAffineSystem`] shares.
+#[derive(Clone, Debug)]
+pub struct ParameterBoundStepper<P, const N: usize, M> {
+    integrator: Etdrk4<N, M>,
+    built_for: Option<P>,
+}
+
+impl<P, const N: usize, M> Default for ParameterBoundStepper<P, N, M> {
+    fn default() -> Self {
+        Self {
+            integrator: Etdrk4::default(),
+            built_for: None,
+        }
+    }
+}
+
+impl<P: Copy + PartialEq, const N: usize, M: Copy + PartialEq + fmt::Debug>
+    ParameterBoundStepper<P, N, M>
+{
+    /// [`Etdrk4::step`] of `system`, built from `params`, in substeps of at most
+    /// `max_substep`.
+    pub fn step<S, const K: usize, const Q: usize>(
+        &mut self,
+        params: &P,
+        max_substep: f64,
+        system: &S,
+        p: &Point<N, Q>,
+        h: f64,
+    ) -> Result<Point<N, Q>, StepFailure>
+    where
+        S: PiecewiseAffineSystem<N, K, Q, Mode = M>,
+    {
+        if self.built_for.as_ref() != Some(params) {
+            self.integrator.clear_cache();
+            self.built_for = Some(*params);
+        }
+        self.integrator.set_max_substep(max_substep);
+        self.integrator.step(system, p, h)
+    }
+
+    /// The integrator's counters.
+    pub fn stats(&self) -> IntegratorStats {
+        self.integrator.stats()
+    }
+}
+
 /// A point of a trial trajectory used while locating a switch.
 #[derive(Clone, Copy)]
 struct GuardSample<const N: usize, const K: usize, const Q: usize> {

@@ -5,7 +5,8 @@
 //! passes the current-limiting driver of [`DriveParams::applied_voltage`].
 
 use crate::integrator::{
-    DEFAULT_MAX_SUBSTEP, Etdrk4, IntegratorStats, PiecewiseAffineSystem, Point, StepFailure,
+    DEFAULT_MAX_SUBSTEP, IntegratorStats, ParameterBoundStepper, PiecewiseAffineSystem, Point,
+    StepFailure,
 };
 use crate::models::drive::{DriveParams, LimiterMode};
 use nalgebra::{SMatrix, SVector};
@@ -417,11 +418,9 @@ pub struct RobotPlant {
     /// [`DEFAULT_MAX_SUBSTEP`]).
     #[serde(default = "default_max_substep")]
     max_substep: f64,
+    /// The integrator, its cache bound to the parameters it was built for.
     #[serde(skip)]
-    integrator: Etdrk4<5, RobotMode>,
-    /// Parameters the integrator's cache was built for.
-    #[serde(skip)]
-    cached_for: Option<RobotParams>,
+    stepper: ParameterBoundStepper<RobotParams, 5, RobotMode>,
 }
 
 impl RobotPlant {
@@ -431,21 +430,18 @@ impl RobotPlant {
             params,
             state,
             max_substep: DEFAULT_MAX_SUBSTEP,
-            integrator: Etdrk4::default(),
-            cached_for: None,
+            stepper: ParameterBoundStepper::default(),
         }
     }
 
     /// Advance the state by `h` seconds with the inputs held constant. On failure the
     /// state is unchanged.
     pub fn step(&mut self, inputs: &RobotInputs, h: f64) -> Result<(), StepFailure> {
-        if self.cached_for.as_ref() != Some(&self.params) {
-            self.integrator.clear_cache();
-            self.cached_for = Some(self.params);
-        }
-        self.integrator.set_max_substep(self.max_substep);
         let system = RobotSystem::new(&self.params, inputs);
-        let next = self.integrator.step(&system, &to_point(&self.state), h)?;
+        let point = to_point(&self.state);
+        let next = self
+            .stepper
+            .step(&self.params, self.max_substep, &system, &point, h)?;
         self.state = from_point(&next);
         Ok(())
     }
@@ -470,7 +466,7 @@ impl RobotPlant {
 
     /// Integrator counters (cache builds, located switches).
     pub fn integrator_stats(&self) -> IntegratorStats {
-        self.integrator.stats()
+        self.stepper.stats()
     }
 }
 

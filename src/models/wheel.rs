@@ -3,7 +3,7 @@
 //! (voltage clamp, then current limit) and the same errata as the robot.
 
 use crate::integrator::{
-    DEFAULT_MAX_SUBSTEP, Etdrk4, IntegratorStats, PiecewiseAffineSystem, StepFailure,
+    DEFAULT_MAX_SUBSTEP, IntegratorStats, ParameterBoundStepper, PiecewiseAffineSystem, StepFailure,
 };
 use crate::models::drive::{DriveParams, LimiterMode, TransferFunction, wheel_transfer_function};
 use nalgebra::{SMatrix, SVector};
@@ -174,10 +174,9 @@ pub struct WheelPlant {
     /// [`DEFAULT_MAX_SUBSTEP`]).
     #[serde(default = "default_max_substep")]
     max_substep: f64,
+    /// The integrator, its cache bound to the parameters it was built for.
     #[serde(skip)]
-    integrator: Etdrk4<2, LimiterMode>,
-    #[serde(skip)]
-    cached_for: Option<WheelParams>,
+    stepper: ParameterBoundStepper<WheelParams, 2, LimiterMode>,
 }
 
 impl WheelPlant {
@@ -187,21 +186,18 @@ impl WheelPlant {
             params,
             state,
             max_substep: DEFAULT_MAX_SUBSTEP,
-            integrator: Etdrk4::default(),
-            cached_for: None,
+            stepper: ParameterBoundStepper::default(),
         }
     }
 
     /// Advance by `h` seconds with the inputs held; on failure the state is unchanged.
     pub fn step(&mut self, inputs: &WheelInputs, h: f64) -> Result<(), StepFailure> {
-        if self.cached_for.as_ref() != Some(&self.params) {
-            self.integrator.clear_cache();
-            self.cached_for = Some(self.params);
-        }
-        self.integrator.set_max_substep(self.max_substep);
         let system = WheelSystem::new(&self.params, inputs);
         let x = SVector::<f64, 2>::new(self.state.omega, self.state.i);
-        let next = self.integrator.step(&system, &x.into(), h)?.x;
+        let next = self
+            .stepper
+            .step(&self.params, self.max_substep, &system, &x.into(), h)?
+            .x;
         self.state = WheelState {
             omega: next[0],
             i: next[1],
@@ -225,7 +221,7 @@ impl WheelPlant {
 
     /// Integrator counters (cache builds, located switches).
     pub fn integrator_stats(&self) -> IntegratorStats {
-        self.integrator.stats()
+        self.stepper.stats()
     }
 }
 
