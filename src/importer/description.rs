@@ -44,6 +44,19 @@ impl ModelDescription {
         self.variables.iter().find(|v| v.name == name)
     }
 
+    /// Whether variable `var` (an index into `variables`) may change without delay when
+    /// input `input` (an index too) does: as declared for an output with dependencies, and
+    /// yes for anything the description says nothing about.
+    pub fn depends_on(&self, var: usize, input: usize) -> bool {
+        let declared = self.output_dependencies.iter().find(|(i, _)| *i == var);
+        match declared {
+            Some((_, Some(deps))) if self.variables[var].causality == "output" => {
+                deps.contains(&input)
+            }
+            _ => true,
+        }
+    }
+
     pub fn parse(xml: &str) -> Result<Self, String> {
         let mut reader = Reader::from_str(xml);
         let mut md = ModelDescription::default();

@@ -107,6 +107,26 @@ pub fn common_step(periods: &[f64]) -> Option<f64> {
     ns.into_iter().reduce(gcd).map(|g| g as f64 * 1e-9)
 }
 
+/// One Get batch: the Real values `vrs` of `unit` into the value slots `targets`, through
+/// the scratch space `batch`.
+#[inline]
+fn read_into_slots(
+    unit: &mut Unit,
+    vrs: &[u32],
+    targets: &[usize],
+    batch: &mut [f64],
+    slots: &mut [f64],
+) -> Result<()> {
+    let batch = &mut batch[..vrs.len()];
+    unit.instance
+        .get_real_into(vrs, batch)
+        .with_context(|| format!("component '{}'", unit.name))?;
+    for (&s, &v) in targets.iter().zip(batch.iter()) {
+        slots[s] = v;
+    }
+    Ok(())
+}
+
 fn unit_index(units: &[Unit], name: &str) -> Option<usize> {
     units.iter().position(|u| u.name == name)
 }
@@ -341,7 +361,7 @@ impl Simulation {
         let plan = Self::plan(&units, &source_of, &outputs)?;
         let slot_of: HashMap<(usize, u32), usize> =
             outputs.iter().enumerate().map(|(i, o)| (*o, i)).collect();
-        let plan: Vec<Action> = plan
+        let mut plan: Vec<Action> = plan
             .into_iter()
             .map(|a| match a {
                 Action::Get { unit, vrs, .. } => {
@@ -401,7 +421,6 @@ impl Simulation {
         }
         // A recorded variable rides on a Get of the plan where one reads its unit after
         // every input it depends on is set: no FMI call of its own at each point.
-        let mut plan = plan;
         let mut slot_count = outputs.len();
         let mut record_slots = Vec::with_capacity(record.len());
         let mut record_gets: Vec<(usize, Vec<u32>, Vec<usize>)> = Vec::new();
@@ -474,21 +493,11 @@ impl Simulation {
     ) -> Option<&'p mut Action> {
         let md = &of.fmu.description;
         let index = md.variables.iter().position(|v| v.value_reference == vr)?;
-        let declared = (md.variables[index].causality == "output")
-            .then(|| {
-                md.output_dependencies
-                    .iter()
-                    .find(|(i, _)| *i == index)
-                    .and_then(|(_, d)| d.as_ref())
-            })
-            .flatten();
-        let depends_on = |input_vr: u32| match declared {
-            None => true,
-            Some(deps) => deps.iter().any(|&i| {
-                md.variables
-                    .get(i)
-                    .is_some_and(|v| v.value_reference == input_vr)
-            }),
+        let depends_on = |input_vr: u32| {
+            md.variables
+                .iter()
+                .position(|v| v.value_reference == input_vr && v.causality == "input")
+                .is_none_or(|input| md.depends_on(index, input))
         };
         let last_relevant_set = plan
             .iter()
@@ -539,19 +548,14 @@ impl Simulation {
             else {
                 continue;
             };
-            let deps = md
-                .output_dependencies
-                .iter()
-                .find(|(i, _)| *i == out_index)
-                .and_then(|(_, d)| d.clone());
             for (i, var) in md
                 .variables
                 .iter()
                 .enumerate()
                 .filter(|(_, v)| v.causality == "input")
             {
-                let depends = deps.as_ref().is_none_or(|d| d.contains(&i));
-                if depends && source_of.contains_key(&(u, var.value_reference)) {
+                if md.depends_on(out_index, i) && source_of.contains_key(&(u, var.value_reference))
+                {
                     add(
                         Node::In(u, var.value_reference),
                         Node::Out(u, out_vr),
@@ -567,7 +571,6 @@ impl Simulation {
             Node::Out(u, _) | Node::In(u, _) => u,
         };
         let mut ready: Vec<Node> = nodes.iter().filter(|n| indegree[n] == 0).copied().collect();
-        let mut emitted: HashSet<Node> = HashSet::new();
         let mut order = Vec::new();
         while !ready.is_empty() {
             let pick: Vec<Node> =
@@ -579,13 +582,12 @@ impl Simulation {
                         .copied()
                         .collect()
                 } else {
+                    // Every input of `u` is ready or set already: none still waits.
                     let complete = |u: usize| {
                         nodes
                             .iter()
-                            .filter(|n| {
-                                matches!(n, Node::In(..)) && unit_of(n) == u && !emitted.contains(n)
-                            })
-                            .all(|n| ready.contains(n))
+                            .filter(|n| matches!(n, Node::In(..)) && unit_of(n) == u)
+                            .all(|n| indegree[n] == 0)
                     };
                     let u = ready
                         .iter()
@@ -596,7 +598,6 @@ impl Simulation {
                 };
             ready.retain(|n| !pick.contains(n));
             for n in pick {
-                emitted.insert(n);
                 order.push(n);
                 for m in edges.get(&n).into_iter().flatten() {
                     let d = indegree.get_mut(m).unwrap();
@@ -702,16 +703,13 @@ impl Simulation {
     fn evaluate(&mut self) -> Result<()> {
         for action in &mut self.plan {
             match action {
-                Action::Get { unit, vrs, slots } => {
-                    let u = &mut self.units[*unit];
-                    let batch = &mut self.batch[..vrs.len()];
-                    u.instance
-                        .get_real_into(vrs, batch)
-                        .with_context(|| format!("component '{}'", u.name))?;
-                    for (s, v) in slots.iter().zip(batch.iter()) {
-                        self.slots[*s] = *v;
-                    }
-                }
+                Action::Get { unit, vrs, slots } => read_into_slots(
+                    &mut self.units[*unit],
+                    vrs,
+                    slots,
+                    &mut self.batch,
+                    &mut self.slots,
+                )?,
                 Action::Set {
                     unit,
                     vrs,
@@ -739,14 +737,13 @@ impl Simulation {
 
     fn sample(&mut self, t: f64) -> Result<Vec<f64>> {
         for (unit, vrs, slots) in &self.record_gets {
-            let u = &mut self.units[*unit];
-            let batch = &mut self.batch[..vrs.len()];
-            u.instance
-                .get_real_into(vrs, batch)
-                .with_context(|| format!("component '{}'", u.name))?;
-            for (s, v) in slots.iter().zip(batch.iter()) {
-                self.slots[*s] = *v;
-            }
+            read_into_slots(
+                &mut self.units[*unit],
+                vrs,
+                slots,
+                &mut self.batch,
+                &mut self.slots,
+            )?;
         }
         let mut row = Vec::with_capacity(self.record_slots.len() + 1);
         row.push(t);
