@@ -686,10 +686,7 @@ impl<M: Model> Instance<M> {
                 _ => unreachable!("types were checked above"),
             }
         }
-        if touched_parameter {
-            self.core.model.parameters_changed();
-        }
-        self.finish_set(function, before)
+        self.finish_set(function, touched_parameter, before)
     }
 
     /// fmi2SetReal: [`Self::set`] through the packed Real table.
@@ -712,10 +709,7 @@ impl<M: Model> Instance<M> {
                 *(slot.access)(&mut self.core.model) = v;
             }
         }
-        if touched_parameter {
-            self.core.model.parameters_changed();
-        }
-        self.finish_set(F, before)
+        self.finish_set(F, touched_parameter, before)
     }
 
     /// The model before a parameter change while stepping, to roll an inconsistent set back.
@@ -724,9 +718,12 @@ impl<M: Model> Instance<M> {
             .then(|| self.core.model.clone())
     }
 
-    /// After the values of a Set are stored: a parameter change while stepping that breaks
-    /// a relation between parameters is rolled back.
-    fn finish_set(&mut self, function: &str, before: Option<M>) -> Status {
+    /// After the values of a Set are stored: the model hears of a parameter change, and a
+    /// change while stepping that breaks a relation between parameters is rolled back.
+    fn finish_set(&mut self, function: &str, touched_parameter: bool, before: Option<M>) -> Status {
+        if touched_parameter {
+            self.core.model.parameters_changed();
+        }
         if let Some(before) = before {
             if let Err(e) = self.core.model.check_parameters() {
                 self.core.model = before;
