@@ -63,6 +63,17 @@ struct Reference {
 }
 
 impl Reference {
+    /// The difference equation with the gains the instance reports, at rest.
+    fn of(fmu: &Fmu, inst: &mut Instance) -> Self {
+        let q = reals(fmu, inst, &["q0", "q1"]);
+        Reference {
+            q0: q[0],
+            q1: q[1],
+            u_prev: 0.0,
+            e_prev: 0.0,
+        }
+    }
+
     fn output(&self, e: f64) -> f64 {
         (self.u_prev + self.q0 * e + self.q1 * self.e_prev).clamp(0.0, 4.0)
     }
@@ -76,13 +87,7 @@ impl Reference {
 fn get_after_set_at_a_sample_instant_sees_the_new_inputs() {
     let fmu = open("PiWheelController");
     let mut inst = initialized(&fmu, "pi", &[]);
-    let q = reals(&fmu, &mut inst, &["q0", "q1"]);
-    let mut pi = Reference {
-        q0: q[0],
-        q1: q[1],
-        u_prev: 0.0,
-        e_prev: 0.0,
-    };
+    let mut pi = Reference::of(&fmu, &mut inst);
     set(&fmu, &mut inst, &[("omega_ref", 10.0), ("omega", 0.0)]);
     assert!((u(&fmu, &mut inst) - pi.output(10.0)).abs() < 1e-15);
     set(&fmu, &mut inst, &[("omega", 2.0)]);
@@ -105,13 +110,7 @@ fn get_after_set_at_a_sample_instant_sees_the_new_inputs() {
 fn output_holds_between_samples_and_is_the_sampled_data_loop() {
     let fmu = open("PiWheelController");
     let mut inst = initialized(&fmu, "pi", &[]);
-    let q = reals(&fmu, &mut inst, &["q0", "q1"]);
-    let mut pi = Reference {
-        q0: q[0],
-        q1: q[1],
-        u_prev: 0.0,
-        e_prev: 0.0,
-    };
+    let mut pi = Reference::of(&fmu, &mut inst);
     let h = 0.001;
     // Around 24 rad/s, so that u stays inside its limits.
     let omega = |n: usize| 24.0 + 3.0 * (n as f64 * 0.37).sin();
