@@ -1,5 +1,5 @@
 //! The measurement behind the choice of Levenberg-Marquardt solver for the inverse model
-//! (see `diffdrive::neural::lm`): the project's own step against the
+//! (see `diffdrive::training::lm`): the project's own step against the
 //! `levenberg-marquardt` crate, on the default dataset and network from the same seeded
 //! initial weights, as the time until the test MSE first reaches a common target (the test
 //! MSE the project's training stops at, + 1 %).
@@ -10,10 +10,10 @@
 use std::cell::Cell;
 use std::time::Instant;
 
-use diffdrive::models::neural::Mlp;
-use diffdrive::neural::generate::{self, GenerateOptions};
-use diffdrive::neural::lm::{LeastSquares, MlpProblem};
-use diffdrive::neural::train::{self, Blocks, FitOptions};
+use diffdrive::models::inverse_model::Mlp;
+use diffdrive::training::generate::{self, GenerateOptions};
+use diffdrive::training::lm::{LeastSquares, MlpProblem};
+use diffdrive::training::train::{self, Blocks, FitOptions};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::storage::Owned;
 use nalgebra::{DMatrix, DVector, Dyn};

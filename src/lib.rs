@@ -1,10 +1,9 @@
 //! diffdrive-fmu: FMI 2.0 co-simulation units of a differential-drive robot and its
 //! controllers, with the tools to package, import and run them.
 pub mod fmi2;
+pub mod fmus;
 pub mod integrator;
 pub mod models;
-pub mod neural;
-pub mod units;
 
 #[cfg(feature = "tools")]
 pub mod experiment;
@@ -16,3 +15,5 @@ pub mod master;
 pub mod package;
 #[cfg(feature = "tools")]
 pub mod plot;
+#[cfg(feature = "tools")]
+pub mod training;

@@ -53,7 +53,7 @@ enum Cmd {
     /// Without a subcommand: generate the dataset with the options below, train on it and
     /// write the weights into the InverseNeuralController's resources
     /// (fmu/inverse_neural_controller/resources/weights.json, shipped by `package`).
-    Train(Box<diffdrive::neural::cli::TrainArgs>),
+    Train(Box<diffdrive::training::cli::TrainArgs>),
     /// The main job: package the FMUs and run the experiment, writing results/.
     Experiment {
         /// Where the CSV files and plots go.
@@ -121,7 +121,7 @@ fn run(cli: Cli) -> Result<()> {
                 sim.components()
             );
         }
-        Cmd::Train(args) => diffdrive::neural::cli::run(*args)?,
+        Cmd::Train(args) => diffdrive::training::cli::run(*args)?,
         Cmd::Experiment { out } => {
             let started = std::time::Instant::now();
             diffdrive::package::package(false)?;

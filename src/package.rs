@@ -7,7 +7,7 @@ use std::process::Command;
 
 use anyhow::{Context, Result, bail};
 
-use crate::units::{ALL, UnitEntry};
+use crate::fmus::{ALL, FmuEntry};
 
 /// The workspace this binary was built from.
 pub fn workspace_root() -> PathBuf {
@@ -86,7 +86,7 @@ fn write_icon(path: &Path) -> Result<()> {
 
 /// Writes one .fmu from a built binary. Entries carry a fixed timestamp so that the same
 /// inputs give the same archive.
-pub fn write_fmu(unit: &UnitEntry, binary: &Path, out: &Path) -> Result<()> {
+pub fn write_fmu(unit: &FmuEntry, binary: &Path, out: &Path) -> Result<()> {
     let problems = (unit.problems)();
     let info = (unit.info)();
     if !problems.is_empty() {

@@ -9,7 +9,7 @@ use std::ptr::{null, null_mut};
 
 use common::*;
 use diffdrive::fmi2::types::*;
-use diffdrive::importer::{Fmu, Instance};
+use diffdrive::importer::{Fmu, Slave};
 
 fn error_of<T: std::fmt::Debug>(
     r: Result<T, diffdrive::importer::CallError>,
@@ -17,7 +17,7 @@ fn error_of<T: std::fmt::Debug>(
     r.expect_err("the call should have failed")
 }
 
-fn logged(inst: &Instance, needle: &str) -> bool {
+fn logged(inst: &Slave, needle: &str) -> bool {
     inst.take_messages()
         .iter()
         .any(|m| m.message.contains(needle))

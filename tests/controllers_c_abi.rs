@@ -8,22 +8,22 @@ mod common;
 use std::f64::consts::FRAC_PI_4;
 
 use common::*;
-use diffdrive::importer::{Fmu, Instance};
+use diffdrive::importer::{Fmu, Slave};
 
 const TS: f64 = 0.002;
 
-fn reals(fmu: &Fmu, inst: &mut Instance, names: &[&str]) -> Vec<f64> {
+fn reals(fmu: &Fmu, inst: &mut Slave, names: &[&str]) -> Vec<f64> {
     let vrs: Vec<u32> = names.iter().map(|n| fmu.vr(n).unwrap()).collect();
     inst.get_real(&vrs).unwrap()
 }
 
-fn set(fmu: &Fmu, inst: &mut Instance, values: &[(&str, f64)]) {
+fn set(fmu: &Fmu, inst: &mut Slave, values: &[(&str, f64)]) {
     let vrs: Vec<u32> = values.iter().map(|(n, _)| fmu.vr(n).unwrap()).collect();
     let vals: Vec<f64> = values.iter().map(|(_, v)| *v).collect();
     inst.set_real(&vrs, &vals).unwrap();
 }
 
-fn u(fmu: &Fmu, inst: &mut Instance) -> f64 {
+fn u(fmu: &Fmu, inst: &mut Slave) -> f64 {
     reals(fmu, inst, &["u"])[0]
 }
 
@@ -64,7 +64,7 @@ struct Reference {
 
 impl Reference {
     /// The difference equation with the gains the instance reports, at rest.
-    fn of(fmu: &Fmu, inst: &mut Instance) -> Self {
+    fn of(fmu: &Fmu, inst: &mut Slave) -> Self {
         let q = reals(fmu, inst, &["q0", "q1"]);
         Reference {
             q0: q[0],

@@ -1,7 +1,7 @@
 //! The declarations behind every FMU: legal, current in git, and with a GUID that follows
 //! the description.
 
-use diffdrive::units::ALL;
+use diffdrive::fmus::ALL;
 
 #[test]
 fn every_declaration_is_legal() {

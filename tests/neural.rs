@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use common::*;
-use diffdrive::importer::{Fmu, Instance};
-use diffdrive::neural::weights::WeightsFile;
+use diffdrive::importer::{Fmu, Slave};
+use diffdrive::models::weights::WeightsFile;
 
 fn committed_weights() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -242,7 +242,7 @@ fn bad_shipped_weights_make_instantiate_return_null_with_the_reason() {
     fmu.instantiate("inn", false).unwrap();
 }
 
-fn exit_init_error(inst: &mut Instance) -> String {
+fn exit_init_error(inst: &mut Slave) -> String {
     inst.setup_experiment(0.0, None).unwrap();
     inst.enter_initialization_mode().unwrap();
     inst.exit_initialization_mode()
@@ -456,7 +456,7 @@ fn a_saved_state_resumes_the_same_run() {
     inst.initialize(0.0, None).unwrap();
     let ins = [fmu.vr("omega_ref").unwrap(), fmu.vr("omega").unwrap()];
     let u = fmu.vr("u").unwrap();
-    let run = |inst: &mut Instance, from: usize, n: usize| -> Vec<f64> {
+    let run = |inst: &mut Slave, from: usize, n: usize| -> Vec<f64> {
         (from..from + n)
             .map(|k| {
                 let t = k as f64 * 0.005;

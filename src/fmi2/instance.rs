@@ -896,7 +896,7 @@ impl<M: Model> Instance<M> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::units::navigator::PostureNavigator;
+    use crate::fmus::posture_navigator::PostureNavigator;
     use proptest::prelude::*;
     use std::sync::{Arc, Mutex};
 

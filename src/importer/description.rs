@@ -15,7 +15,7 @@ pub struct ScalarVariable {
 }
 
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct DefaultExperiment {
+pub struct DeclaredExperiment {
     pub start_time: Option<f64>,
     pub stop_time: Option<f64>,
     pub step_size: Option<f64>,
@@ -32,7 +32,7 @@ pub struct ModelDescription {
     /// A second instance needs a second copy of the binary in the process.
     pub can_be_instantiated_only_once_per_process: bool,
     pub log_categories: Vec<String>,
-    pub default_experiment: DefaultExperiment,
+    pub default_experiment: DeclaredExperiment,
     pub variables: Vec<ScalarVariable>,
     /// For each output (by index into `variables`), the inputs it depends on, or None when
     /// the description leaves it unspecified (which means: every input).
@@ -117,8 +117,8 @@ impl ModelDescription {
                         get("canBeInstantiatedOnlyOncePerProcess").as_deref() == Some("true");
                 }
                 "Category" => md.log_categories.extend(get("name")),
-                "DefaultExperiment" => {
-                    md.default_experiment = DefaultExperiment {
+                "DeclaredExperiment" => {
+                    md.default_experiment = DeclaredExperiment {
                         start_time: num("startTime"),
                         stop_time: num("stopTime"),
                         step_size: num("stepSize"),

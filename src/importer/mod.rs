@@ -380,7 +380,7 @@ impl Fmu {
             .ok_or_else(|| format!("{} has no variable '{name}'", self.description.model_name))
     }
 
-    pub fn instantiate(&self, name: &str, logging_on: bool) -> Result<Instance, String> {
+    pub fn instantiate(&self, name: &str, logging_on: bool) -> Result<Slave, String> {
         let log: Box<LogBuffer> = Box::new(Mutex::new(Vec::new()));
         let functions = Box::new(fmi2CallbackFunctions {
             logger: logger(),
@@ -393,7 +393,7 @@ impl Fmu {
         let guid = CString::new(self.description.guid.clone()).map_err(|_| "GUID contains NUL")?;
         let resources = CString::new(self.resource_uri()).map_err(|_| "path contains NUL")?;
         // SAFETY: every pointer is valid for the call; functions and log live in the
-        // returned Instance, so they outlive the component.
+        // returned Slave, so they outlive the component.
         let component = unsafe {
             (self.api.fmi2Instantiate)(
                 c_name.as_ptr(),
@@ -418,7 +418,7 @@ impl Fmu {
                 messages.join("; ")
             ));
         }
-        Ok(Instance {
+        Ok(Slave {
             api: Arc::clone(&self.api),
             component,
             log,
@@ -428,7 +428,7 @@ impl Fmu {
 }
 
 /// A live instance; freed on drop.
-pub struct Instance {
+pub struct Slave {
     api: Arc<Api>,
     component: fmi2Component,
     log: Box<LogBuffer>,
@@ -437,13 +437,13 @@ pub struct Instance {
 
 // SAFETY: an instance is used by one thread at a time (it is not Sync), which is what the
 // FMI standard permits; the FMUs keep no thread-bound state.
-unsafe impl Send for Instance {}
+unsafe impl Send for Slave {}
 
-/// An FMU state handed out by the FMU; free it with `Instance::free_state`.
+/// An FMU state handed out by the FMU; free it with `Slave::free_state`.
 #[derive(Debug)]
 pub struct FmuState(fmi2FMUstate);
 
-impl Instance {
+impl Slave {
     /// The raw component and functions, for tests of the C boundary itself.
     pub fn raw(&self) -> (&Api, fmi2Component) {
         (&self.api, self.component)
@@ -724,7 +724,7 @@ impl Instance {
     }
 }
 
-impl Drop for Instance {
+impl Drop for Slave {
     fn drop(&mut self) {
         // SAFETY: the component is live and freed exactly once, here.
         unsafe { (self.api.fmi2FreeInstance)(self.component) }

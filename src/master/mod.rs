@@ -14,7 +14,7 @@ use std::rc::Rc;
 use anyhow::{Context, Result, anyhow, bail};
 
 use crate::fmi2::types::{Status, fmi2Warning};
-use crate::importer::{Fmu, Instance};
+use crate::importer::{Fmu, Slave};
 use ssd::{ParamValue, SystemDesc};
 
 /// What a run should do beyond the system file's defaults.
@@ -30,29 +30,29 @@ pub struct Options {
     pub progress: bool,
 }
 
-struct Unit {
+struct Component {
     name: String,
     /// Shared by the components of one source (unpacked and loaded once) unless the FMU
     /// can be instantiated only once per process.
     fmu: Rc<Fmu>,
-    instance: Instance,
+    instance: Slave,
     period: f64,
 }
 
 /// One batch of the evaluation plan at a communication point.
 #[derive(Clone, Debug, PartialEq)]
 enum Action {
-    /// Read these outputs of a unit into value slots.
+    /// Read these outputs of a component into value slots.
     Get {
-        unit: usize,
+        component: usize,
         vrs: Vec<u32>,
         slots: Vec<usize>,
     },
-    /// Write value slots into these inputs of a unit. `last` holds what was written last
+    /// Write value slots into these inputs of a component. `last` holds what was written last
     /// time: a batch whose values did not change is not sent again (setting an input to
     /// its current value changes nothing in an FMU).
     Set {
-        unit: usize,
+        component: usize,
         vrs: Vec<u32>,
         slots: Vec<usize>,
         last: Vec<f64>,
@@ -62,7 +62,7 @@ enum Action {
 /// A loaded, wired system, ready to run.
 pub struct Simulation {
     pub desc: SystemDesc,
-    units: Vec<Unit>,
+    components: Vec<Component>,
     plan: Vec<Action>,
     slots: Vec<f64>,
     /// Scratch space for one Get or Set batch, so a communication point allocates nothing.
@@ -70,7 +70,7 @@ pub struct Simulation {
     /// The slot of each recorded column, in `record_names` order.
     record_slots: Vec<usize>,
     /// Recorded variables no Get of the plan can carry, read before a row is taken:
-    /// (unit, value references, slots).
+    /// (component, value references, slots).
     record_gets: Vec<(usize, Vec<u32>, Vec<usize>)>,
     pub record_names: Vec<String>,
     pub step: f64,
@@ -107,28 +107,29 @@ pub fn common_step(periods: &[f64]) -> Option<f64> {
     ns.into_iter().reduce(gcd).map(|g| g as f64 * 1e-9)
 }
 
-/// One Get batch: the Real values `vrs` of `unit` into the value slots `targets`, through
+/// One Get batch: the Real values `vrs` of `component` into the value slots `targets`, through
 /// the scratch space `batch`.
 #[inline]
 fn read_into_slots(
-    unit: &mut Unit,
+    component: &mut Component,
     vrs: &[u32],
     targets: &[usize],
     batch: &mut [f64],
     slots: &mut [f64],
 ) -> Result<()> {
     let batch = &mut batch[..vrs.len()];
-    unit.instance
+    component
+        .instance
         .get_real_into(vrs, batch)
-        .with_context(|| format!("component '{}'", unit.name))?;
+        .with_context(|| format!("component '{}'", component.name))?;
     for (&s, &v) in targets.iter().zip(batch.iter()) {
         slots[s] = v;
     }
     Ok(())
 }
 
-fn unit_index(units: &[Unit], name: &str) -> Option<usize> {
-    units.iter().position(|u| u.name == name)
+fn component_index(components: &[Component], name: &str) -> Option<usize> {
+    components.iter().position(|u| u.name == name)
 }
 
 impl Simulation {
@@ -163,10 +164,10 @@ impl Simulation {
 
     fn build(desc: SystemDesc, base: &Path, options: Options) -> Result<Simulation> {
         let at = |line: usize| format!("{}:{line}", desc.file.display());
-        let mut units = Vec::new();
+        let mut components = Vec::new();
         let mut loaded: HashMap<PathBuf, Rc<Fmu>> = HashMap::new();
         for c in &desc.components {
-            if units.iter().any(|u: &Unit| u.name == c.name) {
+            if components.iter().any(|u: &Component| u.name == c.name) {
                 bail!("{}: component name '{}' is used twice", at(c.line), c.name);
             }
             let source: PathBuf = base.join(&c.source);
@@ -274,7 +275,7 @@ impl Simulation {
                 };
                 result.map_err(|e| anyhow!("{}: parameter '{}.{name}': {e}", at(*line), c.name))?;
             }
-            units.push(Unit {
+            components.push(Component {
                 name: c.name.clone(),
                 fmu,
                 instance,
@@ -282,18 +283,18 @@ impl Simulation {
             });
         }
 
-        // Nodes: connected outputs and inputs, by (unit, value reference).
+        // Nodes: connected outputs and inputs, by (component, value reference).
         let mut source_of: HashMap<(usize, u32), (usize, u32)> = HashMap::new();
         let mut outputs: Vec<(usize, u32)> = Vec::new();
         for con in &desc.connections {
             let find = |element: &str, connector: &str, want: &str| -> Result<(usize, u32)> {
-                let u = unit_index(&units, element).ok_or_else(|| {
+                let u = component_index(&components, element).ok_or_else(|| {
                     anyhow!(
                         "{}: connection names unknown component '{element}'",
                         at(con.line)
                     )
                 })?;
-                let var = units[u]
+                let var = components[u]
                     .fmu
                     .description
                     .variable(connector)
@@ -336,8 +337,8 @@ impl Simulation {
         }
         // Every input is connected or given a value.
         let mut unconnected = Vec::new();
-        for (u, c) in units.iter().zip(&desc.components) {
-            let ui = unit_index(&units, &u.name).unwrap();
+        for (u, c) in components.iter().zip(&desc.components) {
+            let ui = component_index(&components, &u.name).unwrap();
             for v in u
                 .fmu
                 .description
@@ -358,24 +359,28 @@ impl Simulation {
                 unconnected.join(", ")
             );
         }
-        let plan = Self::plan(&units, &source_of, &outputs)?;
+        let plan = Self::plan(&components, &source_of, &outputs)?;
         let slot_of: HashMap<(usize, u32), usize> =
             outputs.iter().enumerate().map(|(i, o)| (*o, i)).collect();
         let mut plan: Vec<Action> = plan
             .into_iter()
             .map(|a| match a {
-                Action::Get { unit, vrs, .. } => {
-                    let slots = vrs.iter().map(|vr| slot_of[&(unit, *vr)]).collect();
-                    Action::Get { unit, vrs, slots }
+                Action::Get { component, vrs, .. } => {
+                    let slots = vrs.iter().map(|vr| slot_of[&(component, *vr)]).collect();
+                    Action::Get {
+                        component,
+                        vrs,
+                        slots,
+                    }
                 }
-                Action::Set { unit, vrs, .. } => {
+                Action::Set { component, vrs, .. } => {
                     let slots = vrs
                         .iter()
-                        .map(|vr| slot_of[&source_of[&(unit, *vr)]])
+                        .map(|vr| slot_of[&source_of[&(component, *vr)]])
                         .collect();
                     let last = vec![f64::NAN; vrs.len()];
                     Action::Set {
-                        unit,
+                        component,
                         vrs,
                         slots,
                         last,
@@ -392,9 +397,9 @@ impl Simulation {
                     let (c, v) = full
                         .split_once('.')
                         .ok_or_else(|| anyhow!("record '{full}': write component.variable"))?;
-                    let u = unit_index(&units, c)
+                    let u = component_index(&components, c)
                         .ok_or_else(|| anyhow!("record '{full}': no component '{c}'"))?;
-                    let var = units[u].fmu.description.variable(v).ok_or_else(|| {
+                    let var = components[u].fmu.description.variable(v).ok_or_else(|| {
                         anyhow!("record '{full}': component '{c}' has no variable '{v}'")
                     })?;
                     if var.type_name != "Real" {
@@ -405,8 +410,8 @@ impl Simulation {
                 }
             }
             None => {
-                for (u, unit) in units.iter().enumerate() {
-                    for v in unit
+                for (u, component) in components.iter().enumerate() {
+                    for v in component
                         .fmu
                         .description
                         .variables
@@ -414,12 +419,12 @@ impl Simulation {
                         .filter(|v| v.causality == "output" && v.type_name == "Real")
                     {
                         record.push((u, v.value_reference));
-                        record_names.push(format!("{}.{}", unit.name, v.name));
+                        record_names.push(format!("{}.{}", component.name, v.name));
                     }
                 }
             }
         }
-        // A recorded variable rides on a Get of the plan where one reads its unit after
+        // A recorded variable rides on a Get of the plan where one reads its component after
         // every input it depends on is set: no FMI call of its own at each point.
         let mut slot_count = outputs.len();
         let mut record_slots = Vec::with_capacity(record.len());
@@ -432,7 +437,7 @@ impl Simulation {
             let s = slot_count;
             slot_count += 1;
             record_slots.push(s);
-            match Self::settled_get(&mut plan, &units[u], u, vr) {
+            match Self::settled_get(&mut plan, &components[u], u, vr) {
                 Some(Action::Get { vrs, slots, .. }) => {
                     vrs.push(vr);
                     slots.push(s);
@@ -446,7 +451,7 @@ impl Simulation {
                 },
             }
         }
-        let periods: Vec<f64> = units.iter().map(|u| u.period).collect();
+        let periods: Vec<f64> = components.iter().map(|u| u.period).collect();
         let step = options
             .step
             .or_else(|| common_step(&periods))
@@ -469,7 +474,7 @@ impl Simulation {
             slots: vec![0.0; slot_count],
             batch: vec![0.0; slot_count + source_of.len()],
             desc,
-            units,
+            components,
             plan,
             record_slots,
             record_gets,
@@ -482,13 +487,13 @@ impl Simulation {
         })
     }
 
-    /// The first Get of `unit` in the plan after which no Set of `unit` changes an input
+    /// The first Get of `component` in the plan after which no Set of `component` changes an input
     /// that `vr` depends on (every input, unless it is an output with declared
     /// dependencies), so the value read there is the one at the end of the evaluation.
     fn settled_get<'p>(
         plan: &'p mut [Action],
-        of: &Unit,
-        unit: usize,
+        of: &Component,
+        component: usize,
         vr: u32,
     ) -> Option<&'p mut Action> {
         let md = &of.fmu.description;
@@ -501,16 +506,16 @@ impl Simulation {
         };
         let last_relevant_set = plan
             .iter()
-            .rposition(|a| matches!(a, Action::Set { unit: u, vrs, .. } if *u == unit && vrs.iter().any(|&v| depends_on(v))));
+            .rposition(|a| matches!(a, Action::Set { component: u, vrs, .. } if *u == component && vrs.iter().any(|&v| depends_on(v))));
         let first = last_relevant_set.map_or(0, |i| i + 1);
         plan[first..]
             .iter_mut()
-            .find(|a| matches!(a, Action::Get { unit: u, .. } if *u == unit))
+            .find(|a| matches!(a, Action::Get { component: u, .. } if *u == component))
     }
 
-    /// Orders the connected variables by feedthrough; batches consecutive calls per unit.
+    /// Orders the connected variables by feedthrough; batches consecutive calls per component.
     fn plan(
-        units: &[Unit],
+        components: &[Component],
         source_of: &HashMap<(usize, u32), (usize, u32)>,
         outputs: &[(usize, u32)],
     ) -> Result<Vec<Action>> {
@@ -540,7 +545,7 @@ impl Simulation {
             );
         }
         for &(u, out_vr) in outputs {
-            let md = &units[u].fmu.description;
+            let md = &components[u].fmu.description;
             let Some(out_index) = md
                 .variables
                 .iter()
@@ -565,9 +570,9 @@ impl Simulation {
             }
         }
         // A topological order that makes few FMI calls: outputs are read as soon as they
-        // are ready (one Get per unit), and a unit's inputs are set once all of them are
-        // ready (one Set per unit) unless feedthrough forces a partial set.
-        let unit_of = |n: &Node| match *n {
+        // are ready (one Get per component), and a component's inputs are set once all of them are
+        // ready (one Set per component) unless feedthrough forces a partial set.
+        let component_of = |n: &Node| match *n {
             Node::Out(u, _) | Node::In(u, _) => u,
         };
         let mut ready: Vec<Node> = nodes.iter().filter(|n| indegree[n] == 0).copied().collect();
@@ -575,10 +580,10 @@ impl Simulation {
         while !ready.is_empty() {
             let pick: Vec<Node> =
                 if let Some(out) = ready.iter().find(|n| matches!(n, Node::Out(..))) {
-                    let u = unit_of(out);
+                    let u = component_of(out);
                     ready
                         .iter()
-                        .filter(|n| matches!(n, Node::Out(..)) && unit_of(n) == u)
+                        .filter(|n| matches!(n, Node::Out(..)) && component_of(n) == u)
                         .copied()
                         .collect()
                 } else {
@@ -586,15 +591,19 @@ impl Simulation {
                     let complete = |u: usize| {
                         nodes
                             .iter()
-                            .filter(|n| matches!(n, Node::In(..)) && unit_of(n) == u)
+                            .filter(|n| matches!(n, Node::In(..)) && component_of(n) == u)
                             .all(|n| indegree[n] == 0)
                     };
                     let u = ready
                         .iter()
-                        .map(unit_of)
+                        .map(component_of)
                         .find(|&u| complete(u))
-                        .unwrap_or_else(|| unit_of(&ready[0]));
-                    ready.iter().filter(|n| unit_of(n) == u).copied().collect()
+                        .unwrap_or_else(|| component_of(&ready[0]));
+                    ready
+                        .iter()
+                        .filter(|n| component_of(n) == u)
+                        .copied()
+                        .collect()
                 };
             ready.retain(|n| !pick.contains(n));
             for n in pick {
@@ -612,7 +621,7 @@ impl Simulation {
             let done: HashSet<Node> = order.iter().copied().collect();
             let name = |n: &Node| match *n {
                 Node::Out(u, vr) | Node::In(u, vr) => {
-                    let v = units[u]
+                    let v = components[u]
                         .fmu
                         .description
                         .variables
@@ -620,7 +629,7 @@ impl Simulation {
                         .find(|v| v.value_reference == vr)
                         .map(|v| v.name.as_str())
                         .unwrap_or("?");
-                    format!("{}.{v}", units[u].name)
+                    format!("{}.{v}", components[u].name)
                 }
             };
             let stuck: Vec<String> = nodes
@@ -636,19 +645,19 @@ impl Simulation {
         let mut plan: Vec<Action> = Vec::new();
         for n in order {
             match (n, plan.last_mut()) {
-                (Node::Out(u, vr), Some(Action::Get { unit, vrs, .. })) if *unit == u => {
+                (Node::Out(u, vr), Some(Action::Get { component, vrs, .. })) if *component == u => {
                     vrs.push(vr)
                 }
-                (Node::In(u, vr), Some(Action::Set { unit, vrs, .. })) if *unit == u => {
+                (Node::In(u, vr), Some(Action::Set { component, vrs, .. })) if *component == u => {
                     vrs.push(vr)
                 }
                 (Node::Out(u, vr), _) => plan.push(Action::Get {
-                    unit: u,
+                    component: u,
                     vrs: vec![vr],
                     slots: vec![],
                 }),
                 (Node::In(u, vr), _) => plan.push(Action::Set {
-                    unit: u,
+                    component: u,
                     vrs: vec![vr],
                     slots: vec![],
                     last: vec![],
@@ -661,7 +670,8 @@ impl Simulation {
     /// How many FMU binaries are loaded: one per source, or one per component for FMUs
     /// that can be instantiated only once per process.
     pub fn loaded_fmus(&self) -> usize {
-        let mut seen: Vec<*const Fmu> = self.units.iter().map(|u| Rc::as_ptr(&u.fmu)).collect();
+        let mut seen: Vec<*const Fmu> =
+            self.components.iter().map(|u| Rc::as_ptr(&u.fmu)).collect();
         seen.sort();
         seen.dedup();
         seen.len()
@@ -669,13 +679,13 @@ impl Simulation {
 
     /// The components, in the order of the system file.
     pub fn components(&self) -> usize {
-        self.units.len()
+        self.components.len()
     }
 
     /// The evaluation order as text, for users and tests: `get robot[x, y]`, `set nav[x]`, ...
     pub fn plan_text(&self) -> Vec<String> {
         let names = |u: usize, vrs: &[u32]| {
-            let md = &self.units[u].fmu.description;
+            let md = &self.components[u].fmu.description;
             vrs.iter()
                 .map(|vr| {
                     md.variables
@@ -690,11 +700,19 @@ impl Simulation {
         self.plan
             .iter()
             .map(|a| match a {
-                Action::Get { unit, vrs, .. } => {
-                    format!("get {}[{}]", self.units[*unit].name, names(*unit, vrs))
+                Action::Get { component, vrs, .. } => {
+                    format!(
+                        "get {}[{}]",
+                        self.components[*component].name,
+                        names(*component, vrs)
+                    )
                 }
-                Action::Set { unit, vrs, .. } => {
-                    format!("set {}[{}]", self.units[*unit].name, names(*unit, vrs))
+                Action::Set { component, vrs, .. } => {
+                    format!(
+                        "set {}[{}]",
+                        self.components[*component].name,
+                        names(*component, vrs)
+                    )
                 }
             })
             .collect()
@@ -703,15 +721,19 @@ impl Simulation {
     fn evaluate(&mut self) -> Result<()> {
         for action in &mut self.plan {
             match action {
-                Action::Get { unit, vrs, slots } => read_into_slots(
-                    &mut self.units[*unit],
+                Action::Get {
+                    component,
+                    vrs,
+                    slots,
+                } => read_into_slots(
+                    &mut self.components[*component],
                     vrs,
                     slots,
                     &mut self.batch,
                     &mut self.slots,
                 )?,
                 Action::Set {
-                    unit,
+                    component,
                     vrs,
                     slots,
                     last,
@@ -725,7 +747,7 @@ impl Simulation {
                     if !changed {
                         continue;
                     }
-                    let u = &mut self.units[*unit];
+                    let u = &mut self.components[*component];
                     u.instance
                         .set_real(vrs, last)
                         .with_context(|| format!("component '{}'", u.name))?;
@@ -736,9 +758,9 @@ impl Simulation {
     }
 
     fn sample(&mut self, t: f64) -> Result<Vec<f64>> {
-        for (unit, vrs, slots) in &self.record_gets {
+        for (component, vrs, slots) in &self.record_gets {
             read_into_slots(
-                &mut self.units[*unit],
+                &mut self.components[*component],
                 vrs,
                 slots,
                 &mut self.batch,
@@ -753,7 +775,7 @@ impl Simulation {
 
     /// Prints what the FMUs logged at warning level or worse, with their names.
     fn drain_log(&mut self) {
-        for u in &self.units {
+        for u in &self.components {
             for m in u.instance.take_messages() {
                 if m.status >= fmi2Warning {
                     let status = Status::from_c(m.status).unwrap_or(Status::Fatal);
@@ -767,7 +789,7 @@ impl Simulation {
     pub fn run(&mut self) -> Result<Recording> {
         let (t0, h) = (self.start_time, self.step);
         let n = ((self.stop_time - t0) / h).round() as u64;
-        for u in &mut self.units {
+        for u in &mut self.components {
             u.instance
                 .setup_experiment(t0, Some(t0 + n as f64 * h))
                 .with_context(|| format!("component '{}'", u.name))?;
@@ -776,7 +798,7 @@ impl Simulation {
                 .with_context(|| format!("component '{}'", u.name))?;
         }
         self.evaluate()?;
-        for u in &mut self.units {
+        for u in &mut self.components {
             u.instance
                 .exit_initialization_mode()
                 .with_context(|| format!("component '{}'", u.name))?;
@@ -804,7 +826,7 @@ impl Simulation {
             if k == n {
                 break;
             }
-            for u in &mut self.units {
+            for u in &mut self.components {
                 u.instance
                     .do_step(t, h)
                     .with_context(|| format!("component '{}' at t = {t}", u.name))?;
@@ -819,7 +841,7 @@ impl Simulation {
         if let Some(bar) = bar {
             bar.finish_and_clear();
         }
-        for u in &mut self.units {
+        for u in &mut self.components {
             u.instance
                 .terminate()
                 .with_context(|| format!("component '{}'", u.name))?;

@@ -1,8 +1,9 @@
 pub mod drive;
+pub mod inverse_model;
 pub mod navigator;
-pub mod neural;
 pub mod pi;
 pub mod reference;
 pub mod robot;
 pub mod sampling;
+pub mod weights;
 pub mod wheel;

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use diffdrive::importer::{Fmu, Instance};
+use diffdrive::importer::{Fmu, Slave};
 
 pub fn fmu_file(name: &str) -> PathBuf {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -23,7 +23,7 @@ pub fn open(name: &str) -> Fmu {
 }
 
 /// An instance through Initialization Mode, with the given real parameters set first.
-pub fn initialized(fmu: &Fmu, name: &str, params: &[(&str, f64)]) -> Instance {
+pub fn initialized(fmu: &Fmu, name: &str, params: &[(&str, f64)]) -> Slave {
     let mut inst = fmu.instantiate(name, false).unwrap();
     let vrs: Vec<u32> = params.iter().map(|(n, _)| fmu.vr(n).unwrap()).collect();
     let values: Vec<f64> = params.iter().map(|(_, v)| *v).collect();
@@ -35,7 +35,7 @@ pub fn initialized(fmu: &Fmu, name: &str, params: &[(&str, f64)]) -> Instance {
 /// Steps `n` times at `h` with constant inputs and returns the outputs after each step.
 pub fn run(
     fmu: &Fmu,
-    inst: &mut Instance,
+    inst: &mut Slave,
     t0: f64,
     h: f64,
     n: usize,

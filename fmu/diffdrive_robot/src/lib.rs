@@ -1,2 +1,2 @@
 //! The DiffDriveRobot FMU binary: the model type handed to the export macro.
-diffdrive::export_fmu!(diffdrive::units::robot::DiffDriveRobot);
+diffdrive::export_fmu!(diffdrive::fmus::diffdrive_robot::DiffDriveRobot);

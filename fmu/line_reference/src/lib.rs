@@ -1,2 +1,2 @@
 //! The LineReference FMU binary: the model type handed to the export macro.
-diffdrive::export_fmu!(diffdrive::units::reference::LineReference);
+diffdrive::export_fmu!(diffdrive::fmus::line_reference::LineReference);

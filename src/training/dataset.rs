@@ -21,7 +21,7 @@
 
 use std::path::Path;
 
-use crate::models::neural::regressor;
+use crate::models::inverse_model::regressor;
 
 /// The header, in order.
 pub const COLUMNS: [&str; 3] = ["time", "u", "omega"];

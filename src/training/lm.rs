@@ -35,7 +35,7 @@ use std::cell::RefCell;
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::models::neural::{Mlp, Workspace};
+use crate::models::inverse_model::{Mlp, Workspace};
 
 /// A least-squares problem in the form the iteration needs.
 pub trait LeastSquares {
@@ -353,7 +353,7 @@ mod tests {
 
     #[test]
     fn batched_jacobian_is_the_per_sample_backpropagation() {
-        use crate::models::neural::Activation;
+        use crate::models::inverse_model::Activation;
         let mut net = Mlp::zeros(&[5, 4, 3, 1], Activation::Tanh);
         let p: Vec<f64> = (0..net.n_params())
             .map(|i| ((i * 31) % 17) as f64 / 17.0 - 0.5)

@@ -31,7 +31,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::models::neural::{Activation, INPUTS, Layer, Mlp, OUTPUT, Scaling};
+use crate::models::inverse_model::{Activation, INPUTS, Layer, Mlp, OUTPUT, Scaling};
 
 /// The `format` every weights file carries.
 pub const FORMAT: &str = "diffdrive-inverse-neural-model";

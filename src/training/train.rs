@@ -15,11 +15,11 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::models::neural::{Activation, Mlp, Scaling};
-use crate::neural::dataset::Dataset;
-use crate::neural::generate::{rng, uniform};
-use crate::neural::lm::{Damping, MlpProblem, Outcome, Solver, sse_of};
-use crate::neural::weights::{DatasetInfo, SetMse, TrainingInfo, WeightsFile};
+use crate::models::inverse_model::{Activation, Mlp, Scaling};
+use crate::models::weights::{DatasetInfo, SetMse, TrainingInfo, WeightsFile};
+use crate::training::dataset::Dataset;
+use crate::training::generate::{rng, uniform};
+use crate::training::lm::{Damping, MlpProblem, Outcome, Solver, sse_of};
 
 /// What to train.
 #[derive(Clone, Debug, PartialEq)]

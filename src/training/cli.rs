@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, anyhow};
 use clap::{Args, Subcommand};
 
-use crate::neural::dataset::Dataset;
-use crate::neural::generate::{self, GenerateOptions};
-use crate::neural::train::{self, FitOptions};
+use crate::training::dataset::Dataset;
+use crate::training::generate::{self, GenerateOptions};
+use crate::training::train::{self, FitOptions};
 
 /// Where the trained weights go by default: the InverseNeuralController's resources,
 /// which the packager ships in the FMU.
@@ -30,7 +30,7 @@ pub fn default_dataset() -> PathBuf {
 #[derive(Args, Debug)]
 #[command(
     args_conflicts_with_subcommands = true,
-    after_help = crate::neural::dataset::FORMAT_HELP
+    after_help = crate::training::dataset::FORMAT_HELP
 )]
 pub struct TrainArgs {
     #[command(subcommand)]
@@ -50,7 +50,7 @@ pub struct TrainArgs {
 #[derive(Subcommand, Debug)]
 pub enum TrainStep {
     /// Drive WheelDrive.fmu with random voltage steps and write the sampled log (Fig. 5).
-    #[command(after_help = crate::neural::dataset::FORMAT_HELP)]
+    #[command(after_help = crate::training::dataset::FORMAT_HELP)]
     Generate {
         /// The dataset (CSV) to write.
         #[arg(long, short)]
@@ -60,7 +60,7 @@ pub enum TrainStep {
     },
     /// Train the inverse model (23) by Levenberg-Marquardt on a dataset (simulated or logged
     /// on a real robot) and write the weights file.
-    #[command(after_help = crate::neural::dataset::FORMAT_HELP)]
+    #[command(after_help = crate::training::dataset::FORMAT_HELP)]
     Fit {
         /// The dataset (CSV, format below).
         #[arg(long)]

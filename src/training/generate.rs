@@ -14,7 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 
 use crate::importer::Fmu;
-use crate::neural::dataset::Dataset;
+use crate::training::dataset::Dataset;
 
 /// How to excite the wheel.
 #[derive(Clone, Debug, PartialEq)]

@@ -1,19 +1,19 @@
 //! The FMUs of this project: each a `Model` (its variable table and its step) wrapping a
 //! plain model from `crate::models`. `ALL` lists them for the packager and the tests.
 
-pub mod navigator;
-pub mod neural;
-pub mod pi;
-pub mod reference;
-pub mod robot;
-pub mod wheel;
+pub mod diffdrive_robot;
+pub mod inverse_neural_controller;
+pub mod line_reference;
+pub mod pi_wheel_controller;
+pub mod posture_navigator;
+pub mod wheel_drive;
 
 use crate::fmi2::description;
 use crate::fmi2::model::{Model, ModelInfo, Start, Variability::*, Variable};
 use crate::models::drive::DriveParams;
 
 /// What the packager and the tests need to know of an FMU without its type.
-pub struct UnitEntry {
+pub struct FmuEntry {
     /// The cdylib crate under `fmu/` that exports it.
     pub crate_name: &'static str,
     pub info: fn() -> ModelInfo,
@@ -23,8 +23,8 @@ pub struct UnitEntry {
     pub guid: fn() -> String,
 }
 
-const fn entry<M: Model>(crate_name: &'static str) -> UnitEntry {
-    UnitEntry {
+const fn entry<M: Model>(crate_name: &'static str) -> FmuEntry {
+    FmuEntry {
         crate_name,
         info: M::info,
         model_description: description::model_description::<M>,
@@ -34,13 +34,13 @@ const fn entry<M: Model>(crate_name: &'static str) -> UnitEntry {
     }
 }
 
-pub const ALL: &[UnitEntry] = &[
-    entry::<robot::DiffDriveRobot>("diffdrive_robot"),
-    entry::<wheel::WheelDrive>("wheel_drive"),
-    entry::<pi::PiWheelController>("pi_wheel_controller"),
-    entry::<navigator::PostureNavigator>("posture_navigator"),
-    entry::<reference::LineReference>("line_reference"),
-    entry::<neural::InverseNeuralController>("inverse_neural_controller"),
+pub const ALL: &[FmuEntry] = &[
+    entry::<diffdrive_robot::DiffDriveRobot>("diffdrive_robot"),
+    entry::<wheel_drive::WheelDrive>("wheel_drive"),
+    entry::<pi_wheel_controller::PiWheelController>("pi_wheel_controller"),
+    entry::<posture_navigator::PostureNavigator>("posture_navigator"),
+    entry::<line_reference::LineReference>("line_reference"),
+    entry::<inverse_neural_controller::InverseNeuralController>("inverse_neural_controller"),
 ];
 
 /// A model with a drive, so that the drive's rows of the variable table are written once.

@@ -14,9 +14,9 @@ use crate::fmi2::model::{
     DefaultExperiment, InstantiateContext, Log, Model, ModelInfo, Start, StepError, Variability::*,
     Variable,
 };
-use crate::models::neural::{InverseController, Mlp, Workspace};
+use crate::models::inverse_model::{InverseController, Mlp, Workspace};
 use crate::models::sampling::Sampler;
-use crate::neural::weights::WeightsFile;
+use crate::models::weights::WeightsFile;
 
 /// The shipped weights, inside the resource directory.
 pub const SHIPPED_WEIGHTS: &str = "weights.json";
