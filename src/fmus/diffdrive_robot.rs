@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::PlantSlot;
 use crate::fmi2::model::{
     DefaultExperiment, Log, Model, ModelInfo, Start, StepError, Variability::*, Variable,
 };
@@ -31,16 +32,8 @@ pub struct DiffDriveRobot {
     pub inputs: RobotInputs,
     pub out: RobotOutputs,
     /// Present from leaving Initialization Mode on.
-    pub plant: Option<RobotPlant>,
+    pub plant: PlantSlot<RobotPlant>,
 }
-
-// Value references: inputs 1.., outputs 10.., robot parameters 100.., drive 120.., initial
-// posture 140...
-const U_R: u32 = 1;
-const U_L: u32 = 2;
-const X0: u32 = 140;
-const Y0: u32 = 141;
-const PHI0: u32 = 142;
 
 impl DiffDriveRobot {
     fn initial_state(&self) -> RobotState {
@@ -51,6 +44,38 @@ impl DiffDriveRobot {
             ..RobotState::default()
         }
     }
+}
+
+/// Value references, named: the one place their numbers are written. Inputs 1.., outputs
+/// 10.., robot parameters 100.., the drive's 120.., the initial posture 140...
+mod vr {
+    use crate::fmus::DriveRefs;
+
+    pub const U_R: u32 = 1;
+    pub const U_L: u32 = 2;
+    pub const TAU_ZR: u32 = 3;
+    pub const TAU_ZL: u32 = 4;
+    pub const X: u32 = 10;
+    pub const Y: u32 = 11;
+    pub const PHI: u32 = 12;
+    pub const V: u32 = 13;
+    pub const OMEGA: u32 = 14;
+    pub const OMEGA_R: u32 = 15;
+    pub const OMEGA_L: u32 = 16;
+    pub const I_R: u32 = 17;
+    pub const I_L: u32 = 18;
+    pub const U_R_APPLIED: u32 = 19;
+    pub const U_L_APPLIED: u32 = 20;
+    pub const R: u32 = 100;
+    pub const B: u32 = 101;
+    pub const D: u32 = 102;
+    pub const M: u32 = 103;
+    pub const I_C: u32 = 104;
+    pub const ROTOR_INERTIA: u32 = 105;
+    pub const X0: u32 = 140;
+    pub const Y0: u32 = 141;
+    pub const PHI0: u32 = 142;
+    pub const DRIVE: DriveRefs = DriveRefs::from(120);
 }
 
 const DOCUMENTATION: &str = r#"
@@ -96,114 +121,118 @@ impl Model for DiffDriveRobot {
     fn variables() -> Vec<Variable<Self>> {
         type M = DiffDriveRobot;
         let mut v = vec![
-            Variable::real("u_R", U_R, |m: &mut M| &mut m.inputs.u_r)
+            Variable::real("u_R", vr::U_R, |m: &mut M| &mut m.inputs.u_r)
                 .input(Start::Real(0.0))
                 .unit("V")
                 .describe("Commanded voltage of the right motor"),
-            Variable::real("u_L", U_L, |m: &mut M| &mut m.inputs.u_l)
+            Variable::real("u_L", vr::U_L, |m: &mut M| &mut m.inputs.u_l)
                 .input(Start::Real(0.0))
                 .unit("V")
                 .describe("Commanded voltage of the left motor"),
-            Variable::real("tau_zR", 3, |m: &mut M| &mut m.inputs.tau_zr)
+            Variable::real("tau_zR", vr::TAU_ZR, |m: &mut M| &mut m.inputs.tau_zr)
                 .input(Start::Real(0.0))
                 .unit("N.m")
                 .describe("Disturbance torque on the right wheel (positive brakes)"),
-            Variable::real("tau_zL", 4, |m: &mut M| &mut m.inputs.tau_zl)
+            Variable::real("tau_zL", vr::TAU_ZL, |m: &mut M| &mut m.inputs.tau_zl)
                 .input(Start::Real(0.0))
                 .unit("N.m")
                 .describe("Disturbance torque on the left wheel (positive brakes)"),
-            Variable::real("x", 10, |m: &mut M| &mut m.out.x)
+            Variable::real("x", vr::X, |m: &mut M| &mut m.out.x)
                 .output()
                 .unit("m")
-                .initial_deps(&[X0])
+                .initial_deps(&[vr::X0])
                 .describe("Position x of the reference point P"),
-            Variable::real("y", 11, |m: &mut M| &mut m.out.y)
+            Variable::real("y", vr::Y, |m: &mut M| &mut m.out.y)
                 .output()
                 .unit("m")
-                .initial_deps(&[Y0])
+                .initial_deps(&[vr::Y0])
                 .describe("Position y of the reference point P"),
-            Variable::real("phi", 12, |m: &mut M| &mut m.out.phi)
+            Variable::real("phi", vr::PHI, |m: &mut M| &mut m.out.phi)
                 .output()
                 .unit("rad")
-                .initial_deps(&[PHI0])
+                .initial_deps(&[vr::PHI0])
                 .describe("Heading (not wrapped)"),
-            Variable::real("v", 13, |m: &mut M| &mut m.out.v)
+            Variable::real("v", vr::V, |m: &mut M| &mut m.out.v)
                 .output()
                 .unit("m/s")
                 .describe("Linear velocity"),
-            Variable::real("omega", 14, |m: &mut M| &mut m.out.omega)
+            Variable::real("omega", vr::OMEGA, |m: &mut M| &mut m.out.omega)
                 .output()
                 .unit("rad/s")
                 .describe("Angular velocity"),
-            Variable::real("omega_R", 15, |m: &mut M| &mut m.out.omega_r)
+            Variable::real("omega_R", vr::OMEGA_R, |m: &mut M| &mut m.out.omega_r)
                 .output()
                 .unit("rad/s")
                 .describe("Right wheel angular velocity, eq. (6)"),
-            Variable::real("omega_L", 16, |m: &mut M| &mut m.out.omega_l)
+            Variable::real("omega_L", vr::OMEGA_L, |m: &mut M| &mut m.out.omega_l)
                 .output()
                 .unit("rad/s")
                 .describe("Left wheel angular velocity, eq. (6)"),
-            Variable::real("i_R", 17, |m: &mut M| &mut m.out.i_r)
+            Variable::real("i_R", vr::I_R, |m: &mut M| &mut m.out.i_r)
                 .output()
                 .unit("A")
                 .describe("Right armature current"),
-            Variable::real("i_L", 18, |m: &mut M| &mut m.out.i_l)
+            Variable::real("i_L", vr::I_L, |m: &mut M| &mut m.out.i_l)
                 .output()
                 .unit("A")
                 .describe("Left armature current"),
-            Variable::real("u_R_applied", 19, |m: &mut M| &mut m.out.u_r_applied)
-                .output()
-                .unit("V")
-                .feedthrough(&[U_R])
-                .describe("Voltage the right driver applies after its voltage and current limits"),
-            Variable::real("u_L_applied", 20, |m: &mut M| &mut m.out.u_l_applied)
-                .output()
-                .unit("V")
-                .feedthrough(&[U_L])
-                .describe("Voltage the left driver applies after its voltage and current limits"),
-            Variable::real("r", 100, |m: &mut M| &mut m.params.r)
+            Variable::real("u_R_applied", vr::U_R_APPLIED, |m: &mut M| {
+                &mut m.out.u_r_applied
+            })
+            .output()
+            .unit("V")
+            .feedthrough(&[vr::U_R])
+            .describe("Voltage the right driver applies after its voltage and current limits"),
+            Variable::real("u_L_applied", vr::U_L_APPLIED, |m: &mut M| {
+                &mut m.out.u_l_applied
+            })
+            .output()
+            .unit("V")
+            .feedthrough(&[vr::U_L])
+            .describe("Voltage the left driver applies after its voltage and current limits"),
+            Variable::real("r", vr::R, |m: &mut M| &mut m.params.r)
                 .parameter(Fixed, Start::Real(0.025))
                 .unit("m")
                 .min(1e-6)
                 .describe("Wheel radius (Table 1)"),
-            Variable::real("b", 101, |m: &mut M| &mut m.params.b)
+            Variable::real("b", vr::B, |m: &mut M| &mut m.params.b)
                 .parameter(Fixed, Start::Real(0.035))
                 .unit("m")
                 .min(1e-6)
                 .describe("Half the distance between the wheels (Table 1)"),
-            Variable::real("d", 102, |m: &mut M| &mut m.params.d)
+            Variable::real("d", vr::D, |m: &mut M| &mut m.params.d)
                 .parameter(Fixed, Start::Real(0.005))
                 .unit("m")
                 .describe("Offset of the centre of gravity ahead of the axle midpoint (Table 1)"),
-            Variable::real("M", 103, |m: &mut M| &mut m.params.m)
+            Variable::real("M", vr::M, |m: &mut M| &mut m.params.m)
                 .parameter(Fixed, Start::Real(0.5))
                 .unit("kg")
                 .min(1e-9)
                 .describe("Robot mass including wheels and motors (Table 1)"),
-            Variable::real("I_c", 104, |m: &mut M| &mut m.params.i_c)
+            Variable::real("I_c", vr::I_C, |m: &mut M| &mut m.params.i_c)
                 .parameter(Fixed, Start::Real(0.0005))
                 .unit("kg.m2")
                 .min(1e-12)
                 .describe("Moment of inertia about the centre of gravity (Table 1)"),
-            Variable::boolean("rotor_inertia", 105, |m: &mut M| {
+            Variable::boolean("rotor_inertia", vr::ROTOR_INERTIA, |m: &mut M| {
                 &mut m.params.rotor_inertia
             })
             .parameter(Fixed, Start::Boolean(false))
             .describe("Add the reflected rotor inertia N^2 J_r to each wheel (off in the paper)"),
-            Variable::real("x0", X0, |m: &mut M| &mut m.x0)
+            Variable::real("x0", vr::X0, |m: &mut M| &mut m.x0)
                 .parameter(Fixed, Start::Real(0.0))
                 .unit("m")
                 .describe("Initial x"),
-            Variable::real("y0", Y0, |m: &mut M| &mut m.y0)
+            Variable::real("y0", vr::Y0, |m: &mut M| &mut m.y0)
                 .parameter(Fixed, Start::Real(0.0))
                 .unit("m")
                 .describe("Initial y"),
-            Variable::real("phi0", PHI0, |m: &mut M| &mut m.phi0)
+            Variable::real("phi0", vr::PHI0, |m: &mut M| &mut m.phi0)
                 .parameter(Fixed, Start::Real(0.0))
                 .unit("rad")
                 .describe("Initial heading"),
         ];
-        v.extend(super::drive_parameters::<M>(120));
+        v.extend(super::drive_parameters::<M>(vr::DRIVE));
         v
     }
 
@@ -212,7 +241,7 @@ impl Model for DiffDriveRobot {
     }
 
     fn exit_initialization(&mut self, _start: f64, log: &mut dyn Log) -> Result<(), String> {
-        self.plant = Some(RobotPlant::new(self.params, self.initial_state()));
+        self.plant.start(self.params, self.initial_state());
         log.event(&format!(
             "robot at x = {}, y = {}, phi = {}, at rest",
             self.x0, self.y0, self.phi0
@@ -221,10 +250,7 @@ impl Model for DiffDriveRobot {
     }
 
     fn calculate(&mut self) {
-        let state = match &self.plant {
-            Some(plant) => plant.state,
-            None => self.initial_state(),
-        };
+        let state = self.plant.state_or(|| self.initial_state());
         let (omega_r, omega_l) = state.wheel_speeds(&self.params);
         let drive = &self.params.drive;
         self.out = RobotOutputs {
@@ -243,13 +269,6 @@ impl Model for DiffDriveRobot {
     }
 
     fn do_step(&mut self, _t: f64, h: f64, _log: &mut dyn Log) -> Result<(), StepError> {
-        let plant = self
-            .plant
-            .as_mut()
-            .ok_or_else(|| StepError::Error("the plant is not initialized".into()))?;
-        plant.params = self.params;
-        plant
-            .step(&self.inputs, h)
-            .map_err(|e| StepError::Discard(e.to_string()))
+        self.plant.step(self.params, &self.inputs, h)
     }
 }

@@ -15,7 +15,7 @@ use crate::fmi2::model::{
     Variable,
 };
 use crate::models::inverse_model::{InverseController, Mlp, Workspace};
-use crate::models::sampling::Sampler;
+use crate::models::sampling::SampleHold;
 use crate::models::weights::WeightsFile;
 
 /// The shipped weights, inside the resource directory.
@@ -37,19 +37,23 @@ pub struct InverseNeuralController {
     /// What the network in use is, for the log.
     pub net_origin: String,
     pub controller: InverseController,
-    pub held: f64,
-    pub time: f64,
-    pub sampler: Option<Sampler>,
+    /// Its sample grid, clock and held output u.
+    pub hold: SampleHold<f64>,
     #[serde(skip)]
     ws: Workspace,
 }
 
-const OMEGA_REF: u32 = 1;
-const OMEGA: u32 = 2;
-const TS: u32 = 100;
-const WEIGHTS_FILE: u32 = 101;
-const U_MIN: u32 = 102;
-const U_MAX: u32 = 103;
+/// Value references, named: the one place their numbers are written. Inputs 1.., the
+/// output 10, parameters 100...
+mod vr {
+    pub const OMEGA_REF: u32 = 1;
+    pub const OMEGA: u32 = 2;
+    pub const U: u32 = 10;
+    pub const TS: u32 = 100;
+    pub const WEIGHTS_FILE: u32 = 101;
+    pub const U_MIN: u32 = 102;
+    pub const U_MAX: u32 = 103;
+}
 
 const DOCUMENTATION: &str = r#"
 <h2>Model</h2>
@@ -104,10 +108,6 @@ impl InverseNeuralController {
         self.net_dt = file.dt;
         Ok(())
     }
-
-    fn due(&self) -> bool {
-        self.sampler.is_none_or(|s| s.is_due(self.time))
-    }
 }
 
 impl Model for InverseNeuralController {
@@ -126,27 +126,27 @@ impl Model for InverseNeuralController {
     fn variables() -> Vec<Variable<Self>> {
         type M = InverseNeuralController;
         vec![
-            Variable::real("omega_ref", OMEGA_REF, |m: &mut M| &mut m.omega_ref)
+            Variable::real("omega_ref", vr::OMEGA_REF, |m: &mut M| &mut m.omega_ref)
                 .input(Start::Real(0.0))
                 .unit("rad/s")
                 .describe("Reference wheel angular velocity: w(k+1) of eq. (23)"),
-            Variable::real("omega", OMEGA, |m: &mut M| &mut m.omega)
+            Variable::real("omega", vr::OMEGA, |m: &mut M| &mut m.omega)
                 .input(Start::Real(0.0))
                 .unit("rad/s")
                 .describe("Measured wheel angular velocity: omega(k) of eq. (23)"),
-            Variable::real("u", 10, |m: &mut M| &mut m.u)
+            Variable::real("u", vr::U, |m: &mut M| &mut m.u)
                 .output()
                 .variability(Discrete)
                 .unit("V")
-                .feedthrough(&[OMEGA_REF, OMEGA])
-                .initial_deps(&[U_MIN, U_MAX])
+                .feedthrough(&[vr::OMEGA_REF, vr::OMEGA])
+                .initial_deps(&[vr::U_MIN, vr::U_MAX])
                 .describe("Motor voltage command u(k), eq. (23), saturated; held between samples"),
-            Variable::real("Ts", TS, |m: &mut M| &mut m.ts)
+            Variable::real("Ts", vr::TS, |m: &mut M| &mut m.ts)
                 .parameter(Fixed, Start::Real(0.005))
                 .unit("s")
                 .min(1e-9)
                 .describe("Sample period dt_INN (Section 5); must equal the weights' dt"),
-            Variable::string("weights_file", WEIGHTS_FILE, |m: &mut M| {
+            Variable::string("weights_file", vr::WEIGHTS_FILE, |m: &mut M| {
                 &mut m.weights_file
             })
             .parameter(Fixed, Start::String(""))
@@ -154,11 +154,11 @@ impl Model for InverseNeuralController {
                 "Path or file: URI of a weights file to use instead of the shipped \
                      resources/weights.json (empty: the shipped one)",
             ),
-            Variable::real("U_min", U_MIN, |m: &mut M| &mut m.u_min)
+            Variable::real("U_min", vr::U_MIN, |m: &mut M| &mut m.u_min)
                 .parameter(Tunable, Start::Real(0.0))
                 .unit("V")
                 .describe("Lower limit of the output u (Table 3)"),
-            Variable::real("U_max", U_MAX, |m: &mut M| &mut m.u_max)
+            Variable::real("U_max", vr::U_MAX, |m: &mut M| &mut m.u_max)
                 .parameter(Tunable, Start::Real(4.0))
                 .unit("V")
                 .describe("Upper limit of the output u (Table 3)"),
@@ -198,14 +198,13 @@ impl Model for InverseNeuralController {
             ));
         }
         self.controller = InverseController::default();
-        self.time = start;
-        self.sampler = Some(Sampler::new(self.ts, start));
+        self.hold.start(self.ts, start);
         log.event(&format!("weights: {}", self.net_origin));
         Ok(())
     }
 
     fn calculate(&mut self) {
-        self.u = if self.due() {
+        self.u = self.hold.output(|| {
             self.controller.output(
                 &self.net,
                 &mut self.ws,
@@ -214,29 +213,21 @@ impl Model for InverseNeuralController {
                 self.u_min,
                 self.u_max,
             )
-        } else {
-            self.held
-        };
+        });
     }
 
     fn do_step(&mut self, t: f64, h: f64, log: &mut dyn Log) -> Result<(), StepError> {
-        let mut sampler = self
-            .sampler
-            .ok_or_else(|| StepError::Error("the controller is not initialized".into()))?;
-        sampler.check_step(h, log);
-        if sampler.is_due(t) {
-            sampler.take(t, log);
-            self.held = self.controller.update(
-                &self.net,
-                &mut self.ws,
-                self.omega_ref,
-                self.omega,
-                self.u_min,
-                self.u_max,
-            );
-        }
-        self.sampler = Some(sampler);
-        self.time = t + h;
-        Ok(())
+        self.hold
+            .step(t, h, log, || {
+                self.controller.update(
+                    &self.net,
+                    &mut self.ws,
+                    self.omega_ref,
+                    self.omega,
+                    self.u_min,
+                    self.u_max,
+                )
+            })
+            .map_err(StepError::Error)
     }
 }

@@ -28,13 +28,32 @@ pub struct LineReference {
     pub start: Option<f64>,
 }
 
-const SHAPE: u32 = 100;
-const X_START: u32 = 101;
-const Y_START: u32 = 102;
-const HEADING: u32 = 103;
-const RADIUS: u32 = 106;
-const ANGULAR_SPEED: u32 = 107;
-const CENTRE_DEPS: &[u32] = &[X_START, Y_START, HEADING, RADIUS, ANGULAR_SPEED];
+/// Value references, named: the one place their numbers are written. Outputs 10..,
+/// parameters 100.., calculated parameters 150...
+mod vr {
+    pub const X_REF: u32 = 10;
+    pub const Y_REF: u32 = 11;
+    pub const PHI_REF: u32 = 12;
+    pub const SHAPE: u32 = 100;
+    pub const X_START: u32 = 101;
+    pub const Y_START: u32 = 102;
+    pub const HEADING: u32 = 103;
+    pub const SPEED: u32 = 104;
+    pub const DURATION: u32 = 105;
+    pub const RADIUS: u32 = 106;
+    pub const ANGULAR_SPEED: u32 = 107;
+    pub const X_CENTRE: u32 = 150;
+    pub const Y_CENTRE: u32 = 151;
+}
+
+/// The circle's centre, from the start posture and the circle's shape.
+const CENTRE_DEPS: &[u32] = &[
+    vr::X_START,
+    vr::Y_START,
+    vr::HEADING,
+    vr::RADIUS,
+    vr::ANGULAR_SPEED,
+];
 
 const DOCUMENTATION: &str = r#"
 <h2>Model</h2>
@@ -78,64 +97,64 @@ impl Model for LineReference {
     fn variables() -> Vec<Variable<Self>> {
         type M = LineReference;
         vec![
-            Variable::real("x_ref", 10, |m: &mut M| &mut m.out.x)
+            Variable::real("x_ref", vr::X_REF, |m: &mut M| &mut m.out.x)
                 .output()
                 .unit("m")
-                .initial_deps(&[X_START])
+                .initial_deps(&[vr::X_START])
                 .describe("Reference position x, eq. (27)"),
-            Variable::real("y_ref", 11, |m: &mut M| &mut m.out.y)
+            Variable::real("y_ref", vr::Y_REF, |m: &mut M| &mut m.out.y)
                 .output()
                 .unit("m")
-                .initial_deps(&[Y_START])
+                .initial_deps(&[vr::Y_START])
                 .describe("Reference position y, eq. (27)"),
-            Variable::real("phi_ref", 12, |m: &mut M| &mut m.out.phi)
+            Variable::real("phi_ref", vr::PHI_REF, |m: &mut M| &mut m.out.phi)
                 .output()
                 .unit("rad")
-                .initial_deps(&[HEADING])
+                .initial_deps(&[vr::HEADING])
                 .describe("Reference heading, eq. (29)"),
-            Variable::integer("shape", SHAPE, |m: &mut M| &mut m.shape)
+            Variable::integer("shape", vr::SHAPE, |m: &mut M| &mut m.shape)
                 .parameter(Fixed, Start::Integer(1))
                 .min(1.0)
                 .max(2.0)
                 .describe("1: line (Section 5), 2: circle"),
-            Variable::real("x_start", X_START, |m: &mut M| &mut m.x_start)
+            Variable::real("x_start", vr::X_START, |m: &mut M| &mut m.x_start)
                 .parameter(Fixed, Start::Real(0.0))
                 .unit("m")
                 .describe("Start point x (Section 5: 0)"),
-            Variable::real("y_start", Y_START, |m: &mut M| &mut m.y_start)
+            Variable::real("y_start", vr::Y_START, |m: &mut M| &mut m.y_start)
                 .parameter(Fixed, Start::Real(0.0))
                 .unit("m")
                 .describe("Start point y (Section 5: 0)"),
-            Variable::real("heading", HEADING, |m: &mut M| &mut m.heading)
+            Variable::real("heading", vr::HEADING, |m: &mut M| &mut m.heading)
                 .parameter(Fixed, Start::Real(std::f64::consts::FRAC_PI_4))
                 .unit("rad")
                 .describe("Heading at the start, kept on the line (Section 5: pi/4)"),
-            Variable::real("speed", 104, |m: &mut M| &mut m.speed)
+            Variable::real("speed", vr::SPEED, |m: &mut M| &mut m.speed)
                 .parameter(Fixed, Start::Real(0.5))
                 .unit("m/s")
                 .describe("Speed along the line (Section 5: 0.5 m/s)"),
-            Variable::real("duration", 105, |m: &mut M| &mut m.duration)
+            Variable::real("duration", vr::DURATION, |m: &mut M| &mut m.duration)
                 .parameter(Fixed, Start::Real(3.0))
                 .unit("s")
                 .min(0.0)
                 .describe("Time it moves before it stops (Section 5: 3 s)"),
-            Variable::real("radius", RADIUS, |m: &mut M| &mut m.radius)
+            Variable::real("radius", vr::RADIUS, |m: &mut M| &mut m.radius)
                 .parameter(Fixed, Start::Real(0.5))
                 .unit("m")
                 .min(0.0)
                 .describe("Circle radius (shape 2)"),
-            Variable::real("angular_speed", ANGULAR_SPEED, |m: &mut M| {
+            Variable::real("angular_speed", vr::ANGULAR_SPEED, |m: &mut M| {
                 &mut m.angular_speed
             })
             .parameter(Fixed, Start::Real(1.0))
             .unit("rad/s")
             .describe("Turn rate on the circle, positive to the left (shape 2)"),
-            Variable::real("x_centre", 150, |m: &mut M| &mut m.x_centre)
+            Variable::real("x_centre", vr::X_CENTRE, |m: &mut M| &mut m.x_centre)
                 .calculated_parameter(Fixed)
                 .unit("m")
                 .initial_deps(CENTRE_DEPS)
                 .describe("Circle centre x (shape 2)"),
-            Variable::real("y_centre", 151, |m: &mut M| &mut m.y_centre)
+            Variable::real("y_centre", vr::Y_CENTRE, |m: &mut M| &mut m.y_centre)
                 .calculated_parameter(Fixed)
                 .unit("m")
                 .initial_deps(CENTRE_DEPS)

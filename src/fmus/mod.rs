@@ -10,7 +10,11 @@ pub mod wheel_drive;
 
 use crate::fmi2::description;
 use crate::fmi2::model::{Model, ModelInfo, Start, Variability::*, Variable};
+use serde::{Deserialize, Serialize};
+
+use crate::fmi2::model::StepError;
 use crate::models::drive::DriveParams;
+use crate::models::plant::Plant;
 
 /// What the packager and the tests need to know of an FMU without its type.
 pub struct FmuEntry {
@@ -48,50 +52,97 @@ pub trait HasDrive {
     fn drive(&mut self) -> &mut DriveParams;
 }
 
-/// The drive-parameter rows shared by the robot's, the wheel's and the PI's tables, with
-/// value references from `base` on.
-pub fn drive_parameters<M: HasDrive>(base: u32) -> Vec<Variable<M>> {
+/// The value references of the drive-parameter rows, named.
+#[derive(Clone, Copy, Debug)]
+pub struct DriveRefs {
+    pub n: u32,
+    pub k_tau: u32,
+    pub r_a: u32,
+    pub l_a: u32,
+    pub b_e: u32,
+    pub j_r: u32,
+    pub u_min: u32,
+    pub u_max: u32,
+    pub i_max: u32,
+}
+
+impl DriveRefs {
+    /// Nine consecutive references from `base` on.
+    pub const fn from(base: u32) -> Self {
+        DriveRefs {
+            n: base,
+            k_tau: base + 1,
+            r_a: base + 2,
+            l_a: base + 3,
+            b_e: base + 4,
+            j_r: base + 5,
+            u_min: base + 6,
+            u_max: base + 7,
+            i_max: base + 8,
+        }
+    }
+}
+
+/// A dependency list joined from named parts at compile time (`N` is the total length).
+pub const fn join<const N: usize>(parts: &[&[u32]]) -> [u32; N] {
+    let mut out = [0; N];
+    let (mut at, mut p) = (0, 0);
+    while p < parts.len() {
+        let mut i = 0;
+        while i < parts[p].len() {
+            out[at] = parts[p][i];
+            at += 1;
+            i += 1;
+        }
+        p += 1;
+    }
+    assert!(at == N, "join: N is not the total length of the parts");
+    out
+}
+
+/// The drive-parameter rows shared by the robot's, the wheel's and the PI's tables.
+pub fn drive_parameters<M: HasDrive>(r: DriveRefs) -> Vec<Variable<M>> {
     vec![
-        Variable::real("N", base, |m: &mut M| &mut m.drive().n)
+        Variable::real("N", r.n, |m: &mut M| &mut m.drive().n)
             .parameter(Fixed, Start::Real(80.0 / 12.0))
             .min(1e-9)
             .describe("Gearbox ratio 1:N (80/12)"),
-        Variable::real("K_tau", base + 1, |m: &mut M| &mut m.drive().k_tau)
+        Variable::real("K_tau", r.k_tau, |m: &mut M| &mut m.drive().k_tau)
             .parameter(Fixed, Start::Real(6.8105e-3))
             .unit("N.m/A")
             .min(1e-12)
             .describe("Motor torque constant; also the back-EMF constant in V.s/rad"),
-        Variable::real("R_a", base + 2, |m: &mut M| &mut m.drive().r_a)
+        Variable::real("R_a", r.r_a, |m: &mut M| &mut m.drive().r_a)
             .parameter(Fixed, Start::Real(1.9083))
             .unit("Ohm")
             .min(1e-9)
             .describe("Armature (terminal) resistance"),
-        Variable::real("L_a", base + 3, |m: &mut M| &mut m.drive().l_a)
+        Variable::real("L_a", r.l_a, |m: &mut M| &mut m.drive().l_a)
             .parameter(Fixed, Start::Real(44.17e-6))
             .unit("H")
             .min(1e-12)
             .describe("Armature inductance"),
-        Variable::real("B_e", base + 4, |m: &mut M| &mut m.drive().b_e)
+        Variable::real("B_e", r.b_e, |m: &mut M| &mut m.drive().b_e)
             .parameter(Fixed, Start::Real(4.0447e-5))
             .unit("N.m.s/rad")
             .min(0.0)
             .describe("Equivalent viscous friction at the wheel axle"),
-        Variable::real("J_r", base + 5, |m: &mut M| &mut m.drive().j_r)
+        Variable::real("J_r", r.j_r, |m: &mut M| &mut m.drive().j_r)
             .parameter(Fixed, Start::Real(2.7e-7))
             .unit("kg.m2")
             .min(0.0)
             .describe(
                 "Rotor inertia; N^2 J_r is added at the wheel only when rotor_inertia is true",
             ),
-        Variable::real("U_min", base + 6, |m: &mut M| &mut m.drive().u_min)
+        Variable::real("U_min", r.u_min, |m: &mut M| &mut m.drive().u_min)
             .parameter(Tunable, Start::Real(0.0))
             .unit("V")
             .describe("Lower bound of the driver's output voltage (Table 3)"),
-        Variable::real("U_max", base + 7, |m: &mut M| &mut m.drive().u_max)
+        Variable::real("U_max", r.u_max, |m: &mut M| &mut m.drive().u_max)
             .parameter(Tunable, Start::Real(4.0))
             .unit("V")
             .describe("Upper bound of the driver's output voltage (Table 3)"),
-        Variable::real("I_max", base + 8, |m: &mut M| &mut m.drive().i_max)
+        Variable::real("I_max", r.i_max, |m: &mut M| &mut m.drive().i_max)
             .parameter(Tunable, Start::Real(1.0))
             .unit("A")
             .min(1e-9)
@@ -108,4 +159,39 @@ pub fn check_drive(d: &DriveParams) -> Result<(), String> {
         ));
     }
     Ok(())
+}
+
+/// The plant inside a plant FMU: absent until Initialization Mode is left, when it starts at
+/// the initial state the parameters give; until then the outputs show that initial state.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct PlantSlot<P>(Option<P>);
+
+impl<P> Default for PlantSlot<P> {
+    fn default() -> Self {
+        PlantSlot(None)
+    }
+}
+
+impl<P: Plant> PlantSlot<P> {
+    pub fn start(&mut self, params: P::Params, initial: P::State) {
+        self.0 = Some(P::new(params, initial));
+    }
+
+    /// The plant's state, or `initial()` before the plant started.
+    pub fn state_or(&self, initial: impl FnOnce() -> P::State) -> P::State {
+        self.0.as_ref().map_or_else(initial, P::state)
+    }
+
+    /// One step with the parameters as they are now (tunable ones may have changed); a
+    /// numerical failure is a discard, the state kept.
+    pub fn step(&mut self, params: P::Params, inputs: &P::Inputs, h: f64) -> Result<(), StepError> {
+        let plant = self
+            .0
+            .as_mut()
+            .ok_or_else(|| StepError::Error("the plant is not initialized".into()))?;
+        plant.set_params(params);
+        plant
+            .step(inputs, h)
+            .map_err(|e| StepError::Discard(e.to_string()))
+    }
 }

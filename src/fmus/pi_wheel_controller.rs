@@ -10,7 +10,7 @@ use crate::models::drive::{DriveParams, TransferFunction, wheel_transfer_functio
 use crate::models::pi::{
     DiscreteGains, Discretization, PiController, PiGains, discretize, pole_placement,
 };
-use crate::models::sampling::Sampler;
+use crate::models::sampling::SampleHold;
 
 /// The parameters a user sets.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -71,12 +71,8 @@ pub struct PiWheelController {
     pub derived: PiDerived,
     /// The difference equation with its memory u(k-1), e(k-1).
     pub pi: PiController,
-    /// The output of the last sample, held until the next.
-    pub held: f64,
-    /// The model's own time: the communication point it is at.
-    pub time: f64,
-    /// Present from leaving Initialization Mode on.
-    pub sampler: Option<Sampler>,
+    /// Its sample grid, clock and held output u.
+    pub hold: SampleHold<f64>,
     /// Whether `derived` belongs to the current parameters: the design runs again after a
     /// parameter changes, not on every Get (false after a state is read back, so the design
     /// is redone then).
@@ -84,65 +80,59 @@ pub struct PiWheelController {
     design_current: bool,
 }
 
-// Value references: inputs 1.., output 10, parameters 100.., drive 120.., calculated 150...
-const OMEGA_REF: u32 = 1;
-const OMEGA: u32 = 2;
-const TS: u32 = 100;
-const USE_PP: u32 = 101;
-const R0_USER: u32 = 102;
-const R_1_USER: u32 = 103;
-const POLE_RE: u32 = 104;
-const POLE_IM: u32 = 105;
-const DISCRETIZATION: u32 = 106;
-const J_E: u32 = 107;
-const DRIVE: u32 = 120;
-// N, K_tau, R_a, L_a, B_e (drive_parameters' order), then U_min, U_max.
-const DESIGN_DEPS: &[u32] = &[J_E, DRIVE, DRIVE + 1, DRIVE + 2, DRIVE + 3, DRIVE + 4];
-const GAIN_DEPS: &[u32] = &[
-    USE_PP,
-    R0_USER,
-    R_1_USER,
-    POLE_RE,
-    POLE_IM,
-    J_E,
-    DRIVE,
-    DRIVE + 1,
-    DRIVE + 2,
-    DRIVE + 3,
-    DRIVE + 4,
+/// Value references, named: the one place their numbers are written. Inputs 1.., the
+/// output 10, parameters 100.., the drive's 120.., calculated parameters 150...
+mod vr {
+    use crate::fmus::DriveRefs;
+
+    pub const OMEGA_REF: u32 = 1;
+    pub const OMEGA: u32 = 2;
+    pub const U: u32 = 10;
+    pub const TS: u32 = 100;
+    pub const USE_POLE_PLACEMENT: u32 = 101;
+    pub const R0_USER: u32 = 102;
+    pub const R_1_USER: u32 = 103;
+    pub const POLE_RE: u32 = 104;
+    pub const POLE_IM: u32 = 105;
+    pub const DISCRETIZATION: u32 = 106;
+    pub const J_E: u32 = 107;
+    pub const R0: u32 = 150;
+    pub const R_1: u32 = 151;
+    pub const Q0: u32 = 152;
+    pub const Q1: u32 = 153;
+    pub const Z: u32 = 154;
+    pub const T1: u32 = 155;
+    pub const T2: u32 = 156;
+    pub const DRIVE: DriveRefs = DriveRefs::from(120);
+}
+
+use crate::fmus::join;
+use vr::DRIVE;
+
+/// What the first-order approximation (20) of the wheel is computed from.
+const DESIGN_DEPS: &[u32] = &[
+    vr::J_E,
+    DRIVE.n,
+    DRIVE.k_tau,
+    DRIVE.r_a,
+    DRIVE.l_a,
+    DRIVE.b_e,
 ];
-const Q_DEPS: &[u32] = &[
-    TS,
-    DISCRETIZATION,
-    USE_PP,
-    R0_USER,
-    R_1_USER,
-    POLE_RE,
-    POLE_IM,
-    J_E,
-    DRIVE,
-    DRIVE + 1,
-    DRIVE + 2,
-    DRIVE + 3,
-    DRIVE + 4,
-];
-const U_DEPS: &[u32] = &[
-    TS,
-    DISCRETIZATION,
-    USE_PP,
-    R0_USER,
-    R_1_USER,
-    POLE_RE,
-    POLE_IM,
-    J_E,
-    DRIVE,
-    DRIVE + 1,
-    DRIVE + 2,
-    DRIVE + 3,
-    DRIVE + 4,
-    DRIVE + 6,
-    DRIVE + 7,
-];
+/// The gains in use: the design, or the user's values.
+const GAIN_DEPS: &[u32] = &join::<11>(&[
+    &[
+        vr::USE_POLE_PLACEMENT,
+        vr::R0_USER,
+        vr::R_1_USER,
+        vr::POLE_RE,
+        vr::POLE_IM,
+    ],
+    DESIGN_DEPS,
+]);
+/// Their discretization at Ts.
+const Q_DEPS: &[u32] = &join::<13>(&[&[vr::TS, vr::DISCRETIZATION], GAIN_DEPS]);
+/// The first output: the discrete gains and the saturation.
+const U_DEPS: &[u32] = &join::<15>(&[Q_DEPS, &[DRIVE.u_min, DRIVE.u_max]]);
 
 const DOCUMENTATION: &str = r#"
 <h2>Model</h2>
@@ -202,21 +192,17 @@ impl PiWheelController {
             self.design_current = true;
         }
     }
+}
 
-    /// The difference equation with the current gains and limits (after `refresh_design`).
-    fn controller(&self) -> PiController {
-        let mut pi = self.pi;
-        pi.gains = self.derived.q();
-        pi.u_min = self.params.drive.u_min;
-        pi.u_max = self.params.drive.u_max;
-        pi
-    }
-
-    /// Whether the controller samples at its current time (always before initialization
-    /// is left: the first sample is at the start time).
-    fn due(&self) -> bool {
-        self.sampler.is_none_or(|s| s.is_due(self.time))
-    }
+/// The difference equation with its memory `pi` and the current gains and limits (after
+/// `refresh_design`). A function of the fields, so that the sample-and-hold can call it
+/// while it is borrowed.
+fn controller(pi: &PiController, derived: &PiDerived, params: &PiParams) -> PiController {
+    let mut pi = *pi;
+    pi.gains = derived.q();
+    pi.u_min = params.drive.u_min;
+    pi.u_max = params.drive.u_max;
+    pi
 }
 
 impl Model for PiWheelController {
@@ -233,90 +219,90 @@ impl Model for PiWheelController {
     fn variables() -> Vec<Variable<Self>> {
         type M = PiWheelController;
         let mut v = vec![
-            Variable::real("omega_ref", OMEGA_REF, |m: &mut M| &mut m.omega_ref)
+            Variable::real("omega_ref", vr::OMEGA_REF, |m: &mut M| &mut m.omega_ref)
                 .input(Start::Real(0.0))
                 .unit("rad/s")
                 .describe("Reference wheel angular velocity, eq. (18)"),
-            Variable::real("omega", OMEGA, |m: &mut M| &mut m.omega)
+            Variable::real("omega", vr::OMEGA, |m: &mut M| &mut m.omega)
                 .input(Start::Real(0.0))
                 .unit("rad/s")
                 .describe("Measured wheel angular velocity, eq. (18)"),
-            Variable::real("u", 10, |m: &mut M| &mut m.u)
+            Variable::real("u", vr::U, |m: &mut M| &mut m.u)
                 .output()
                 .variability(Discrete)
                 .unit("V")
-                .feedthrough(&[OMEGA_REF, OMEGA])
+                .feedthrough(&[vr::OMEGA_REF, vr::OMEGA])
                 .initial_deps(U_DEPS)
                 .describe("Motor voltage command, eq. (22), saturated; held between samples"),
-            Variable::real("Ts", TS, |m: &mut M| &mut m.params.ts)
+            Variable::real("Ts", vr::TS, |m: &mut M| &mut m.params.ts)
                 .parameter(Fixed, Start::Real(0.002))
                 .unit("s")
                 .min(1e-9)
                 .describe("Sample period dt_PI (Table 2)"),
-            Variable::boolean("use_pole_placement", USE_PP, |m: &mut M| {
+            Variable::boolean("use_pole_placement", vr::USE_POLE_PLACEMENT, |m: &mut M| {
                 &mut m.params.use_pole_placement
             })
             .parameter(Fixed, Start::Boolean(true))
             .describe("Design r0, r_-1 from the poles (Table 2); false: use r0_user, r_1_user"),
-            Variable::real("r0_user", R0_USER, |m: &mut M| &mut m.params.r0_user)
+            Variable::real("r0_user", vr::R0_USER, |m: &mut M| &mut m.params.r0_user)
                 .parameter(Fixed, Start::Real(0.1499))
                 .unit("V.s/rad")
                 .describe("Proportional gain r0 of (21) when use_pole_placement is false"),
-            Variable::real("r_1_user", R_1_USER, |m: &mut M| &mut m.params.r_1_user)
+            Variable::real("r_1_user", vr::R_1_USER, |m: &mut M| &mut m.params.r_1_user)
                 .parameter(Fixed, Start::Real(2.9529))
                 .unit("V/rad")
                 .describe("Integral gain r_-1 of (21) when use_pole_placement is false"),
-            Variable::real("pole_re", POLE_RE, |m: &mut M| &mut m.params.pole_re)
+            Variable::real("pole_re", vr::POLE_RE, |m: &mut M| &mut m.params.pole_re)
                 .parameter(Fixed, Start::Real(-15.0))
                 .unit("1/s")
                 .describe("Real part of the closed-loop poles p1, p2 (Table 2); negative"),
-            Variable::real("pole_im", POLE_IM, |m: &mut M| &mut m.params.pole_im)
+            Variable::real("pole_im", vr::POLE_IM, |m: &mut M| &mut m.params.pole_im)
                 .parameter(Fixed, Start::Real(15.0))
                 .unit("1/s")
                 .describe("Imaginary part of the closed-loop poles p1, p2 (Table 2)"),
-            Variable::integer("discretization", DISCRETIZATION, |m: &mut M| {
+            Variable::integer("discretization", vr::DISCRETIZATION, |m: &mut M| {
                 &mut m.params.discretization
             })
             .parameter(Fixed, Start::Integer(1))
             .min(1.0)
             .max(2.0)
             .describe("Discretization of (21) into (22): 1 backward rectangle, 2 Tustin"),
-            Variable::real("J_e", J_E, |m: &mut M| &mut m.params.j_e)
+            Variable::real("J_e", vr::J_E, |m: &mut M| &mut m.params.j_e)
                 .parameter(Fixed, Start::Real(1.5625e-4))
                 .unit("kg.m2")
                 .min(1e-12)
                 .describe("Equivalent load inertia at the wheel, (M/2) r^2, for eq. (19)"),
-            Variable::real("r0", 150, |m: &mut M| &mut m.derived.r0)
+            Variable::real("r0", vr::R0, |m: &mut M| &mut m.derived.r0)
                 .calculated_parameter(Fixed)
                 .unit("V.s/rad")
                 .initial_deps(GAIN_DEPS)
                 .describe("Proportional gain r0 in use, eq. (21) (Table 2: 0.1598, a typo)"),
-            Variable::real("r_1", 151, |m: &mut M| &mut m.derived.r_1)
+            Variable::real("r_1", vr::R_1, |m: &mut M| &mut m.derived.r_1)
                 .calculated_parameter(Fixed)
                 .unit("V/rad")
                 .initial_deps(GAIN_DEPS)
                 .describe("Integral gain r_-1 in use, eq. (21) (Table 2: 2.9529)"),
-            Variable::real("q0", 152, |m: &mut M| &mut m.derived.q0)
+            Variable::real("q0", vr::Q0, |m: &mut M| &mut m.derived.q0)
                 .calculated_parameter(Fixed)
                 .unit("V.s/rad")
                 .initial_deps(Q_DEPS)
                 .describe("Discrete gain q0 of eq. (22)"),
-            Variable::real("q1", 153, |m: &mut M| &mut m.derived.q1)
+            Variable::real("q1", vr::Q1, |m: &mut M| &mut m.derived.q1)
                 .calculated_parameter(Fixed)
                 .unit("V.s/rad")
                 .initial_deps(Q_DEPS)
                 .describe("Discrete gain q1 of eq. (22)"),
-            Variable::real("Z", 154, |m: &mut M| &mut m.derived.z)
+            Variable::real("Z", vr::Z, |m: &mut M| &mut m.derived.z)
                 .calculated_parameter(Fixed)
                 .unit("rad/(s.V)")
                 .initial_deps(DESIGN_DEPS)
                 .describe("Gain Z of the wheel, eqs. (19)-(20) (eq. 36: 21.23)"),
-            Variable::real("T1", 155, |m: &mut M| &mut m.derived.t1)
+            Variable::real("T1", vr::T1, |m: &mut M| &mut m.derived.t1)
                 .calculated_parameter(Fixed)
                 .unit("s")
                 .initial_deps(DESIGN_DEPS)
                 .describe("Electrical time constant T1, eqs. (19)-(20) (eq. 36: 2.3216e-5)"),
-            Variable::real("T2", 156, |m: &mut M| &mut m.derived.t2)
+            Variable::real("T2", vr::T2, |m: &mut M| &mut m.derived.t2)
                 .calculated_parameter(Fixed)
                 .unit("s")
                 .initial_deps(DESIGN_DEPS)
@@ -376,8 +362,7 @@ impl Model for PiWheelController {
         let d = self.design();
         let drive = &self.params.drive;
         self.pi = PiController::new(d.q(), drive.u_min, drive.u_max);
-        self.time = start;
-        self.sampler = Some(Sampler::new(self.params.ts, start));
+        self.hold.start(self.params.ts, start);
         log.event(&format!(
             "PI gains r0 = {:.5} V.s/rad, r_-1 = {:.5} V/rad ({}; Table 2: 0.1598 (a typo for \
              0.1498), 2.9529); q0 = {:.6}, q1 = {:.6} at Ts = {} s",
@@ -401,27 +386,21 @@ impl Model for PiWheelController {
 
     fn calculate(&mut self) {
         self.refresh_design();
-        self.u = if self.due() {
-            self.controller().output(self.omega_ref - self.omega)
-        } else {
-            self.held
-        };
+        let e = self.omega_ref - self.omega;
+        self.u = self
+            .hold
+            .output(|| controller(&self.pi, &self.derived, &self.params).output(e));
     }
 
     fn do_step(&mut self, t: f64, h: f64, log: &mut dyn Log) -> Result<(), StepError> {
-        let mut sampler = self
-            .sampler
-            .ok_or_else(|| StepError::Error("the controller is not initialized".into()))?;
-        sampler.check_step(h, log);
-        if sampler.is_due(t) {
-            sampler.take(t, log);
-            self.refresh_design();
-            let mut pi = self.controller();
-            self.held = pi.update(self.omega_ref - self.omega);
-            self.pi = pi;
-        }
-        self.sampler = Some(sampler);
-        self.time = t + h;
-        Ok(())
+        self.refresh_design();
+        let e = self.omega_ref - self.omega;
+        let (pi, derived, params) = (&mut self.pi, &self.derived, &self.params);
+        self.hold
+            .step(t, h, log, || {
+                *pi = controller(pi, derived, params);
+                pi.update(e)
+            })
+            .map_err(StepError::Error)
     }
 }

@@ -7,7 +7,7 @@ use crate::fmi2::model::{
     DefaultExperiment, Log, Model, ModelInfo, Start, StepError, Variability::*, Variable,
 };
 use crate::models::navigator::{NavOutputs, NavigatorParams, Posture, check_gains, navigate};
-use crate::models::sampling::Sampler;
+use crate::models::sampling::SampleHold;
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct PostureNavigator {
@@ -16,18 +16,50 @@ pub struct PostureNavigator {
     pub robot: Posture,
     pub reference: Posture,
     pub out: NavOutputs,
-    /// The outputs of the last sample, held until the next.
-    pub held: NavOutputs,
-    /// The model's own time: the communication point it is at.
-    pub time: f64,
-    /// Present from leaving Initialization Mode on.
-    pub sampler: Option<Sampler>,
+    /// Its sample grid, clock and held outputs.
+    pub hold: SampleHold<NavOutputs>,
 }
 
-// Value references: inputs 1..6, outputs 10..16, parameters 100...
-const INPUTS: &[u32] = &[1, 2, 3, 4, 5, 6];
-const TS: u32 = 105;
-const OUTPUT_DEPS: &[u32] = &[100, 101, 102, 103, 104, 106, 107, 108];
+/// Value references, named: the one place their numbers are written. Inputs 1..6, outputs
+/// 10..16, parameters 100...
+mod vr {
+    pub const X: u32 = 1;
+    pub const Y: u32 = 2;
+    pub const PHI: u32 = 3;
+    pub const X_REF: u32 = 4;
+    pub const Y_REF: u32 = 5;
+    pub const PHI_REF: u32 = 6;
+    pub const V_REF: u32 = 10;
+    pub const OMEGA_REF: u32 = 11;
+    pub const OMEGA_RREF: u32 = 12;
+    pub const OMEGA_LREF: u32 = 13;
+    pub const RHO: u32 = 14;
+    pub const ALPHA: u32 = 15;
+    pub const BETA: u32 = 16;
+    pub const K_RHO: u32 = 100;
+    pub const K_ALPHA: u32 = 101;
+    pub const K_BETA: u32 = 102;
+    pub const V_MAX: u32 = 103;
+    pub const OMEGA_MAX: u32 = 104;
+    pub const TS: u32 = 105;
+    pub const R: u32 = 106;
+    pub const B: u32 = 107;
+    pub const NAV_OFFSET: u32 = 108;
+}
+
+/// Every output follows every input at a sample instant.
+const INPUTS: &[u32] = &[vr::X, vr::Y, vr::PHI, vr::X_REF, vr::Y_REF, vr::PHI_REF];
+/// The first outputs: the control law's parameters (not Ts, which only places the samples).
+const OUTPUT_DEPS: &[u32] = &[
+    vr::K_RHO,
+    vr::K_ALPHA,
+    vr::K_BETA,
+    vr::V_MAX,
+    vr::OMEGA_MAX,
+    vr::R,
+    vr::B,
+    vr::NAV_OFFSET,
+];
 
 const DOCUMENTATION: &str = r#"
 <h2>Model</h2>
@@ -60,10 +92,6 @@ impl PostureNavigator {
     fn evaluate(&self) -> NavOutputs {
         navigate(&self.params, &self.robot, &self.reference)
     }
-
-    fn due(&self) -> bool {
-        self.sampler.is_none_or(|s| s.is_due(self.time))
-    }
 }
 
 impl Model for PostureNavigator {
@@ -95,132 +123,136 @@ impl Model for PostureNavigator {
                 .describe(description)
         };
         vec![
-            Variable::real("x", 1, |m: &mut M| &mut m.robot.x)
+            Variable::real("x", vr::X, |m: &mut M| &mut m.robot.x)
                 .input(Start::Real(0.0))
                 .unit("m")
                 .describe("Robot position x of its reference point P, eq. (1)"),
-            Variable::real("y", 2, |m: &mut M| &mut m.robot.y)
+            Variable::real("y", vr::Y, |m: &mut M| &mut m.robot.y)
                 .input(Start::Real(0.0))
                 .unit("m")
                 .describe("Robot position y of its reference point P, eq. (1)"),
-            Variable::real("phi", 3, |m: &mut M| &mut m.robot.phi)
+            Variable::real("phi", vr::PHI, |m: &mut M| &mut m.robot.phi)
                 .input(Start::Real(0.0))
                 .unit("rad")
                 .describe("Robot heading, eq. (1) (need not be wrapped)"),
-            Variable::real("x_ref", 4, |m: &mut M| &mut m.reference.x)
+            Variable::real("x_ref", vr::X_REF, |m: &mut M| &mut m.reference.x)
                 .input(Start::Real(0.0))
                 .unit("m")
                 .describe("Reference position x, eq. (27)"),
-            Variable::real("y_ref", 5, |m: &mut M| &mut m.reference.y)
+            Variable::real("y_ref", vr::Y_REF, |m: &mut M| &mut m.reference.y)
                 .input(Start::Real(0.0))
                 .unit("m")
                 .describe("Reference position y, eq. (27)"),
-            Variable::real("phi_ref", 6, |m: &mut M| &mut m.reference.phi)
+            Variable::real("phi_ref", vr::PHI_REF, |m: &mut M| &mut m.reference.phi)
                 .input(Start::Real(0.0))
                 .unit("rad")
                 .describe("Reference heading, eq. (29)"),
             output(
                 "v_ref",
-                10,
+                vr::V_REF,
                 |m: &mut M| &mut m.out.v_ref,
                 "m/s",
                 "Reference linear velocity k_rho rho, eq. (31), limited to v_max",
             ),
             output(
                 "omega_ref",
-                11,
+                vr::OMEGA_REF,
                 |m: &mut M| &mut m.out.omega_ref,
                 "rad/s",
                 "Reference angular velocity, eq. (32), limited to omega_max",
             ),
             output(
                 "omega_Rref",
-                12,
+                vr::OMEGA_RREF,
                 |m: &mut M| &mut m.out.omega_r_ref,
                 "rad/s",
                 "Right wheel reference (v_ref + b omega_ref)/r, eq. (6)",
             ),
             output(
                 "omega_Lref",
-                13,
+                vr::OMEGA_LREF,
                 |m: &mut M| &mut m.out.omega_l_ref,
                 "rad/s",
                 "Left wheel reference (v_ref - b omega_ref)/r, eq. (6)",
             ),
             output(
                 "rho",
-                14,
+                vr::RHO,
                 |m: &mut M| &mut m.out.rho,
                 "m",
                 "Distance of the navigated point to the reference, eq. (27)",
             ),
             output(
                 "alpha",
-                15,
+                vr::ALPHA,
                 |m: &mut M| &mut m.out.alpha,
                 "rad",
                 "Heading error, eq. (28) with atan2, in (-pi, pi]",
             ),
             output(
                 "beta",
-                16,
+                vr::BETA,
                 |m: &mut M| &mut m.out.beta,
                 "rad",
                 "Final-heading error, eq. (29), in (-pi, pi]",
             ),
             gain(
                 "k_rho",
-                100,
+                vr::K_RHO,
                 |m: &mut M| &mut m.params.k_rho,
                 2.0,
                 "Gain of rho in (31), eq. (37); (35): k_rho > 0",
             ),
             gain(
                 "k_alpha",
-                101,
+                vr::K_ALPHA,
                 |m: &mut M| &mut m.params.k_alpha,
                 5.0,
                 "Gain of alpha in (32), eq. (37); (35): k_alpha > k_rho",
             ),
             gain(
                 "k_beta",
-                102,
+                vr::K_BETA,
                 |m: &mut M| &mut m.params.k_beta,
                 -1.0,
                 "Gain of beta in (32), eq. (37); (35): k_beta < 0",
             ),
-            Variable::real("v_max", 103, |m: &mut M| &mut m.params.v_max)
+            Variable::real("v_max", vr::V_MAX, |m: &mut M| &mut m.params.v_max)
                 .parameter(Fixed, Start::Real(1.0))
                 .unit("m/s")
                 .min(0.0)
                 .describe("Limit of |v_ref| (Table 3)"),
-            Variable::real("omega_max", 104, |m: &mut M| &mut m.params.omega_max)
-                .parameter(Fixed, Start::Real(3.0))
-                .unit("rad/s")
-                .min(0.0)
-                .describe("Limit of |omega_ref| (Table 3)"),
-            Variable::real("Ts", TS, |m: &mut M| &mut m.ts)
+            Variable::real("omega_max", vr::OMEGA_MAX, |m: &mut M| {
+                &mut m.params.omega_max
+            })
+            .parameter(Fixed, Start::Real(3.0))
+            .unit("rad/s")
+            .min(0.0)
+            .describe("Limit of |omega_ref| (Table 3)"),
+            Variable::real("Ts", vr::TS, |m: &mut M| &mut m.ts)
                 .parameter(Fixed, Start::Real(0.01))
                 .unit("s")
                 .min(1e-9)
                 .describe("Sample period dt_nav (Section 5)"),
-            Variable::real("r", 106, |m: &mut M| &mut m.params.r)
+            Variable::real("r", vr::R, |m: &mut M| &mut m.params.r)
                 .parameter(Fixed, Start::Real(0.025))
                 .unit("m")
                 .min(1e-6)
                 .describe("Wheel radius for eq. (6) (Table 1)"),
-            Variable::real("b", 107, |m: &mut M| &mut m.params.b)
+            Variable::real("b", vr::B, |m: &mut M| &mut m.params.b)
                 .parameter(Fixed, Start::Real(0.035))
                 .unit("m")
                 .min(1e-6)
                 .describe("Half the distance between the wheels for eq. (6) (Table 1)"),
-            Variable::real("nav_offset", 108, |m: &mut M| &mut m.params.nav_offset)
-                .parameter(Fixed, Start::Real(-0.005))
-                .unit("m")
-                .describe(
-                    "Navigated point ahead of P along the heading; -d: the axle midpoint, \
+            Variable::real("nav_offset", vr::NAV_OFFSET, |m: &mut M| {
+                &mut m.params.nav_offset
+            })
+            .parameter(Fixed, Start::Real(-0.005))
+            .unit("m")
+            .describe(
+                "Navigated point ahead of P along the heading; -d: the axle midpoint, \
                      where (30) holds",
-                ),
+            ),
         ]
     }
 
@@ -233,8 +265,7 @@ impl Model for PostureNavigator {
     }
 
     fn exit_initialization(&mut self, start: f64, log: &mut dyn Log) -> Result<(), String> {
-        self.time = start;
-        self.sampler = Some(Sampler::new(self.ts, start));
+        self.hold.start(self.ts, start);
         log.event(&format!(
             "navigating the point {} m ahead of P at Ts = {} s",
             self.params.nav_offset, self.ts
@@ -243,24 +274,14 @@ impl Model for PostureNavigator {
     }
 
     fn calculate(&mut self) {
-        self.out = if self.due() {
-            self.evaluate()
-        } else {
-            self.held
-        };
+        self.out = self.hold.output(|| self.evaluate());
     }
 
     fn do_step(&mut self, t: f64, h: f64, log: &mut dyn Log) -> Result<(), StepError> {
-        let mut sampler = self
-            .sampler
-            .ok_or_else(|| StepError::Error("the navigator is not initialized".into()))?;
-        sampler.check_step(h, log);
-        if sampler.is_due(t) {
-            sampler.take(t, log);
-            self.held = self.evaluate();
-        }
-        self.sampler = Some(sampler);
-        self.time = t + h;
-        Ok(())
+        self.hold
+            .step(t, h, log, || {
+                navigate(&self.params, &self.robot, &self.reference)
+            })
+            .map_err(StepError::Error)
     }
 }

@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::PlantSlot;
 use crate::fmi2::model::{
     DefaultExperiment, Log, Model, ModelInfo, Start, StepError, Variability::*, Variable,
 };
@@ -22,11 +23,24 @@ pub struct WheelDrive {
     pub omega0: f64,
     pub inputs: WheelInputs,
     pub out: WheelOutputs,
-    pub plant: Option<WheelPlant>,
+    pub plant: PlantSlot<WheelPlant>,
 }
 
-const U: u32 = 1;
-const OMEGA0: u32 = 110;
+/// Value references, named: the one place their numbers are written. Inputs 1.., outputs
+/// 10.., parameters 100.., the drive's 120...
+mod vr {
+    use crate::fmus::DriveRefs;
+
+    pub const U: u32 = 1;
+    pub const TAU_Z: u32 = 2;
+    pub const OMEGA: u32 = 10;
+    pub const I: u32 = 11;
+    pub const U_APPLIED: u32 = 12;
+    pub const J_E: u32 = 100;
+    pub const ROTOR_INERTIA: u32 = 101;
+    pub const OMEGA0: u32 = 110;
+    pub const DRIVE: DriveRefs = DriveRefs::from(120);
+}
 
 const DOCUMENTATION: &str = r#"
 <h2>Model</h2>
@@ -45,6 +59,16 @@ impl super::HasDrive for WheelDrive {
     }
 }
 
+impl WheelDrive {
+    /// At rest current, at the initial speed.
+    fn initial_state(&self) -> WheelState {
+        WheelState {
+            omega: self.omega0,
+            i: 0.0,
+        }
+    }
+}
+
 impl Model for WheelDrive {
     fn info() -> ModelInfo {
         ModelInfo::of_project(
@@ -59,44 +83,44 @@ impl Model for WheelDrive {
     fn variables() -> Vec<Variable<Self>> {
         type M = WheelDrive;
         let mut v = vec![
-            Variable::real("u", U, |m: &mut M| &mut m.inputs.u)
+            Variable::real("u", vr::U, |m: &mut M| &mut m.inputs.u)
                 .input(Start::Real(0.0))
                 .unit("V")
                 .describe("Commanded motor voltage"),
-            Variable::real("tau_z", 2, |m: &mut M| &mut m.inputs.tau_z)
+            Variable::real("tau_z", vr::TAU_Z, |m: &mut M| &mut m.inputs.tau_z)
                 .input(Start::Real(0.0))
                 .unit("N.m")
                 .describe("Disturbance torque on the wheel (positive brakes)"),
-            Variable::real("omega", 10, |m: &mut M| &mut m.out.omega)
+            Variable::real("omega", vr::OMEGA, |m: &mut M| &mut m.out.omega)
                 .output()
                 .unit("rad/s")
-                .initial_deps(&[OMEGA0])
+                .initial_deps(&[vr::OMEGA0])
                 .describe("Wheel angular velocity"),
-            Variable::real("i", 11, |m: &mut M| &mut m.out.i)
+            Variable::real("i", vr::I, |m: &mut M| &mut m.out.i)
                 .output()
                 .unit("A")
                 .describe("Armature current"),
-            Variable::real("u_applied", 12, |m: &mut M| &mut m.out.u_applied)
+            Variable::real("u_applied", vr::U_APPLIED, |m: &mut M| &mut m.out.u_applied)
                 .output()
                 .unit("V")
-                .feedthrough(&[U])
+                .feedthrough(&[vr::U])
                 .describe("Voltage the driver applies after its voltage and current limits"),
-            Variable::real("J_e", 100, |m: &mut M| &mut m.params.j_e)
+            Variable::real("J_e", vr::J_E, |m: &mut M| &mut m.params.j_e)
                 .parameter(Fixed, Start::Real(1.5625e-4))
                 .unit("kg.m2")
                 .min(1e-12)
                 .describe("Equivalent load inertia at the wheel axle, (M/2) r^2"),
-            Variable::boolean("rotor_inertia", 101, |m: &mut M| {
+            Variable::boolean("rotor_inertia", vr::ROTOR_INERTIA, |m: &mut M| {
                 &mut m.params.rotor_inertia
             })
             .parameter(Fixed, Start::Boolean(false))
             .describe("Add the reflected rotor inertia N^2 J_r to J_e, eq. (13)"),
-            Variable::real("omega0", OMEGA0, |m: &mut M| &mut m.omega0)
+            Variable::real("omega0", vr::OMEGA0, |m: &mut M| &mut m.omega0)
                 .parameter(Fixed, Start::Real(0.0))
                 .unit("rad/s")
                 .describe("Initial wheel angular velocity (the current starts at 0)"),
         ];
-        v.extend(super::drive_parameters::<M>(120));
+        v.extend(super::drive_parameters::<M>(vr::DRIVE));
         v
     }
 
@@ -105,24 +129,12 @@ impl Model for WheelDrive {
     }
 
     fn exit_initialization(&mut self, _start: f64, _log: &mut dyn Log) -> Result<(), String> {
-        self.plant = Some(WheelPlant::new(
-            self.params,
-            WheelState {
-                omega: self.omega0,
-                i: 0.0,
-            },
-        ));
+        self.plant.start(self.params, self.initial_state());
         Ok(())
     }
 
     fn calculate(&mut self) {
-        let state = match &self.plant {
-            Some(plant) => plant.state,
-            None => WheelState {
-                omega: self.omega0,
-                i: 0.0,
-            },
-        };
+        let state = self.plant.state_or(|| self.initial_state());
         self.out = WheelOutputs {
             omega: state.omega,
             i: state.i,
@@ -134,13 +146,6 @@ impl Model for WheelDrive {
     }
 
     fn do_step(&mut self, _t: f64, h: f64, _log: &mut dyn Log) -> Result<(), StepError> {
-        let plant = self
-            .plant
-            .as_mut()
-            .ok_or_else(|| StepError::Error("the plant is not initialized".into()))?;
-        plant.params = self.params;
-        plant
-            .step(&self.inputs, h)
-            .map_err(|e| StepError::Discard(e.to_string()))
+        self.plant.step(self.params, &self.inputs, h)
     }
 }

@@ -2,6 +2,7 @@ pub mod drive;
 pub mod inverse_model;
 pub mod navigator;
 pub mod pi;
+pub mod plant;
 pub mod reference;
 pub mod robot;
 pub mod sampling;

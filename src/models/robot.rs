@@ -9,6 +9,7 @@ use crate::integrator::{
     StepFailure,
 };
 use crate::models::drive::{DriveParams, LimiterMode};
+use crate::models::plant::Plant;
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -467,6 +468,25 @@ impl RobotPlant {
     /// Integrator counters (cache builds, located switches).
     pub fn integrator_stats(&self) -> IntegratorStats {
         self.stepper.stats()
+    }
+}
+
+impl Plant for RobotPlant {
+    type Params = RobotParams;
+    type State = RobotState;
+    type Inputs = RobotInputs;
+
+    fn new(params: RobotParams, state: RobotState) -> Self {
+        RobotPlant::new(params, state)
+    }
+    fn state(&self) -> RobotState {
+        self.state
+    }
+    fn set_params(&mut self, params: RobotParams) {
+        self.params = params;
+    }
+    fn step(&mut self, inputs: &RobotInputs, h: f64) -> Result<(), StepFailure> {
+        RobotPlant::step(self, inputs, h)
     }
 }
 

@@ -118,6 +118,65 @@ impl Sampler {
     }
 }
 
+/// The sample-and-hold every discrete controller of the project shares: its sample grid,
+/// its own clock (the communication point it is at) and the output of the last sample.
+///
+/// The rule it owns: at a sample instant the output follows the current inputs at once (a
+/// Get after a Set sees them, direct feedthrough) without touching the controller's memory;
+/// the memory is committed, and the new output held, only when fmi2DoStep leaves the
+/// instant, so repeated Gets and Sets at one instant are harmless.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
+pub struct SampleHold<T> {
+    /// The output of the last sample, held until the next.
+    held: T,
+    /// The controller's own time: the communication point it is at.
+    time: f64,
+    /// Present from leaving Initialization Mode on.
+    sampler: Option<Sampler>,
+}
+
+impl<T: Copy> SampleHold<T> {
+    /// Starts the grid `start + k ts` when Initialization Mode is left.
+    pub fn start(&mut self, ts: f64, start: f64) {
+        self.time = start;
+        self.sampler = Some(Sampler::new(ts, start));
+    }
+
+    /// Whether the controller samples at its current time (always before initialization
+    /// is left: the first sample is at the start time).
+    pub fn is_due(&self) -> bool {
+        self.sampler.is_none_or(|s| s.is_due(self.time))
+    }
+
+    /// The output now: `sample()` (the current inputs through the controller, memory
+    /// untouched) at a sample instant, else the held output.
+    pub fn output(&self, sample: impl FnOnce() -> T) -> T {
+        if self.is_due() { sample() } else { self.held }
+    }
+
+    /// The step from `t` to `t + h`: when it leaves a sample instant, `commit()` updates the
+    /// controller's memory and returns the output to hold until the next sample.
+    pub fn step(
+        &mut self,
+        t: f64,
+        h: f64,
+        log: &mut dyn Log,
+        commit: impl FnOnce() -> T,
+    ) -> Result<(), String> {
+        let sampler = self
+            .sampler
+            .as_mut()
+            .ok_or("the controller is not initialized")?;
+        sampler.check_step(h, log);
+        if sampler.is_due(t) {
+            sampler.take(t, log);
+            self.held = commit();
+        }
+        self.time = t + h;
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

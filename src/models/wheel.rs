@@ -6,6 +6,7 @@ use crate::integrator::{
     DEFAULT_MAX_SUBSTEP, IntegratorStats, ParameterBoundStepper, PiecewiseAffineSystem, StepFailure,
 };
 use crate::models::drive::{DriveParams, LimiterMode, TransferFunction, wheel_transfer_function};
+use crate::models::plant::Plant;
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -222,6 +223,25 @@ impl WheelPlant {
     /// Integrator counters (cache builds, located switches).
     pub fn integrator_stats(&self) -> IntegratorStats {
         self.stepper.stats()
+    }
+}
+
+impl Plant for WheelPlant {
+    type Params = WheelParams;
+    type State = WheelState;
+    type Inputs = WheelInputs;
+
+    fn new(params: WheelParams, state: WheelState) -> Self {
+        WheelPlant::new(params, state)
+    }
+    fn state(&self) -> WheelState {
+        self.state
+    }
+    fn set_params(&mut self, params: WheelParams) {
+        self.params = params;
+    }
+    fn step(&mut self, inputs: &WheelInputs, h: f64) -> Result<(), StepFailure> {
+        WheelPlant::step(self, inputs, h)
     }
 }
 
