@@ -103,7 +103,15 @@ done_stage
 
 # ---------------------------------------------------------------------------
 heading "cargo run --release -- package"
+# The committed descriptions must be current: package rewrites a stale one, which a clean
+# checkout then shows as a change.
+dirty_before="$(git status --porcelain -- modelDescription 2>/dev/null || true)"
 cargo run --release -- package
+if [ -z "$dirty_before" ] && ! git diff --quiet -- modelDescription 2>/dev/null; then
+    git diff --stat -- modelDescription
+    echo "modelDescription/ was stale (package rewrote the files above): commit them" >&2
+    exit 1
+fi
 done_stage
 
 # ---------------------------------------------------------------------------

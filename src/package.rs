@@ -14,9 +14,17 @@ pub fn workspace_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// `CARGO_TARGET_DIR` (relative to the workspace when relative), else `target/`.
 pub fn target_dir() -> PathBuf {
     std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
+        .map(|p| {
+            if p.is_absolute() {
+                p
+            } else {
+                workspace_root().join(p)
+            }
+        })
         .unwrap_or_else(|| workspace_root().join("target"))
 }
 
@@ -100,8 +108,7 @@ pub fn write_fmu(unit: &FmuEntry, binary: &Path, out: &Path) -> Result<()> {
     let icon_dir = tempfile::tempdir()?;
     let icon = icon_dir.path().join("model.png");
     write_icon(&icon)?;
-    let file = std::fs::File::create(out).with_context(|| format!("creating {}", out.display()))?;
-    let mut zip = zip::ZipWriter::new(file);
+    let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
     let options = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated)
         .last_modified_time(zip::DateTime::default());
@@ -144,7 +151,23 @@ pub fn write_fmu(unit: &FmuEntry, binary: &Path, out: &Path) -> Result<()> {
     if resource_files.is_empty() {
         zip.add_directory("resources/", options)?;
     }
-    zip.finish()?;
+    write_if_changed(out, &zip.finish()?.into_inner())
+}
+
+/// Writes `bytes` to `path` unless it holds them already: through a temporary file beside
+/// it, renamed into place, so a reader (a test in another process, an importer) sees the
+/// old file or the new one, never a part.
+fn write_if_changed(path: &Path, bytes: &[u8]) -> Result<()> {
+    if std::fs::read(path).is_ok_and(|old| old == bytes) {
+        return Ok(());
+    }
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut tmp = tempfile::NamedTempFile::new_in(dir)
+        .with_context(|| format!("creating a temporary file in {}", dir.display()))?;
+    tmp.write_all(bytes)
+        .with_context(|| format!("writing {}", tmp.path().display()))?;
+    tmp.persist(path)
+        .with_context(|| format!("replacing {}", path.display()))?;
     Ok(())
 }
 
@@ -165,8 +188,40 @@ pub fn refresh_descriptions() -> Result<Vec<String>> {
     Ok(changed)
 }
 
-/// The whole `package` command: build, write each .fmu, refresh the descriptions.
+/// The whole `package` command: build, write each .fmu and .ssp, refresh the descriptions.
 pub fn package(debug: bool) -> Result<Vec<PathBuf>> {
+    let written = package_fmus(debug)?;
+    for name in refresh_descriptions()? {
+        eprintln!("updated modelDescription/{name}.xml");
+    }
+    Ok(written)
+}
+
+/// What the tests load, current with the source: `target/fmu/*.fmu` and `target/ssp/*.ssp`
+/// as `package` writes them (release binaries), built at most once per process and never
+/// by two processes at once (a lock file in the target directory). It leaves
+/// `modelDescription/` alone, so that a stale committed description still fails its test.
+pub fn ensure_packaged() -> Result<()> {
+    static DONE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    DONE.get_or_init(|| {
+        let lock = || -> Result<()> {
+            std::fs::create_dir_all(target_dir())?;
+            let path = target_dir().join(".package.lock");
+            let file = std::fs::File::create(&path)
+                .with_context(|| format!("creating {}", path.display()))?;
+            file.lock()
+                .with_context(|| format!("locking {}", path.display()))?;
+            package_fmus(false)?;
+            Ok(())
+        };
+        lock().map_err(|e| format!("{e:#}"))
+    })
+    .clone()
+    .map_err(|e| anyhow::anyhow!("packaging the FMUs for the tests failed: {e}"))
+}
+
+/// Builds the FMU binaries and writes every .fmu and example .ssp.
+fn package_fmus(debug: bool) -> Result<Vec<PathBuf>> {
     build_binaries(debug)?;
     let profile = fmu_profile(debug).1;
     std::fs::create_dir_all(fmu_dir())?;
@@ -181,9 +236,6 @@ pub fn package(debug: bool) -> Result<Vec<PathBuf>> {
     }
     for ssp in write_example_systems()? {
         written.push(ssp);
-    }
-    for name in refresh_descriptions()? {
-        eprintln!("updated modelDescription/{name}.xml");
     }
     Ok(written)
 }
@@ -210,7 +262,7 @@ pub fn write_example_systems() -> Result<Vec<PathBuf>> {
             .map_err(|e| anyhow::anyhow!(e))?;
         let name = dir.file_name().unwrap().to_string_lossy().into_owned();
         let out = ssp_dir().join(format!("{name}.ssp"));
-        let mut zip = zip::ZipWriter::new(std::fs::File::create(&out)?);
+        let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
         let options = zip::write::SimpleFileOptions::default()
             .compression_method(zip::CompressionMethod::Deflated)
             .last_modified_time(zip::DateTime::default());
@@ -239,7 +291,7 @@ pub fn write_example_systems() -> Result<Vec<PathBuf>> {
             )?;
             zip.write_all(&bytes)?;
         }
-        zip.finish()?;
+        write_if_changed(&out, &zip.finish()?.into_inner())?;
         written.push(out);
     }
     Ok(written)

@@ -1,10 +1,8 @@
 //! The packaged FMUs (target/fmu/*.fmu) through an independent Rust importer, the `fmi`
 //! crate 0.8 (rust-fmi): it unzips the archive, loads `binaries/linux64/<id>.so`,
 //! instantiates for co-simulation and steps. Checks the physics with that importer.
-//!
-//! Run `cargo run --release -- package` first; `scripts/test.sh` does.
 
-use std::path::PathBuf;
+mod common;
 
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
@@ -16,28 +14,8 @@ const GAIN: f64 = 21.23;
 const R: f64 = 0.025;
 const H: f64 = 1e-3;
 
-fn fmu_path(model_name: &str) -> PathBuf {
-    let target = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .map(|p| {
-            if p.is_absolute() {
-                p
-            } else {
-                PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(p)
-            }
-        })
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target"));
-    let path = target.join("fmu").join(format!("{model_name}.fmu"));
-    assert!(
-        path.is_file(),
-        "{} is missing: run `cargo run --release -- package` first",
-        path.display()
-    );
-    path
-}
-
 fn import(model_name: &str) -> Fmi2Import {
-    fmi::import::from_path(fmu_path(model_name))
+    fmi::import::from_path(common::fmu_file(model_name))
         .unwrap_or_else(|e| panic!("the fmi crate cannot import {model_name}.fmu: {e}"))
 }
 

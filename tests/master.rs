@@ -196,13 +196,7 @@ fn bad_system_files_get_clear_errors() {
 }
 
 fn pi_loop() -> PathBuf {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/ssp/pi_loop.ssp");
-    assert!(
-        path.is_file(),
-        "{} is missing: run `cargo run --release -- package` first",
-        path.display()
-    );
-    path
+    common::ssp_file("pi_loop")
 }
 
 #[test]

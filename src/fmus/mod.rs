@@ -18,8 +18,10 @@ use crate::models::plant::Plant;
 
 /// What the packager and the tests need to know of an FMU without its type.
 pub struct FmuEntry {
-    /// The cdylib crate under `fmu/` that exports it.
+    /// The cdylib crate under `fmu/` that exports it (and this module's file name).
     pub crate_name: &'static str,
+    /// The model type's path, as `fmu/<crate_name>/src/lib.rs` hands it to `export_fmu!`.
+    pub type_name: fn() -> &'static str,
     pub info: fn() -> ModelInfo,
     pub model_description: fn() -> String,
     pub documentation: fn() -> String,
@@ -30,6 +32,7 @@ pub struct FmuEntry {
 const fn entry<M: Model>(crate_name: &'static str) -> FmuEntry {
     FmuEntry {
         crate_name,
+        type_name: std::any::type_name::<M>,
         info: M::info,
         model_description: description::model_description::<M>,
         documentation: description::documentation_html::<M>,

@@ -5,17 +5,16 @@ use std::path::PathBuf;
 
 use diffdrive::importer::{Fmu, Slave};
 
+/// A packaged FMU, packaged first by this test process (cargo rebuilds what changed).
 pub fn fmu_file(name: &str) -> PathBuf {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("target")
-        .join("fmu")
-        .join(format!("{name}.fmu"));
-    assert!(
-        path.is_file(),
-        "{} is missing: run `cargo run --release -- package` first",
-        path.display()
-    );
-    path
+    diffdrive::package::ensure_packaged().unwrap_or_else(|e| panic!("{e:#}"));
+    diffdrive::package::fmu_path(name)
+}
+
+/// A packaged example system (`target/ssp/<name>.ssp`), packaged first like [`fmu_file`].
+pub fn ssp_file(name: &str) -> PathBuf {
+    diffdrive::package::ensure_packaged().unwrap_or_else(|e| panic!("{e:#}"));
+    diffdrive::package::ssp_dir().join(format!("{name}.ssp"))
 }
 
 pub fn open(name: &str) -> Fmu {
