@@ -92,7 +92,7 @@ Kinematics (2), wheel speeds (6), dynamics (10)-(11) with viscous friction, moto
 [U_min, U_max] and then to [e_b - R_a I_max, e_b + R_a I_max], e_b = N K_tau omega_wheel.
 The outputs u_R_applied and u_L_applied give the voltage it applies.</li>
 <li>Drive parameters are not in the paper; they are fitted so that eq. (19) reproduces
-eq. (36) (see the project's paper notes). Rotor inertia is off by default, as in (10)-(11).</li>
+eq. (36) (see docs/paper-notes.md in the source of this FMU). Rotor inertia is off by default, as in (10)-(11).</li>
 </ul>
 <h2>Integration</h2>
 <p>Inside fmi2DoStep the linear electro-mechanical part is integrated exactly by matrix
@@ -270,5 +270,71 @@ impl Model for DiffDriveRobot {
 
     fn do_step(&mut self, _t: f64, h: f64, _log: &mut dyn Log) -> Result<(), StepError> {
         self.plant.step(self.params, &self.inputs, h)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fmus::testing::InProcess;
+    use crate::models::plant::Plant;
+
+    type Fmu = InProcess<DiffDriveRobot>;
+
+    /// The table's start values are the model's defaults, the initial posture shows in
+    /// Initialization Mode, and each step is the plant's step, to the bit.
+    #[test]
+    fn steps_as_the_plant_from_the_initial_posture() {
+        let start = [("x0", 0.5), ("y0", 0.0), ("phi0", std::f64::consts::PI)];
+        let mut fmu = Fmu::initializing("diffdrive_robot", &start);
+        assert_eq!(
+            [fmu.get("x"), fmu.get("y"), fmu.get("phi")],
+            [0.5, 0.0, std::f64::consts::PI]
+        );
+        assert_eq!(
+            fmu.inst.exit_initialization_mode(),
+            crate::fmi2::types::Status::Ok
+        );
+        let params = RobotParams::default();
+        let mut plant = RobotPlant::new(
+            params,
+            RobotState {
+                x: 0.5,
+                y: 0.0,
+                phi: std::f64::consts::PI,
+                ..RobotState::default()
+            },
+        );
+        for k in 0..300 {
+            let t = k as f64 * 1e-3;
+            let inputs = RobotInputs {
+                u_r: 4.0,
+                u_l: if t < 0.15 { 4.0 } else { 1.0 },
+                tau_zr: 0.0,
+                tau_zl: 1e-3,
+            };
+            fmu.set(&[
+                ("u_R", inputs.u_r),
+                ("u_L", inputs.u_l),
+                ("tau_zR", inputs.tau_zr),
+                ("tau_zL", inputs.tau_zl),
+            ]);
+            let (omega_r, _) = plant.state().wheel_speeds(&params);
+            assert_eq!(
+                fmu.get("u_R_applied"),
+                params.drive.applied_voltage(inputs.u_r, omega_r)
+            );
+            fmu.step(t, 1e-3);
+            plant.step(&inputs, 1e-3).unwrap();
+            let s = plant.state();
+            let got = ["x", "y", "phi", "v", "omega", "i_R", "i_L"].map(|n| fmu.get(n));
+            assert_eq!(
+                got,
+                [s.x, s.y, s.phi, s.v, s.omega, s.i_r, s.i_l],
+                "k = {k}"
+            );
+        }
+        // The driver limited the start to I_max.
+        assert!(fmu.get("i_R") <= 1.0 + 1e-9);
     }
 }

@@ -231,3 +231,37 @@ impl Model for InverseNeuralController {
             .map_err(StepError::Error)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fmus::testing::InProcess;
+
+    /// With the shipped weights, u is eq. (23) of that network at every 5 ms sample and
+    /// held between.
+    #[test]
+    fn is_the_shipped_network_at_its_samples_and_holds_between() {
+        let mut fmu =
+            InProcess::<InverseNeuralController>::initialized("inverse_neural_controller", &[]);
+        let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("fmu/inverse_neural_controller/resources")
+            .join(SHIPPED_WEIGHTS);
+        let (_, net) = WeightsFile::load(&shipped).unwrap();
+        let mut reference = InverseController::default();
+        let mut ws = Workspace::default();
+        let mut held = f64::NAN;
+        for k in 0..30 {
+            let t = k as f64 * 1e-3;
+            let omega = 40.0 * (1.0 - (-t / 0.14).exp());
+            fmu.set(&[("omega_ref", 60.0), ("omega", omega)]);
+            let u = fmu.get("u");
+            if k % 5 == 0 {
+                assert_eq!(u, reference.output(&net, &mut ws, 60.0, omega, 0.0, 4.0));
+                held = reference.update(&net, &mut ws, 60.0, omega, 0.0, 4.0);
+            }
+            assert_eq!(u, held, "k = {k}");
+            fmu.step(t, 1e-3);
+        }
+        assert!(fmu.messages().iter().any(|m| m.contains("weights: ")));
+    }
+}

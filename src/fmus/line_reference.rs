@@ -192,3 +192,33 @@ impl Model for LineReference {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fmus::testing::InProcess;
+
+    /// The line of the experiment: 0.5 m/s at pi/4 from the origin for 3 s, then still.
+    #[test]
+    fn follows_the_line_then_stands_still() {
+        let mut fmu = InProcess::<LineReference>::initialized("line_reference", &[]);
+        let p = ReferenceParams::default();
+        let h = 0.01;
+        // The reference's time is the end of the last step, t + h.
+        let mut elapsed = 0.0;
+        for k in 0..400 {
+            let t = k as f64 * h;
+            let expected = p.posture_at(elapsed);
+            assert_eq!(
+                [fmu.get("x_ref"), fmu.get("y_ref"), fmu.get("phi_ref")],
+                [expected.x, expected.y, expected.phi],
+                "k = {k}"
+            );
+            fmu.step(t, h);
+            elapsed = t + h;
+        }
+        let end = 1.5 * std::f64::consts::FRAC_1_SQRT_2;
+        assert!((fmu.get("x_ref") - end).abs() < 1e-12);
+        assert!((fmu.get("y_ref") - end).abs() < 1e-12);
+    }
+}

@@ -8,6 +8,9 @@ pub mod pi_wheel_controller;
 pub mod posture_navigator;
 pub mod wheel_drive;
 
+#[cfg(test)]
+mod testing;
+
 use crate::fmi2::description;
 use crate::fmi2::model::{Model, ModelInfo, Start, Variability::*, Variable};
 use serde::{Deserialize, Serialize};

@@ -404,3 +404,65 @@ impl Model for PiWheelController {
             .map_err(StepError::Error)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fmus::testing::InProcess;
+
+    type Fmu = InProcess<PiWheelController>;
+
+    /// At h = 1 ms the 2 ms controller follows its inputs at even points (a second Set at
+    /// the same instant is seen, and commits nothing), holds u at odd ones, and is the
+    /// difference equation (22) with the gains it reports.
+    #[test]
+    fn samples_on_its_grid_and_is_the_difference_equation() {
+        let mut fmu = Fmu::initialized("pi_wheel_controller", &[]);
+        let gains = DiscreteGains {
+            q0: fmu.get("q0"),
+            q1: fmu.get("q1"),
+        };
+        let mut reference = PiController::new(gains, 0.0, 4.0);
+        let mut held = f64::NAN;
+        for k in 0..40 {
+            let t = k as f64 * 1e-3;
+            let omega = 3.0 * (0.3 * k as f64).sin() + 10.0 * (1.0 - (-t / 0.02).exp());
+            // A first guess at this instant, then the real measurement.
+            fmu.set(&[("omega_ref", 12.0), ("omega", omega + 1.0)]);
+            let guess = fmu.get("u");
+            fmu.set(&[("omega", omega)]);
+            let u = fmu.get("u");
+            if k % 2 == 0 {
+                assert_eq!(guess, reference.output(12.0 - omega - 1.0), "k = {k}");
+                assert_eq!(u, reference.output(12.0 - omega), "k = {k}");
+                held = reference.update(12.0 - omega);
+                assert_eq!(u, held);
+            } else {
+                assert_eq!(u, held, "held between samples, k = {k}");
+                assert_eq!(guess, held);
+            }
+            fmu.step(t, 1e-3);
+        }
+        assert!(
+            fmu.messages().iter().all(|m| !m.contains("Warning")),
+            "{:?}",
+            fmu.messages()
+        );
+    }
+
+    #[test]
+    fn designs_its_gains_from_the_drive_and_reports_them() {
+        let mut fmu = Fmu::initializing("pi_wheel_controller", &[]);
+        let tf = wheel_transfer_function(&DriveParams::default(), 1.5625e-4);
+        let gains = pole_placement(&tf, -15.0, 15.0);
+        assert_eq!(fmu.get("r0"), gains.r0);
+        assert_eq!(fmu.get("r_1"), gains.r_1);
+        assert_eq!(fmu.get("Z"), tf.z);
+        let q = discretize(&gains, 0.002, Discretization::default());
+        assert_eq!((fmu.get("q0"), fmu.get("q1")), (q.q0, q.q1));
+        // The user's gains replace the design when pole placement is off.
+        fmu.set(&[("r0_user", 0.2), ("r_1_user", 3.0)]);
+        fmu.set_boolean("use_pole_placement", false);
+        assert_eq!((fmu.get("r0"), fmu.get("r_1")), (0.2, 3.0));
+    }
+}

@@ -1,5 +1,5 @@
 //! `PostureNavigator.fmu`: the posture navigation controller, eqs. (6) and (25)-(35), with
-//! the errata of the paper notes, sampled at Ts.
+//! the errata of `docs/paper-notes.md`, sampled at Ts.
 
 use serde::{Deserialize, Serialize};
 
@@ -283,5 +283,102 @@ impl Model for PostureNavigator {
                 navigate(&self.params, &self.robot, &self.reference)
             })
             .map_err(StepError::Error)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fmus::testing::InProcess;
+
+    type Fmu = InProcess<PostureNavigator>;
+
+    const OUTPUTS: [&str; 7] = [
+        "v_ref",
+        "omega_ref",
+        "omega_Rref",
+        "omega_Lref",
+        "rho",
+        "alpha",
+        "beta",
+    ];
+
+    fn as_array(o: &NavOutputs) -> [f64; 7] {
+        [
+            o.v_ref,
+            o.omega_ref,
+            o.omega_r_ref,
+            o.omega_l_ref,
+            o.rho,
+            o.alpha,
+            o.beta,
+        ]
+    }
+
+    #[test]
+    fn the_table_starts_at_the_models_defaults() {
+        let mut fmu = Fmu::initializing("posture_navigator", &[]);
+        let p = NavigatorParams::default();
+        let table = [
+            "k_rho",
+            "k_alpha",
+            "k_beta",
+            "v_max",
+            "omega_max",
+            "r",
+            "b",
+            "nav_offset",
+        ]
+        .map(|n| fmu.get(n));
+        assert_eq!(
+            table,
+            [
+                p.k_rho,
+                p.k_alpha,
+                p.k_beta,
+                p.v_max,
+                p.omega_max,
+                p.r,
+                p.b,
+                p.nav_offset
+            ]
+        );
+        assert_eq!(fmu.get("Ts"), 0.01);
+    }
+
+    /// At h = 1 ms the 10 ms navigator is the control law at every tenth point and holds
+    /// its outputs in between.
+    #[test]
+    fn is_the_control_law_at_its_samples_and_holds_between() {
+        let mut fmu = Fmu::initialized("posture_navigator", &[]);
+        let params = NavigatorParams::default();
+        let mut held = [f64::NAN; 7];
+        for k in 0..35 {
+            let t = k as f64 * 1e-3;
+            let robot = Posture {
+                x: 0.5 - 0.3 * t,
+                y: 0.1 * t,
+                phi: std::f64::consts::PI - t,
+            };
+            let reference = Posture {
+                x: 0.35 * t,
+                y: 0.35 * t,
+                phi: std::f64::consts::FRAC_PI_4,
+            };
+            fmu.set(&[
+                ("x", robot.x),
+                ("y", robot.y),
+                ("phi", robot.phi),
+                ("x_ref", reference.x),
+                ("y_ref", reference.y),
+                ("phi_ref", reference.phi),
+            ]);
+            let out = OUTPUTS.map(|n| fmu.get(n));
+            if k % 10 == 0 {
+                held = as_array(&navigate(&params, &robot, &reference));
+            }
+            assert_eq!(out, held, "k = {k}");
+            fmu.step(t, 1e-3);
+        }
     }
 }

@@ -149,3 +149,30 @@ impl Model for WheelDrive {
         self.plant.step(self.params, &self.inputs, h)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fmus::testing::InProcess;
+    use crate::models::plant::Plant;
+
+    /// Each step is the plant's step, to the bit, from the table's defaults.
+    #[test]
+    fn steps_as_the_plant() {
+        let mut fmu = InProcess::<WheelDrive>::initialized("wheel_drive", &[("omega0", 5.0)]);
+        let mut plant = WheelPlant::new(WheelParams::default(), WheelState { omega: 5.0, i: 0.0 });
+        for k in 0..200 {
+            let t = k as f64 * 2e-3;
+            let inputs = WheelInputs {
+                u: if k < 100 { 2.0 } else { 0.5 },
+                tau_z: 2e-3,
+            };
+            fmu.set(&[("u", inputs.u), ("tau_z", inputs.tau_z)]);
+            assert_eq!(fmu.get("u_applied"), plant.applied_voltage(&inputs));
+            fmu.step(t, 2e-3);
+            plant.step(&inputs, 2e-3).unwrap();
+            let s = plant.state();
+            assert_eq!([fmu.get("omega"), fmu.get("i")], [s.omega, s.i], "k = {k}");
+        }
+    }
+}

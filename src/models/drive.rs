@@ -1,6 +1,6 @@
 //! DC motor with ideal gearbox and current-limiting driver, eqs. (12)-(16) and (19)-(20).
 //!
-//! Parameter values and errata follow `shared/design/paper-notes.md`: the 006 SR datasheet
+//! Parameter values and errata follow `docs/paper-notes.md`: the 006 SR datasheet
 //! is unavailable, so `K_tau`, `B_e`, `R_a`, `L_a` are fitted so that eq. (19) reproduces the
 //! published transfer function (36).
 

@@ -1,5 +1,5 @@
 //! The seven-state robot plant: kinematics (2), wheel speeds (6), dynamics (10)-(11) and the
-//! drives (12), (15)-(16), with the errata of `paper-notes.md` fixed:
+//! drives (12), (15)-(16), with the errata of `docs/paper-notes.md` fixed:
 //! `di/dt = (u - R_a i - N K_tau omega_wheel) / L_a` (eq. 17 prints `L_a` for `L_a^-1`),
 //! a positive `tau_z` brakes its wheel (eq. 9 has the sign wrong), and the applied voltage
 //! passes the current-limiting driver of [`DriveParams::applied_voltage`].
