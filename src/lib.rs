@@ -12,6 +12,8 @@ pub mod importer;
 #[cfg(feature = "tools")]
 pub mod master;
 #[cfg(feature = "tools")]
+pub mod output;
+#[cfg(feature = "tools")]
 pub mod package;
 #[cfg(feature = "tools")]
 pub mod plot;

@@ -105,7 +105,7 @@ fn run(cli: Cli) -> Result<()> {
             let wall = started.elapsed().as_secs_f64();
             let writing = std::time::Instant::now();
             let header: Vec<&str> = rec.header.iter().map(String::as_str).collect();
-            diffdrive::experiment::write_csv(&out, &header, &rec.rows)?;
+            diffdrive::output::write_csv(&out, &header, &rec.rows)?;
             let written = writing.elapsed().as_secs_f64();
             let simulated = sim.stop_time - sim.start_time;
             println!(
