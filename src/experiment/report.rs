@@ -9,7 +9,7 @@ use anyhow::Result;
 use crate::output;
 
 /// One row of the metrics table.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Metric {
     pub group: &'static str,
     pub quantity: String,
@@ -19,24 +19,6 @@ pub struct Metric {
     /// What the paper publishes or the design predicts, as text ("" when nothing).
     pub reference: String,
     pub note: String,
-}
-
-pub fn metric(
-    group: &'static str,
-    quantity: impl Into<String>,
-    value: Option<f64>,
-    unit: &'static str,
-    reference: impl Into<String>,
-    note: impl Into<String>,
-) -> Metric {
-    Metric {
-        group,
-        quantity: quantity.into(),
-        value,
-        unit,
-        reference: reference.into(),
-        note: note.into(),
-    }
 }
 
 /// A number with four significant digits, in scientific notation when very small or large.
@@ -179,9 +161,29 @@ mod tests {
         assert_eq!(fmt_short(5.67), "5.67");
         assert_eq!(fmt_short(0.1), "0.1");
         let rows = vec![
-            metric("g", "a", Some(1.0), "m", "2", "n"),
-            metric("g", "longer quantity", None, "s", "", ""),
-            metric("g", "peak |i|", Some(0.5), "A", "", "a | b"),
+            Metric {
+                group: "g",
+                quantity: "a".into(),
+                value: Some(1.0),
+                unit: "m",
+                reference: "2".into(),
+                note: "n".into(),
+            },
+            Metric {
+                group: "g",
+                quantity: "longer quantity".into(),
+                value: None,
+                unit: "s",
+                ..Metric::default()
+            },
+            Metric {
+                group: "g",
+                quantity: "peak |i|".into(),
+                value: Some(0.5),
+                unit: "A",
+                note: "a | b".into(),
+                ..Metric::default()
+            },
         ];
         let md = metrics_markdown(&rows);
         let lines: Vec<&str> = md.lines().collect();
