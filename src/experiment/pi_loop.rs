@@ -13,6 +13,8 @@ use super::signals::{
     Columns, StepMetrics, peak_abs, pi_closed_loop, poles_only_overshoot, step_metrics,
     tf2_step_response, time_at_bounds,
 };
+use super::ssd::{ComponentSpec, ConnectionSpec, SystemSpec, system_ssd};
+use crate::master::ssd::ParamValue;
 use crate::master::{Options, Recording, Simulation};
 use crate::output::{real_cell, write_csv, write_table, write_text};
 use crate::package::{fmu_path, ssp_dir};
@@ -124,41 +126,37 @@ pub fn run_wheel_step(omega_ref: f64, stop: f64, step: f64) -> Result<Recording>
         std::fs::copy(&from, &to)
             .with_context(|| format!("copying {} to {}", from.display(), to.display()))?;
     }
-    let ssd = format!(
-        r#"<?xml version="1.0" encoding="UTF-8"?>
-<!-- One wheel under its PI controller: a step of omega_ref from rest. -->
-<ssd:SystemStructureDescription version="1.0" name="PiStep"
-  xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
-  xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
-  xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">
-  <ssd:System name="PiStep">
-    <ssd:Elements>
-      <ssd:Component name="wheel" type="application/x-fmu-sharedlibrary" source="resources/WheelDrive.fmu">
-        <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
-          <ssv:ParameterSet version="1.0" name="p"><ssv:Parameters>
-            <ssv:Parameter name="tau_z"><ssv:Real value="0"/></ssv:Parameter>
-          </ssv:Parameters></ssv:ParameterSet>
-        </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
-      </ssd:Component>
-      <ssd:Component name="pi" type="application/x-fmu-sharedlibrary" source="resources/PiWheelController.fmu">
-        <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
-          <ssv:ParameterSet version="1.0" name="p"><ssv:Parameters>
-            <ssv:Parameter name="omega_ref"><ssv:Real value="{omega_ref}"/></ssv:Parameter>
-          </ssv:Parameters></ssv:ParameterSet>
-        </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
-      </ssd:Component>
-    </ssd:Elements>
-    <ssd:Connections>
-      <ssd:Connection startElement="pi" startConnector="u" endElement="wheel" endConnector="u"/>
-      <ssd:Connection startElement="wheel" startConnector="omega" endElement="pi" endConnector="omega"/>
-    </ssd:Connections>
-  </ssd:System>
-  <ssd:DefaultExperiment startTime="0" stopTime="{stop}"/>
-</ssd:SystemStructureDescription>
-"#
-    );
+    let wheel = [("tau_z", ParamValue::Real(0.0))];
+    let pi = [("omega_ref", ParamValue::Real(omega_ref))];
+    let ssd = system_ssd(&SystemSpec {
+        name: "PiStep",
+        comment: "One wheel under its PI controller: a step of omega_ref from rest.",
+        components: &[
+            ComponentSpec {
+                name: "wheel",
+                source: "resources/WheelDrive.fmu",
+                parameters: &wheel,
+            },
+            ComponentSpec {
+                name: "pi",
+                source: "resources/PiWheelController.fmu",
+                parameters: &pi,
+            },
+        ],
+        connections: &[
+            ConnectionSpec {
+                from: ("pi", "u"),
+                to: ("wheel", "u"),
+            },
+            ConnectionSpec {
+                from: ("wheel", "omega"),
+                to: ("pi", "omega"),
+            },
+        ],
+        stop_time: stop,
+    })?;
     let path = dir.path().join("SystemStructure.ssd");
-    std::fs::write(&path, ssd).with_context(|| format!("writing {}", path.display()))?;
+    write_text(&path, &ssd)?;
     let record = [
         "wheel.omega",
         "wheel.i",
