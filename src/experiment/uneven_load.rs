@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 
 use super::comparison::{Controller, LoopSummary, run_loop, summarize_loop};
 use super::report::{fmt_num, fmt_short, markdown_table, opt};
@@ -12,52 +12,30 @@ use super::ssd::bind_weights_file;
 use crate::master::Recording;
 use crate::output::{write_table, write_text};
 use crate::package::{fmu_path, ssp_dir};
+use crate::training::cli::{self, FitArgs, GenerateArgs};
+use crate::training::dataset::Dataset;
 
 /// The data of `train generate` (Fig. 5, its defaults) on WheelDrive.fmu loaded by a
 /// disturbance torque `tau_z`, written in the dataset format `train fit` reads.
 pub fn generate_loaded_wheel_data(tau_z: f64, seed: u64, path: &Path) -> Result<()> {
-    let (tau_z, seed) = (tau_z.to_string(), seed.to_string());
-    run_train(&[
-        "generate".as_ref(),
-        "--tau-z".as_ref(),
-        tau_z.as_ref(),
-        "--data-seed".as_ref(),
-        seed.as_ref(),
-        "--out".as_ref(),
-        path.as_os_str(),
-    ])
+    let opts = GenerateArgs {
+        tau_z,
+        data_seed: seed,
+        ..GenerateArgs::default()
+    };
+    cli::generate_dataset(&opts, path)?;
+    Ok(())
 }
 
-/// Trains the inverse model on `data` with `train fit` (its defaults).
+/// Trains the inverse model on the dataset file `data` as `train fit` does (its
+/// defaults, no progress bar) and writes the weights file `weights`.
 fn fit_weights(data: &Path, weights: &Path) -> Result<()> {
-    run_train(&[
-        "fit".as_ref(),
-        "--data".as_ref(),
-        data.as_os_str(),
-        "--out".as_ref(),
-        weights.as_os_str(),
-        "--quiet".as_ref(),
-    ])
-}
-
-/// Runs `diffdrive train ARGS` (this executable), so the experiment trains exactly as a
-/// user would.
-fn run_train(args: &[&std::ffi::OsStr]) -> Result<()> {
-    let exe = std::env::current_exe().context("locating the diffdrive executable")?;
-    let done = std::process::Command::new(&exe)
-        .arg("train")
-        .args(args)
-        .output()
-        .with_context(|| format!("running {} train", exe.display()))?;
-    if !done.status.success() {
-        bail!(
-            "{} train {:?} failed: {}{}",
-            exe.display(),
-            args,
-            String::from_utf8_lossy(&done.stdout),
-            String::from_utf8_lossy(&done.stderr)
-        );
-    }
+    let opts = FitArgs {
+        quiet: true,
+        ..FitArgs::default()
+    };
+    let data = Dataset::load(data)?;
+    cli::fit_weights(&data, &opts, weights)?;
     Ok(())
 }
 

@@ -4,11 +4,11 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow};
-use clap::{Args, Subcommand};
+use clap::{Args, Command, FromArgMatches, Subcommand};
 
 use crate::training::dataset::Dataset;
 use crate::training::generate::{self, GenerateOptions};
-use crate::training::train::{self, FitOptions};
+use crate::training::train::{self, Fit, FitOptions};
 
 /// Where the trained weights go by default: the InverseNeuralController's resources,
 /// which the packager ships in the FMU.
@@ -109,6 +109,28 @@ pub struct GenerateArgs {
     pub tau_z: f64,
 }
 
+/// The options as the command line gives them when it names none.
+fn command_line_defaults<T: Args + FromArgMatches>() -> T {
+    let matches = T::augment_args(Command::new("train"))
+        .try_get_matches_from(["train"])
+        .expect("every option has a default");
+    T::from_arg_matches(&matches).expect("the defaults parse")
+}
+
+/// The defaults of `diffdrive train generate`.
+impl Default for GenerateArgs {
+    fn default() -> Self {
+        command_line_defaults()
+    }
+}
+
+/// The defaults of `diffdrive train fit`.
+impl Default for FitArgs {
+    fn default() -> Self {
+        command_line_defaults()
+    }
+}
+
 impl GenerateArgs {
     fn options(&self) -> GenerateOptions {
         GenerateOptions {
@@ -171,12 +193,19 @@ impl FitArgs {
     }
 }
 
-fn generate_to(opts: &GenerateArgs, out: &Path) -> Result<Dataset> {
+/// What `diffdrive train generate --out OUT` with `opts` does, without its message:
+/// generates the dataset, writes it to `out` and returns it.
+pub fn generate_dataset(opts: &GenerateArgs, out: &Path) -> Result<Dataset> {
     let name = out
         .file_name()
         .map_or("dataset.csv".into(), |n| n.to_string_lossy().into_owned());
     let data = generate::generate(&opts.options(), &name).map_err(|e| anyhow!(e))?;
     generate::write(&data, out).map_err(|e| anyhow!(e))?;
+    Ok(data)
+}
+
+fn generate_to(opts: &GenerateArgs, out: &Path) -> Result<Dataset> {
+    let data = generate_dataset(opts, out)?;
     println!(
         "wrote {} ({} rows, {} s at dt = {} s)",
         out.display(),
@@ -187,13 +216,21 @@ fn generate_to(opts: &GenerateArgs, out: &Path) -> Result<Dataset> {
     Ok(data)
 }
 
-fn fit_to(data: &Dataset, opts: &FitArgs, out: &Path) -> Result<()> {
+/// What `diffdrive train fit` with `opts` does to `data`, without its messages (and
+/// without `--export-initial`): trains the inverse model, writes the weights file `out`
+/// and returns the fit.
+pub fn fit_weights(data: &Dataset, opts: &FitArgs, out: &Path) -> Result<Fit> {
     let fit = train::fit(data, &opts.options()?).map_err(|e| anyhow!(e))?;
     let json = fit.weights_file().to_json().map_err(|e| anyhow!(e))?;
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)?;
     }
     std::fs::write(out, json).with_context(|| format!("writing {}", out.display()))?;
+    Ok(fit)
+}
+
+fn fit_to(data: &Dataset, opts: &FitArgs, out: &Path) -> Result<()> {
+    let fit = fit_weights(data, opts, out)?;
     println!("{}", fit.report());
     println!("wrote {}", out.display());
     if let Some(path) = &opts.export_initial {
