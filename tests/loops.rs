@@ -2,17 +2,12 @@
 //! velocity loop (target/ssp/neural_loop.ssp) reaches the final posture within the
 //! driver's current limit, as the PI loop does.
 
+mod common;
+
 use diffdrive::experiment::{Controller, run_loop, summarize_loop};
-use diffdrive::package::ssp_dir;
 
 fn ssp(name: &str) -> std::path::PathBuf {
-    let path = ssp_dir().join(format!("{name}.ssp"));
-    assert!(
-        path.is_file(),
-        "{} is missing: run `cargo run --release -- package` first",
-        path.display()
-    );
-    path
+    common::ssp_file(name)
 }
 
 #[test]

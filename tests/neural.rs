@@ -18,7 +18,9 @@ fn committed_weights() -> PathBuf {
         .join("fmu/inverse_neural_controller/resources/weights.json")
 }
 
+/// The CLI; `train generate` drives the packaged WheelDrive.fmu, packaged first.
 fn diffdrive(args: &[&str]) -> Output {
+    diffdrive::package::ensure_packaged().unwrap_or_else(|e| panic!("{e:#}"));
     Command::new(env!("CARGO_BIN_EXE_diffdrive"))
         .args(args)
         .output()
