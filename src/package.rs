@@ -52,8 +52,8 @@ pub fn build_binaries(debug: bool) -> Result<()> {
     let mut cmd = Command::new(cargo);
     cmd.arg("build").current_dir(workspace_root());
     cmd.args(["--profile", fmu_profile(debug).0]);
-    for unit in ALL {
-        cmd.args(["-p", unit.crate_name]);
+    for fmu in ALL {
+        cmd.args(["-p", fmu.crate_name]);
     }
     let status = cmd
         .status()
@@ -94,9 +94,9 @@ fn write_icon(path: &Path) -> Result<()> {
 
 /// Writes one .fmu from a built binary. Entries carry a fixed timestamp so that the same
 /// inputs give the same archive.
-pub fn write_fmu(unit: &FmuEntry, binary: &Path, out: &Path) -> Result<()> {
-    let problems = (unit.problems)();
-    let info = (unit.info)();
+pub fn write_fmu(fmu: &FmuEntry, binary: &Path, out: &Path) -> Result<()> {
+    let problems = (fmu.problems)();
+    let info = (fmu.info)();
     if !problems.is_empty() {
         bail!(
             "{}: the declaration is not legal:\n  {}",
@@ -117,22 +117,16 @@ pub fn write_fmu(unit: &FmuEntry, binary: &Path, out: &Path) -> Result<()> {
         zip.write_all(bytes)?;
         Ok(())
     };
-    add(
-        "modelDescription.xml",
-        (unit.model_description)().as_bytes(),
-    )?;
+    add("modelDescription.xml", (fmu.model_description)().as_bytes())?;
     add(
         &format!("binaries/linux64/{}.so", info.model_identifier),
         &so,
     )?;
-    add(
-        "documentation/index.html",
-        (unit.documentation)().as_bytes(),
-    )?;
+    add("documentation/index.html", (fmu.documentation)().as_bytes())?;
     add("model.png", &std::fs::read(&icon)?)?;
     let resources = workspace_root()
         .join("fmu")
-        .join(unit.crate_name)
+        .join(fmu.crate_name)
         .join("resources");
     let mut resource_files = Vec::new();
     if resources.is_dir() {
@@ -176,10 +170,10 @@ pub fn refresh_descriptions() -> Result<Vec<String>> {
     let dir = workspace_root().join("modelDescription");
     std::fs::create_dir_all(&dir)?;
     let mut changed = Vec::new();
-    for unit in ALL {
-        let name = (unit.info)().model_name;
+    for fmu in ALL {
+        let name = (fmu.info)().model_name;
         let path = dir.join(format!("{name}.xml"));
-        let xml = (unit.model_description)();
+        let xml = (fmu.model_description)();
         if std::fs::read_to_string(&path).ok().as_deref() != Some(xml.as_str()) {
             std::fs::write(&path, xml).with_context(|| format!("writing {}", path.display()))?;
             changed.push(name.to_string());
@@ -226,12 +220,12 @@ fn package_fmus(debug: bool) -> Result<Vec<PathBuf>> {
     let profile = fmu_profile(debug).1;
     std::fs::create_dir_all(fmu_dir())?;
     let mut written = Vec::new();
-    for unit in ALL {
+    for fmu in ALL {
         let binary = target_dir()
             .join(profile)
-            .join(format!("lib{}.so", unit.crate_name));
-        let out = fmu_path((unit.info)().model_name);
-        write_fmu(unit, &binary, &out)?;
+            .join(format!("lib{}.so", fmu.crate_name));
+        let out = fmu_path((fmu.info)().model_name);
+        write_fmu(fmu, &binary, &out)?;
         written.push(out);
     }
     for ssp in write_example_systems()? {

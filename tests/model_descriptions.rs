@@ -5,12 +5,12 @@ use diffdrive::fmus::ALL;
 
 #[test]
 fn every_declaration_is_legal() {
-    for unit in ALL {
-        let problems = (unit.problems)();
+    for fmu in ALL {
+        let problems = (fmu.problems)();
         assert!(
             problems.is_empty(),
             "{}: {problems:#?}",
-            (unit.info)().model_name
+            (fmu.info)().model_name
         );
     }
 }
@@ -18,8 +18,8 @@ fn every_declaration_is_legal() {
 #[test]
 fn committed_model_descriptions_are_current() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("modelDescription");
-    for unit in ALL {
-        let name = (unit.info)().model_name;
+    for fmu in ALL {
+        let name = (fmu.info)().model_name;
         let path = dir.join(format!("{name}.xml"));
         let committed = std::fs::read_to_string(&path).unwrap_or_else(|e| {
             panic!(
@@ -28,7 +28,7 @@ fn committed_model_descriptions_are_current() {
             )
         });
         assert!(
-            committed == (unit.model_description)(),
+            committed == (fmu.model_description)(),
             "{} is stale: run `cargo run --release -- package` and commit it",
             path.display()
         );
@@ -38,9 +38,9 @@ fn committed_model_descriptions_are_current() {
 #[test]
 fn guids_are_deterministic_distinct_and_in_the_description() {
     let guids: Vec<String> = ALL.iter().map(|u| (u.guid)()).collect();
-    for (unit, guid) in ALL.iter().zip(&guids) {
-        assert_eq!(&(unit.guid)(), guid);
-        assert!((unit.model_description)().contains(&format!("guid=\"{guid}\"")));
+    for (fmu, guid) in ALL.iter().zip(&guids) {
+        assert_eq!(&(fmu.guid)(), guid);
+        assert!((fmu.model_description)().contains(&format!("guid=\"{guid}\"")));
         assert_eq!(guid.len(), 38, "braced UUID: {guid}");
     }
     assert_ne!(guids[0], guids[1]);
@@ -48,9 +48,9 @@ fn guids_are_deterministic_distinct_and_in_the_description() {
 
 #[test]
 fn documentation_lists_every_variable() {
-    for unit in ALL {
-        let html = (unit.documentation)();
-        let xml = (unit.model_description)();
+    for fmu in ALL {
+        let html = (fmu.documentation)();
+        let xml = (fmu.model_description)();
         for name in xml
             .split("name=\"")
             .skip(1)
@@ -65,6 +65,6 @@ fn documentation_lists_every_variable() {
                 );
             }
         }
-        assert!(html.contains((unit.guid)().as_str()));
+        assert!(html.contains((fmu.guid)().as_str()));
     }
 }
