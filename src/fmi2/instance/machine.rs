@@ -1,0 +1,109 @@
+//! The FMI 2.0 co-simulation state machine as data: the states, the set of states in which
+//! each call is legal, and the communication clock.
+
+use serde::{Deserialize, Serialize};
+
+/// The states of the FMI 2.0 co-simulation state machine (spec section 4.2.4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum State {
+    Instantiated,
+    InitializationMode,
+    StepComplete,
+    StepFailed,
+    Terminated,
+    Error,
+}
+
+impl State {
+    const fn bit(self) -> u8 {
+        1 << self as u8
+    }
+}
+
+/// A set of states in which a call is legal.
+#[derive(Clone, Copy)]
+pub struct Mask(u8);
+
+impl Mask {
+    const fn of(states: &[State]) -> Mask {
+        let mut bits = 0;
+        let mut i = 0;
+        while i < states.len() {
+            bits |= states[i].bit();
+            i += 1;
+        }
+        Mask(bits)
+    }
+    pub fn contains(self, state: State) -> bool {
+        self.0 & state.bit() != 0
+    }
+}
+
+use State::*;
+pub const ANY: Mask = Mask::of(&[
+    Instantiated,
+    InitializationMode,
+    StepComplete,
+    StepFailed,
+    Terminated,
+    Error,
+]);
+pub const SETUP: Mask = Mask::of(&[Instantiated]);
+pub const EXIT_INIT: Mask = Mask::of(&[InitializationMode]);
+pub const TERMINATE: Mask = Mask::of(&[StepComplete, StepFailed]);
+pub const SET: Mask = Mask::of(&[Instantiated, InitializationMode, StepComplete]);
+pub const GET: Mask = Mask::of(&[
+    InitializationMode,
+    StepComplete,
+    StepFailed,
+    Terminated,
+    Error,
+]);
+pub const GET_STATE: Mask = Mask::of(&[InitializationMode, StepComplete, StepFailed, Terminated]);
+pub const DO_STEP: Mask = Mask::of(&[StepComplete]);
+pub const STATUS: Mask = Mask::of(&[StepComplete, StepFailed, Terminated]);
+pub const INPUT_DERIVATIVES: Mask = Mask::of(&[Instantiated, InitializationMode, StepComplete]);
+
+/// Communication time as `anchor + n h` while the step size stays the same, so that a
+/// long run at a fixed step does not accumulate rounding.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Clock {
+    anchor: f64,
+    step: f64,
+    n: u64,
+    pub time: f64,
+}
+
+impl Clock {
+    pub(super) fn at(time: f64) -> Self {
+        Clock {
+            anchor: time,
+            step: 0.0,
+            n: 0,
+            time,
+        }
+    }
+    pub(super) fn tolerance(&self) -> f64 {
+        1e-9 * self.time.abs().max(1.0)
+    }
+    pub(super) fn matches(&self, t: f64) -> bool {
+        (t - self.time).abs() <= self.tolerance()
+    }
+    pub(super) fn next(&self, h: f64) -> Clock {
+        if h.to_bits() == self.step.to_bits() {
+            let n = self.n + 1;
+            Clock {
+                n,
+                time: self.anchor + n as f64 * h,
+                ..*self
+            }
+        } else {
+            Clock {
+                anchor: self.time,
+                step: h,
+                n: 1,
+                time: self.time + h,
+            }
+        }
+    }
+}

@@ -1,0 +1,87 @@
+//! The packed Real path against the general path, as a property.
+
+use super::*;
+use crate::fmi2::model::VarType;
+use crate::fmus::posture_navigator::PostureNavigator;
+use proptest::prelude::*;
+use std::sync::{Arc, Mutex};
+
+#[derive(Clone, Default)]
+struct Messages(Arc<Mutex<Vec<String>>>);
+impl LogSink for Messages {
+    fn log(&self, status: Status, category: &str, message: &str) {
+        let line = format!("{status:?} {category} {message}");
+        self.0.lock().unwrap().push(line);
+    }
+}
+
+fn instance(log: &Messages, stepping: bool) -> Instance<PostureNavigator> {
+    let guid = description::guid::<PostureNavigator>();
+    let mut inst = Instance::new("n", &guid, None, false, Box::new(log.clone())).unwrap();
+    if stepping {
+        assert_eq!(inst.setup_experiment(None, 0.0, None), Status::Ok);
+        assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+        assert_eq!(inst.exit_initialization_mode(), Status::Ok);
+    }
+    inst
+}
+
+/// Value references to try: every declared one and some that do not exist.
+fn references() -> Vec<u32> {
+    let mut vrs: Vec<u32> = PostureNavigator::variables().iter().map(|v| v.vr).collect();
+    vrs.extend([9999, 65535]);
+    vrs
+}
+
+fn value() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        -5.0..5.0f64,
+        Just(f64::NAN),
+        Just(f64::INFINITY),
+        Just(-1e9),
+        Just(0.0),
+    ]
+}
+
+proptest! {
+    /// The packed fast path of fmi2SetReal/fmi2GetReal answers every call exactly as
+    /// the general path does: the same status, messages and resulting state.
+    #[test]
+    fn packed_real_path_agrees_with_the_general_path(
+        stepping in any::<bool>(),
+        calls in prop::collection::vec(
+            prop::collection::vec((0..40usize, value()), 1..4), 1..6),
+    ) {
+        let vrs = references();
+        let (fast_log, general_log) = (Messages::default(), Messages::default());
+        let mut fast = instance(&fast_log, stepping);
+        let mut general = instance(&general_log, stepping);
+        for call in calls {
+            let refs: Vec<u32> = call.iter().map(|(i, _)| vrs[i % vrs.len()]).collect();
+            let values: Vec<f64> = call.iter().map(|(_, v)| *v).collect();
+            let a = fast.set_real(&refs, &values);
+            let b = general.set("fmi2SetReal", &refs, |k| Value::Real(values[k]));
+            prop_assert_eq!(a, b);
+            let mut out_fast = vec![0.0; refs.len()];
+            let a = fast.get_real(&refs, &mut out_fast);
+            let mut out_general = vec![0.0; refs.len()];
+            let b = general.get("fmi2GetReal", VarType::Real, &refs, |k, access, m| {
+                if let Access::Real(f) = access {
+                    out_general[k] = *f(m);
+                }
+            });
+            prop_assert_eq!(a, b);
+            if a == Status::Ok {
+                let same = out_fast.iter().zip(&out_general).all(|(x, y)| x.to_bits() == y.to_bits());
+                prop_assert!(same, "{:?} != {:?}", out_fast, out_general);
+            }
+            prop_assert_eq!(fast.state(), general.state());
+        }
+        prop_assert_eq!(&*fast_log.0.lock().unwrap(), &*general_log.0.lock().unwrap());
+        let (a, b) = (fast.save_state(), general.save_state());
+        prop_assert_eq!(
+            fast.serialize_state(&a).unwrap(),
+            general.serialize_state(&b).unwrap()
+        );
+    }
+}
