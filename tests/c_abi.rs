@@ -796,3 +796,32 @@ fn a_thousand_instantiate_free_cycles_and_repeated_loads() {
         last = Some(out);
     }
 }
+
+/// A live FMU state of another of the project's FMUs is refused, not read as this FMU's:
+/// every model tags its states with its own value, and the tag is read first.
+#[test]
+fn another_fmus_live_state_is_refused() {
+    let wheel = open("WheelDrive");
+    let w = initialized(&wheel, "w", &[]);
+    let robot = open("DiffDriveRobot");
+    let r = initialized(&robot, "r", &[]);
+    let (wheel_api, wc) = w.raw();
+    let (robot_api, rc) = r.raw();
+    let mut state: fmi2FMUstate = std::ptr::null_mut();
+    // SAFETY: a live component and a writable state handle.
+    let got = unsafe { (wheel_api.fmi2GetFMUstate)(wc, &mut state) };
+    assert_eq!(got, fmi2OK);
+    // SAFETY: a live component; the state is a live state, of another FMU.
+    let set = unsafe { (robot_api.fmi2SetFMUstate)(rc, state) };
+    assert_eq!(set, fmi2Error);
+    assert!(logged(&r, "not a live state of this FMU"));
+    let mut foreign = state;
+    // SAFETY: as above; FreeFMUstate must refuse it and leave it alone.
+    let freed = unsafe { (robot_api.fmi2FreeFMUstate)(rc, &mut foreign) };
+    assert_eq!(freed, fmi2Error);
+    assert_eq!(foreign, state, "the foreign state was not taken");
+    // SAFETY: the wheel's own live state, freed once by its own FMU.
+    let own = unsafe { (wheel_api.fmi2FreeFMUstate)(wc, &mut state) };
+    assert_eq!(own, fmi2OK);
+    assert!(state.is_null());
+}

@@ -41,6 +41,11 @@ fn every_fmu_crate_pairs_with_its_entry_in_all() {
             "fmu/{}/Cargo.toml: not a cdylib",
             entry.crate_name
         );
+        assert!(
+            manifest.contains("features = [\"fmu-binary\"]"),
+            "fmu/{}/Cargo.toml: the library must be linked with feature fmu-binary (quiet panics)",
+            entry.crate_name
+        );
         let lib = std::fs::read_to_string(dir.join("src/lib.rs")).unwrap();
         let exported = exported_type(&lib)
             .unwrap_or_else(|| panic!("fmu/{}/src/lib.rs has no export_fmu!", entry.crate_name));

@@ -75,16 +75,20 @@ extern "C" fn record(_: *mut c_void, _: fmi2String, _: fmi2Status, _: fmi2String
     MESSAGES.lock().unwrap().push(text);
 }
 
-#[test]
-fn panics_become_logged_errors_and_reset_recovers() {
-    assert!(diffdrive::fmi2::description::problems::<Fragile>().is_empty());
-    let functions = fmi2CallbackFunctions {
+fn callbacks() -> fmi2CallbackFunctions {
+    fmi2CallbackFunctions {
         logger: diffdrive::importer::as_variadic_logger(record),
         allocateMemory: None,
         freeMemory: None,
         stepFinished: None,
         componentEnvironment: std::ptr::null_mut(),
-    };
+    }
+}
+
+#[test]
+fn panics_become_logged_errors_and_reset_recovers() {
+    assert!(diffdrive::fmi2::description::problems::<Fragile>().is_empty());
+    let functions = callbacks();
     let name = CString::new("fragile").unwrap();
     let guid = CString::new(diffdrive::fmi2::description::guid::<Fragile>()).unwrap();
     let (trigger, out) = (1u32, 2u32);
@@ -136,4 +140,65 @@ fn panics_become_logged_errors_and_reset_recovers() {
         assert_eq!(fmi2GetReal(c, &out, 1, &mut value), fmi2OK);
         fmi2FreeInstance(c);
     }
+}
+
+/// One panic in fmi2DoStep, caught at the boundary; run in a child process by the test
+/// below, with the panic hook of an FMU binary installed when `QUIET` is set.
+#[test]
+#[ignore = "run in a child process by panics_print_nothing_on_the_importers_stderr"]
+fn caught_panic_child() {
+    if std::env::var_os("QUIET").is_some() {
+        diffdrive::fmi2::ffi::quiet_panics();
+    }
+    let functions = callbacks();
+    let name = CString::new("fragile").unwrap();
+    let guid = CString::new(diffdrive::fmi2::description::guid::<Fragile>()).unwrap();
+    // SAFETY: the exported functions are called as an importer would, with valid pointers.
+    unsafe {
+        let c = fmi2Instantiate(
+            name.as_ptr(),
+            fmi2CoSimulation,
+            guid.as_ptr(),
+            std::ptr::null(),
+            &functions,
+            0,
+            0,
+        );
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), fmi2OK);
+        assert_eq!(fmi2EnterInitializationMode(c), fmi2OK);
+        assert_eq!(fmi2ExitInitializationMode(c), fmi2OK);
+        assert_eq!(fmi2SetReal(c, &1u32, 1, &1.0), fmi2OK);
+        assert_eq!(fmi2DoStep(c, 0.0, 0.1, 1), fmi2Error);
+        fmi2FreeInstance(c);
+    }
+}
+
+/// An FMU binary's caught panic reaches the importer through the logger only: its
+/// message is not also printed to the process's stderr (the FMU crates install the quiet
+/// hook, feature `fmu-binary`). Without the hook std prints it, which shows the check sees
+/// stderr.
+#[test]
+fn panics_print_nothing_on_the_importers_stderr() {
+    let run = |quiet: bool| {
+        let mut cmd = std::process::Command::new(std::env::current_exe().unwrap());
+        cmd.args([
+            "--ignored",
+            "--exact",
+            "caught_panic_child",
+            "--nocapture",
+            "--test-threads=1",
+        ]);
+        if quiet {
+            cmd.env("QUIET", "1");
+        }
+        let out = cmd.output().unwrap();
+        assert!(out.status.success(), "the child failed: {out:?}");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    assert!(run(false).contains("do_step saw trigger = 1"));
+    let quiet = run(true);
+    assert!(
+        !quiet.contains("do_step saw trigger"),
+        "the panic was printed: {quiet}"
+    );
 }

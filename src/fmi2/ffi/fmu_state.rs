@@ -1,7 +1,7 @@
 //! The shims of fmi2GetFMUstate and its relatives. A saved state is a boxed
 //! [`SavedState`] behind the `fmi2FMUstate` pointer, tagged while it is live.
 
-use super::super::instance::{Core, GET_STATE, SAVED_STATE_TAG, SavedState};
+use super::super::instance::{Core, GET_STATE, SavedState, saved_state_tag};
 use super::super::model::Model;
 use super::super::types::*;
 use super::ptr::{self, Unusable};
@@ -14,7 +14,7 @@ fn store<M: Model>(slot: &mut fmi2FMUstate, existing: Option<&mut SavedState<M>>
         Some(existing) => existing.core = core,
         None => {
             *slot = Box::into_raw(Box::new(SavedState {
-                tag: SAVED_STATE_TAG,
+                tag: saved_state_tag::<M>(),
                 core,
             })) as fmi2FMUstate
         }
@@ -37,7 +37,7 @@ unsafe fn state_slot<'a, M: Model>(
 }
 
 /// fmi2OK with `*state` set (a state it already pointed to is reused); fmi2Error in a
-/// state where it is not allowed (Instantiated, Error) or for a NULL `state`.
+/// state where it is not allowed (Error) or for a NULL `state`.
 ///
 /// # Safety
 /// `c` is NULL or a live component of this FMU; `state` is NULL or writable, and `*state`

@@ -78,6 +78,8 @@ pub unsafe fn instantiate<M: Model>(
             ptr::c_str(resource_location),
         )
     };
+    #[cfg(feature = "fmu-binary")]
+    super::quiet_panics();
     let result = catch_unwind(AssertUnwindSafe(|| {
         let Some(logger) = functions.logger else {
             return std::ptr::null_mut();

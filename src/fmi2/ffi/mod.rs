@@ -95,6 +95,15 @@ fn guard<M: Model>(
     }
 }
 
+/// Makes panics silent in this binary: every one is caught at the boundary and logged
+/// through the importer's logger, so std's default hook must not also print it to the
+/// importer's stderr. An FMU binary calls this once, from fmi2Instantiate; the hook is
+/// that binary's own (a cdylib links its own std), so the host's panics are not touched.
+pub fn quiet_panics() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| std::panic::set_hook(Box::new(|_| {})));
+}
+
 /// "default", the only types platform of FMI 2.0 binaries.
 pub fn types_platform() -> *const std::ffi::c_char {
     c"default".as_ptr()

@@ -16,7 +16,7 @@
 
 use std::ffi::CStr;
 
-use super::super::instance::{SAVED_STATE_TAG, SavedState};
+use super::super::instance::{SavedState, saved_state_tag};
 use super::super::model::Model;
 use super::super::types::{fmi2Component, fmi2FMUstate, fmi2String};
 use super::Component;
@@ -255,9 +255,17 @@ pub unsafe fn c_strs(ptrs: &[fmi2String]) -> Option<Vec<String>> {
 /// that has not been freed, used by one thread at a time.
 #[inline]
 pub unsafe fn saved_state<'a, M: Model>(state: fmi2FMUstate) -> Option<&'a mut SavedState<M>> {
-    // SAFETY: made by Box::into_raw of a SavedState<M> and live, by the caller's contract.
-    let saved = unsafe { try_mut(state.cast::<SavedState<M>>()) }.ok()?;
-    (saved.tag == SAVED_STATE_TAG).then_some(saved)
+    let tag = state.cast::<u64>();
+    if tag.is_null() || !tag.is_aligned() {
+        return None;
+    }
+    // SAFETY: every state of the project's FMUs starts with its 8-byte tag (`repr(C)`), so
+    // this read stays inside the state whichever FMU made it, by the caller's contract.
+    if unsafe { tag.read() } != saved_state_tag::<M>() {
+        return None;
+    }
+    // SAFETY: the tag says it was made by Box::into_raw of a SavedState<M> and is live.
+    unsafe { try_mut(state.cast::<SavedState<M>>()) }.ok()
 }
 
 /// Takes back a saved state, to free it; None as for [`saved_state`].

@@ -59,7 +59,15 @@ pub const GET: Mask = Mask::of(&[
     Terminated,
     Error,
 ]);
-pub const GET_STATE: Mask = Mask::of(&[InitializationMode, StepComplete, StepFailed, Terminated]);
+/// fmi2GetFMUstate: every state short of Error, Instantiated included (the FMI 2.0
+/// co-simulation state table).
+pub const GET_STATE: Mask = Mask::of(&[
+    Instantiated,
+    InitializationMode,
+    StepComplete,
+    StepFailed,
+    Terminated,
+]);
 pub const DO_STEP: Mask = Mask::of(&[StepComplete]);
 pub const STATUS: Mask = Mask::of(&[StepComplete, StepFailed, Terminated]);
 pub const INPUT_DERIVATIVES: Mask = Mask::of(&[Instantiated, InitializationMode, StepComplete]);

@@ -38,13 +38,26 @@ pub struct Core<M: Model> {
 }
 
 /// A saved FMU state, as `fmi2GetFMUstate` hands it out (boxed behind the pointer).
+/// `repr(C)` with the tag first: a freed or foreign state is told by its first 8 bytes,
+/// read before anything else of it.
+#[repr(C)]
 pub struct SavedState<M: Model> {
-    /// Marks a live state of this model type; cleared when freed.
+    /// [`saved_state_tag`] while the state is live; cleared when freed.
     pub tag: u64,
     pub core: Core<M>,
 }
 
-pub const SAVED_STATE_TAG: u64 = 0x4444_4653_5441_5445;
+/// The tag of a live state of model `M`: one value per model, so that a state another of
+/// the project's FMUs handed out is refused too, not read as this model's.
+pub fn saved_state_tag<M: Model>() -> u64 {
+    // FNV-1a of the model identifier, on top of a constant of this layout's version.
+    M::info()
+        .model_identifier
+        .bytes()
+        .fold(0x4444_4653_5441_5445 ^ 0xcbf2_9ce4_8422_2325, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+        })
+}
 
 /// One instance. Every public method returns the status of the call and logs why when it
 /// is not OK; an error moves the instance to the Error state.

@@ -1,4 +1,4 @@
-//! The packed Real path against the general path, as a property.
+//! The packed Real path against the general path, as a property; the layout of saved states.
 
 use super::*;
 use crate::fmi2::model::VarType;
@@ -84,4 +84,21 @@ proptest! {
             general.serialize_state(&b).unwrap()
         );
     }
+}
+
+/// The tag sits at the start of every saved state, so reading it never reaches past a
+/// smaller state of another FMU; and each model has its own tag.
+#[test]
+fn saved_states_start_with_a_tag_of_their_own_model() {
+    use crate::fmus::{diffdrive_robot::DiffDriveRobot, wheel_drive::WheelDrive};
+    assert_eq!(std::mem::offset_of!(SavedState<DiffDriveRobot>, tag), 0);
+    assert_eq!(std::mem::offset_of!(SavedState<WheelDrive>, tag), 0);
+    assert_ne!(
+        saved_state_tag::<DiffDriveRobot>(),
+        saved_state_tag::<WheelDrive>()
+    );
+    assert_ne!(
+        saved_state_tag::<PostureNavigator>(),
+        saved_state_tag::<WheelDrive>()
+    );
 }
