@@ -336,6 +336,14 @@ pub trait Model: Default + Clone + Serialize + DeserializeOwned + Send + 'static
         Ok(())
     }
 
+    /// Checks a state read back from bytes (fmi2DeSerializeFMUstate) before it is used:
+    /// the model's internal data consistent and in range (the export layer has checked
+    /// the declared variables' ranges and its own clock already). Bytes with a valid
+    /// checksum may still have been edited, so nothing in them is trusted.
+    fn check_state(&self) -> Result<(), String> {
+        Ok(())
+    }
+
     /// After fmi2Set* stored a parameter value (in any state), so that a model can drop
     /// what it derived from its parameters instead of comparing them on every call.
     fn parameters_changed(&mut self) {}

@@ -91,6 +91,21 @@ impl Clock {
             time,
         }
     }
+    /// A clock read back from bytes: finite, a non-negative step, and its time where its
+    /// anchor and step count put it.
+    pub(super) fn check(&self) -> Result<(), String> {
+        let finite = self.anchor.is_finite() && self.step.is_finite() && self.time.is_finite();
+        let on_grid = self.n == 0 && self.time == self.anchor
+            || (self.anchor + self.n as f64 * self.step - self.time).abs() <= self.tolerance();
+        if !finite || self.step < 0.0 || !on_grid {
+            return Err(format!(
+                "the clock (anchor {}, step {} s, {} steps, time {}) is not consistent",
+                self.anchor, self.step, self.n, self.time
+            ));
+        }
+        Ok(())
+    }
+
     pub(super) fn tolerance(&self) -> f64 {
         1e-9 * self.time.abs().max(1.0)
     }

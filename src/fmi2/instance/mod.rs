@@ -406,8 +406,43 @@ impl<M: Model> Instance<M> {
         super::state::serialize(&self.guid, core)
     }
 
+    /// The state in `bytes`, checked before anything of it is used: its own format, then
+    /// its times, its clock, the declared range of every Real and Integer variable a user
+    /// sets, and the model's own check.
     pub fn deserialize_state(&mut self, bytes: &[u8]) -> Result<Core<M>, Status> {
-        super::state::deserialize(&self.guid, bytes)
-            .map_err(|e| self.error(&format!("fmi2DeSerializeFMUstate: {e}")))
+        let checked = super::state::deserialize(&self.guid, bytes)
+            .and_then(|mut core| self.check_core(&mut core).map(|()| core));
+        checked.map_err(|e| self.error(&format!("fmi2DeSerializeFMUstate: {e}")))
+    }
+
+    fn check_core(&self, core: &mut Core<M>) -> Result<(), String> {
+        let times_finite =
+            core.start_time.is_finite() && core.stop_time.is_none_or(|t| t.is_finite());
+        if !times_finite {
+            return Err(format!(
+                "the start time {} or stop time {:?} is not finite",
+                core.start_time, core.stop_time
+            ));
+        }
+        core.clock.check()?;
+        for var in self.vars.iter().filter(|v| v.is_settable()) {
+            let value = match var.access {
+                Access::Real(f) => *f(&mut core.model),
+                Access::Integer(f) => f64::from(*f(&mut core.model)),
+                _ => continue,
+            };
+            let in_range = value.is_finite()
+                && var.min.is_none_or(|min| value >= min)
+                && var.max.is_none_or(|max| value <= max);
+            if !in_range {
+                return Err(format!(
+                    "'{}' = {value} is outside its range [{}, {}]",
+                    var.name,
+                    var.min.unwrap_or(f64::NEG_INFINITY),
+                    var.max.unwrap_or(f64::INFINITY)
+                ));
+            }
+        }
+        core.model.check_state()
     }
 }

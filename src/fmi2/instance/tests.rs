@@ -102,3 +102,34 @@ fn saved_states_start_with_a_tag_of_their_own_model() {
         saved_state_tag::<WheelDrive>()
     );
 }
+
+/// Bytes with a valid checksum but edited values are refused, not trusted: a parameter
+/// outside its declared range, a clock that is not finite.
+#[test]
+fn deserialized_states_are_checked_before_use() {
+    let log = Messages::default();
+    let mut inst = instance(&log, true);
+    assert_eq!(inst.do_step(0.0, 0.01), Status::Ok);
+    let good = inst.save_state();
+    let bytes = inst.serialize_state(&good).unwrap();
+    assert!(inst.deserialize_state(&bytes).is_ok());
+
+    let mut edited = good.clone();
+    edited.model.params.v_max = -1.0;
+    let bytes = inst.serialize_state(&edited).unwrap();
+    assert_eq!(inst.deserialize_state(&bytes).err(), Some(Status::Error));
+    assert!(
+        log.0
+            .lock()
+            .unwrap()
+            .iter()
+            .any(|m| m.contains("'v_max' = -1 is outside"))
+    );
+
+    let mut inst = instance(&log, true);
+    let mut edited = inst.save_state();
+    edited.clock.time = f64::NAN;
+    let bytes = inst.serialize_state(&edited).unwrap();
+    assert_eq!(inst.deserialize_state(&bytes).err(), Some(Status::Error));
+    assert!(log.0.lock().unwrap().iter().any(|m| m.contains("clock")));
+}
