@@ -1,5 +1,9 @@
 //! Reading an SSP 1.0 system: `SystemStructure.ssd` with its components, connectors,
 //! connections, parameter bindings and default experiment. Errors name the file and line.
+//!
+//! The file must be well-formed XML to its end: a file cut short (its root element not
+//! closed) is refused, not read as far as it goes. Times and steps must be finite and not
+//! negative, the stop after the start, the step positive; Real parameter values finite.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -51,6 +55,9 @@ pub struct SystemDesc {
     pub stop_time: Option<f64>,
     /// A fixed step from an OSP annotation (`osp:FixedStepAlgorithm baseStepSize`).
     pub step_size: Option<f64>,
+    /// The lines of `DefaultExperiment` and of the step's annotation (0: absent), for errors.
+    pub experiment_line: usize,
+    pub step_line: usize,
 }
 
 fn local(name: &[u8]) -> String {
@@ -76,6 +83,9 @@ impl SystemDesc {
         let mut component: Option<ComponentDesc> = None;
         let mut connector: Option<ConnectorDesc> = None;
         let mut parameter: Option<(String, usize)> = None;
+        // The open elements (name, line), to notice a file that ends inside one.
+        let mut open: Vec<(String, usize)> = Vec::new();
+        let mut root_seen = false;
         let at = |line: usize| format!("{}:{line}", file.display());
         loop {
             let pos = reader.buffer_position();
@@ -86,10 +96,32 @@ impl SystemDesc {
                 )
             })?;
             let line = line_of(pos);
+            if let Event::Start(e) | Event::Empty(e) = &event {
+                let qname = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+                if open.is_empty() {
+                    if root_seen {
+                        return Err(format!(
+                            "{}: not well-formed XML: <{qname}> after the root element ended",
+                            at(line)
+                        ));
+                    }
+                    root_seen = true;
+                    if local(qname.as_bytes()) != "SystemStructureDescription" {
+                        return Err(format!(
+                            "{}: the root element is <{qname}>, not <ssd:SystemStructureDescription>",
+                            at(line)
+                        ));
+                    }
+                }
+                if matches!(event, Event::Start(_)) {
+                    open.push((qname, line));
+                }
+            }
             let (el, empty) = match &event {
                 Event::Start(e) => (e.clone(), false),
                 Event::Empty(e) => (e.clone(), true),
                 Event::End(e) => {
+                    open.pop();
                     match local(e.name().as_ref()).as_str() {
                         "Component" => sys.components.extend(component.take()),
                         "Connector" => {
@@ -103,7 +135,23 @@ impl SystemDesc {
                     }
                     continue;
                 }
-                Event::Eof => break,
+                Event::Eof => {
+                    if let Some((name, opened)) = open.last() {
+                        return Err(format!(
+                            "{}: the file ends inside <{name}> (opened at line {opened}): it is \
+                             truncated or not well-formed XML",
+                            at(line_of(xml.trim_end().len() as u64))
+                        ));
+                    }
+                    if !root_seen {
+                        return Err(format!(
+                            "{}: no <ssd:SystemStructureDescription> element: the file is empty \
+                             or not an SSD",
+                            at(line_of(xml.len() as u64))
+                        ));
+                    }
+                    break;
+                }
                 _ => continue,
             };
             let name = local(el.name().as_ref());
@@ -125,12 +173,17 @@ impl SystemDesc {
                     .cloned()
                     .ok_or_else(|| format!("{}: <{name}> has no {k} attribute", at(line)))
             };
+            // A time or step: a finite number, not negative.
             let number = |k: &str| -> Result<Option<f64>, String> {
                 attrs
                     .get(k)
-                    .map(|v| {
-                        v.parse::<f64>()
-                            .map_err(|_| format!("{}: {k}=\"{v}\" is not a number", at(line)))
+                    .map(|v| match v.trim().parse::<f64>() {
+                        Ok(x) if x.is_finite() && x >= 0.0 => Ok(x),
+                        Ok(_) => Err(format!(
+                            "{}: {k}=\"{v}\" must be a finite number of seconds, not negative",
+                            at(line)
+                        )),
+                        Err(_) => Err(format!("{}: {k}=\"{v}\" is not a number", at(line))),
                     })
                     .transpose()
             };
@@ -200,7 +253,16 @@ impl SystemDesc {
                         )
                     };
                     let value = match name.as_str() {
-                        "Real" => ParamValue::Real(raw.parse().map_err(|_| bad())?),
+                        "Real" => match raw.trim().parse::<f64>() {
+                            Ok(x) if x.is_finite() => ParamValue::Real(x),
+                            Ok(_) => {
+                                return Err(format!(
+                                    "{}: parameter '{pname}': '{raw}' is not a finite number",
+                                    at(line)
+                                ));
+                            }
+                            Err(_) => return Err(bad()),
+                        },
                         "Integer" => ParamValue::Integer(raw.parse().map_err(|_| bad())?),
                         "Boolean" => ParamValue::Boolean(match raw.as_str() {
                             "true" | "1" => true,
@@ -227,8 +289,24 @@ impl SystemDesc {
                 "DefaultExperiment" => {
                     sys.start_time = number("startTime")?.unwrap_or(0.0);
                     sys.stop_time = number("stopTime")?;
+                    sys.experiment_line = line;
+                    if let Some(stop) = sys.stop_time
+                        && stop <= sys.start_time
+                    {
+                        return Err(format!(
+                            "{}: stopTime {stop} is not after startTime {}",
+                            at(line),
+                            sys.start_time
+                        ));
+                    }
                 }
-                "FixedStepAlgorithm" => sys.step_size = number("baseStepSize")?,
+                "FixedStepAlgorithm" => {
+                    sys.step_size = number("baseStepSize")?;
+                    sys.step_line = line;
+                    if sys.step_size == Some(0.0) {
+                        return Err(format!("{}: baseStepSize must be positive", at(line)));
+                    }
+                }
                 _ => {}
             }
         }
