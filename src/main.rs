@@ -4,6 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use diffdrive::master::interrupt;
+use diffdrive::training::cli::values;
 
 #[derive(Parser)]
 #[command(
@@ -28,19 +30,21 @@ enum Cmd {
     Simulate {
         /// The system: an .ssp archive (or a SystemStructure.ssd beside its resources/).
         system: PathBuf,
-        /// Stop time [s]; default: the system's DefaultExperiment.
-        #[arg(long)]
+        /// Stop time [s], after the start; default: the system's DefaultExperiment.
+        #[arg(long, allow_negative_numbers = true, value_parser = values::finite)]
         stop: Option<f64>,
-        /// Communication step [s]; default: the largest step dividing every component's period.
-        #[arg(long)]
+        /// Communication step [s], positive; default: the largest step dividing every
+        /// component's period. A run has at most 1e9 communication points.
+        #[arg(long, allow_negative_numbers = true, value_parser = values::positive)]
         step: Option<f64>,
         /// Variables to record, as component.variable, comma-separated; default: every output.
         #[arg(long, value_delimiter = ',')]
         record: Option<Vec<String>>,
-        /// Record every n-th communication point.
-        #[arg(long, default_value_t = 1)]
+        /// Record every n-th communication point (n >= 1; the last point is always recorded).
+        #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = values::at_least_one)]
         every: usize,
-        /// The CSV file to write.
+        /// The CSV file to write, streamed as the run goes; it replaces an old file only
+        /// once the run is complete.
         #[arg(long, short, default_value = "simulation.csv")]
         out: PathBuf,
         /// Print the evaluation order derived from the FMUs' feedthrough.
@@ -63,7 +67,22 @@ enum Cmd {
 }
 
 fn main() {
-    if let Err(e) = run(Cli::parse()) {
+    let cli = Cli::parse();
+    // Ctrl-C and SIGTERM set a flag the run loops poll; without the handler they would end
+    // the process before the temporary files are removed.
+    if let Err(e) = interrupt::install() {
+        eprintln!("warning: no handler for Ctrl-C and SIGTERM: {e:#}");
+    }
+    let result = run(cli);
+    // Every temporary file and directory of the run is dropped by now.
+    if interrupt::interrupted() {
+        match result {
+            Err(e) => eprintln!("error: {e:#}"),
+            Ok(()) => eprintln!("interrupted"),
+        }
+        std::process::exit(interrupt::EXIT_STATUS);
+    }
+    if let Err(e) = result {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
@@ -100,29 +119,34 @@ fn run(cli: Cli) -> Result<()> {
                     println!("{line}");
                 }
             }
+            let header = sim.header();
+            let header: Vec<&str> = header.iter().map(String::as_str).collect();
+            // The rows go to the file as they are taken, through a temporary file that
+            // replaces `out` only once the run is complete.
+            let mut csv = diffdrive::output::CsvStream::create(&out, &header)?;
             let started = std::time::Instant::now();
-            let rec = sim.run()?;
+            sim.run(&mut csv)?;
             let wall = started.elapsed().as_secs_f64();
             let writing = std::time::Instant::now();
-            let header: Vec<&str> = rec.header.iter().map(String::as_str).collect();
-            diffdrive::output::write_csv(&out, &header, &rec.rows)?;
+            let rows = csv.finish()?;
             let written = writing.elapsed().as_secs_f64();
             let simulated = sim.stop_time - sim.start_time;
             println!(
-                "{}: {simulated} s at h = {} s in {wall:.5} s ({:.0} x real time); wrote {} ({} rows) \
-                 in {written:.3} s; loading the system ({} FMUs for {} components) took \
-                 {loaded:.3} s",
+                "{}: {simulated} s at h = {} s in {wall:.5} s ({:.0} x real time); wrote {} ({rows} \
+                 rows, streamed; {written:.3} s more to finish); loading the system ({} FMUs for \
+                 {} components) took {loaded:.3} s",
                 system.display(),
                 sim.step,
                 simulated / wall,
                 out.display(),
-                rec.rows.len(),
                 sim.loaded_fmus(),
                 sim.components()
             );
         }
         Cmd::Train(args) => diffdrive::training::cli::run(*args)?,
         Cmd::Experiment { out } => {
+            // A signal sets the flag; the experiment's runs poll it.
+            let _polling = interrupt::Polling::new();
             let started = std::time::Instant::now();
             diffdrive::package::package(false)?;
             let packaged = started.elapsed().as_secs_f64();

@@ -101,7 +101,7 @@ fn feedthrough_orders_the_evaluation_without_delay() {
             "set robot[u_R]"
         ]
     );
-    let rec = sim.run().unwrap();
+    let rec = sim.run_in_memory().unwrap();
     assert_eq!(rec.rows.len(), 501);
     let (u_r, applied) = (
         rec.column("robot.u_R").unwrap(),
@@ -195,6 +195,110 @@ fn bad_system_files_get_clear_errors() {
     );
 }
 
+#[test]
+fn bad_times_and_cut_files_are_refused_with_file_and_line() {
+    let ok = body(
+        r#"<ssd:Connection startElement="robot" startConnector="omega_R" endElement="wheel" endConnector="u"/>
+           <ssd:Connection startElement="wheel" startConnector="u_applied" endElement="robot" endConnector="u_R"/>"#,
+    );
+    let (_dir, path) = system(&ok);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let experiment = text
+        .lines()
+        .position(|l| l.contains("DefaultExperiment"))
+        .unwrap()
+        + 1;
+    let refused = |text: &str| {
+        std::fs::write(&path, text).unwrap();
+        let options = Options {
+            step: Some(1e-3),
+            ..Options::default()
+        };
+        match Simulation::load(&path, options) {
+            Ok(_) => panic!("accepted:\n{text}"),
+            Err(e) => format!("{e:#}"),
+        }
+    };
+    let at = format!("SystemStructure.ssd:{experiment}: ");
+    for (from, to, needle) in [
+        (
+            "stopTime=\"0.5\"",
+            "stopTime=\"NaN\"",
+            "stopTime=\"NaN\" must be a finite",
+        ),
+        (
+            "stopTime=\"0.5\"",
+            "stopTime=\"INF\"",
+            "stopTime=\"INF\" must be a finite",
+        ),
+        (
+            "stopTime=\"0.5\"",
+            "stopTime=\"-1\"",
+            "stopTime=\"-1\" must be a finite",
+        ),
+        (
+            "startTime=\"0\"",
+            "startTime=\"-2\"",
+            "startTime=\"-2\" must be a finite",
+        ),
+        (
+            "startTime=\"0\"",
+            "startTime=\"0.5\"",
+            "stopTime 0.5 is not after startTime 0.5",
+        ),
+        ("stopTime=\"0.5\"", "stopTime=\"1e9\"", "stopTime 1e9"),
+    ] {
+        let e = refused(&text.replace(from, to));
+        if to.contains("1e9") {
+            assert!(
+                e.contains("--step 0.001 over 1e9 s is 1e12 communication points"),
+                "{e}"
+            );
+            continue;
+        }
+        assert!(e.contains(&at) && e.contains(needle), "{to}: {e}");
+    }
+    // Cut short anywhere after the root element opens: refused, with the open element.
+    let root = text
+        .lines()
+        .position(|l| l.contains("<ssd:SystemStructureDescription"))
+        .unwrap()
+        + 1;
+    let end = text.rfind("</ssd:SystemStructureDescription>").unwrap();
+    for cut in [end, end - 40, text.len() / 2] {
+        let e = refused(&text[..cut]);
+        assert!(e.contains("SystemStructure.ssd:"), "{e}");
+        assert!(
+            e.contains("truncated") || e.contains("not well-formed"),
+            "cut at {cut}: {e}"
+        );
+    }
+    let e = refused(&text[..end]);
+    assert!(
+        e.contains(&format!(
+            "the file ends inside <ssd:SystemStructureDescription> (opened at line {root})"
+        )),
+        "{e}"
+    );
+    let e = refused("");
+    assert!(
+        e.contains("no <ssd:SystemStructureDescription> element"),
+        "{e}"
+    );
+    // The whole file still loads and runs the requested number of points.
+    std::fs::write(&path, &text).unwrap();
+    let mut sim = Simulation::load(
+        &path,
+        Options {
+            step: Some(1e-3),
+            ..Options::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(sim.steps(), 500);
+    assert_eq!(sim.run_in_memory().unwrap().rows.len(), 501);
+}
+
 fn pi_loop() -> PathBuf {
     common::ssp_file("pi_loop")
 }
@@ -212,7 +316,7 @@ fn multi_rate_controllers_sample_on_their_own_grids() {
     };
     let mut sim = Simulation::load(&pi_loop(), options).unwrap();
     assert_eq!(sim.step, 1e-3, "the gcd of 1, 2 and 10 ms");
-    let rec = sim.run().unwrap();
+    let rec = sim.run_in_memory().unwrap();
     let (u, nav, omega) = (
         rec.column("pi_R.u").unwrap(),
         rec.column("navigator.omega_Rref").unwrap(),
@@ -262,7 +366,7 @@ fn the_pi_loop_reaches_the_final_posture() {
         ..Options::default()
     };
     let mut sim = Simulation::load(&pi_loop(), options).unwrap();
-    let rec = sim.run().unwrap();
+    let rec = sim.run_in_memory().unwrap();
     let last = rec.rows.last().unwrap();
     assert!((last[0] - 10.0).abs() < 1e-12);
     assert!(last[1] < 1e-4, "rho at 10 s: {}", last[1]);
@@ -310,7 +414,7 @@ fn run_two_wheels(dir: &std::path::Path, path: &std::path::Path) -> (usize, f64,
         ..Options::default()
     };
     let mut sim = Simulation::load(path, options).unwrap();
-    let rec = sim.run().unwrap();
+    let rec = sim.run_in_memory().unwrap();
     let last = rec.rows.last().unwrap().clone();
     (sim.loaded_fmus(), last[1], last[2])
 }

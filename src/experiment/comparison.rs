@@ -77,7 +77,7 @@ pub fn run_loop(ssp: &Path, ctrl: Controller) -> Result<Recording> {
     };
     let mut sim =
         Simulation::load(ssp, options).with_context(|| format!("loading {}", ssp.display()))?;
-    sim.run()
+    sim.run_in_memory()
         .with_context(|| format!("running {}", ssp.display()))
 }
 

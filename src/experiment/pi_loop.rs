@@ -106,7 +106,7 @@ pub fn run_pi_loop(ssp: &Path) -> Result<Recording> {
     };
     let mut sim =
         Simulation::load(ssp, options).with_context(|| format!("loading {}", ssp.display()))?;
-    sim.run()
+    sim.run_in_memory()
         .with_context(|| format!("running {}", ssp.display()))
 }
 
@@ -183,7 +183,7 @@ pub fn run_wheel_step(omega_ref: f64, stop: f64, step: f64) -> Result<Recording>
     };
     let mut sim = Simulation::load(&path, options)
         .with_context(|| format!("loading the step-response system {}", path.display()))?;
-    sim.run()
+    sim.run_in_memory()
         .with_context(|| format!("running the step-response system {}", path.display()))
 }
 

@@ -5,6 +5,7 @@
 //! output at t uses the plant's output at t with no artificial step of delay; then it steps
 //! every FMU from t to t + h. A cycle of feedthrough is an algebraic loop and is reported.
 
+pub mod interrupt;
 mod plan;
 pub mod ssd;
 
@@ -16,7 +17,15 @@ use anyhow::{Context, Result, anyhow, bail};
 
 use crate::fmi2::types::{Status, fmi2Warning};
 use crate::importer::{Fmu, Slave};
+use crate::output::number as num;
+use interrupt::Polling;
 use ssd::{ParamValue, SystemDesc};
+
+/// The most communication points a run may have (at about 2 us each for the PI loop, over
+/// half an hour of computing); more is a mistyped step or stop time.
+pub const MAX_POINTS: u64 = 1_000_000_000;
+/// The most memory [`Simulation::run_in_memory`] may hold in recorded rows.
+pub const MAX_IN_MEMORY_BYTES: f64 = 4e9;
 
 /// What a run should do beyond the system file's defaults.
 #[derive(Clone, Debug, Default)]
@@ -26,7 +35,7 @@ pub struct Options {
     pub step: Option<f64>,
     /// `component.variable` names to record; default: every output.
     pub record: Option<Vec<String>>,
-    /// Record every n-th communication point (default 1).
+    /// Record every n-th communication point (0 or 1: every point).
     pub record_every: usize,
     pub progress: bool,
 }
@@ -74,17 +83,36 @@ pub struct Simulation {
     /// (component, value references, slots).
     record_gets: Vec<(usize, Vec<u32>, Vec<usize>)>,
     pub record_names: Vec<String>,
+    /// One recorded row (time, then the recorded values), handed to the sink.
+    row: Vec<f64>,
     pub step: f64,
     pub start_time: f64,
     pub stop_time: f64,
     options: Options,
     _unpacked: Option<tempfile::TempDir>,
+    /// A signal while the system is loaded sets the interrupt flag that [`Simulation::run`]
+    /// polls, so the unpacked files are removed before the process ends.
+    _polling: Polling,
+}
+
+/// Where [`Simulation::run`] puts each recorded row: time, then the recorded variables
+/// ([`Simulation::header`]). A file streams them ([`crate::output::CsvStream`]); a
+/// [`Recording`] keeps them in memory.
+pub trait RowSink {
+    fn row(&mut self, row: &[f64]) -> Result<()>;
 }
 
 /// The rows of a run: time, then `record_names`.
 pub struct Recording {
     pub header: Vec<String>,
     pub rows: Vec<Vec<f64>>,
+}
+
+impl RowSink for Recording {
+    fn row(&mut self, row: &[f64]) -> Result<()> {
+        self.rows.push(row.to_vec());
+        Ok(())
+    }
 }
 
 impl Recording {
@@ -136,6 +164,7 @@ fn component_index(components: &[Component], name: &str) -> Option<usize> {
 impl Simulation {
     /// Loads an `.ssp` archive (or a `SystemStructure.ssd` beside its `resources/`).
     pub fn load(path: &Path, options: Options) -> Result<Simulation> {
+        let _polling = Polling::new();
         let (ssd_path, unpacked) = if path.extension().is_some_and(|e| e == "ssd") {
             (path.to_path_buf(), None)
         } else {
@@ -147,6 +176,7 @@ impl Simulation {
                 .tempdir()?;
             zip.extract(dir.path())
                 .with_context(|| format!("{}: cannot unpack", path.display()))?;
+            interrupt::check()?;
             (dir.path().join("SystemStructure.ssd"), Some(dir))
         };
         let xml = std::fs::read_to_string(&ssd_path)
@@ -190,6 +220,7 @@ impl Simulation {
                             .map_err(|e| anyhow!("{}: component '{}': {e}", at(c.line), c.name))?,
                     );
                     loaded.insert(source.clone(), Rc::clone(&fmu));
+                    interrupt::check()?;
                     fmu
                 }
             };
@@ -453,24 +484,21 @@ impl Simulation {
             }
         }
         let periods: Vec<f64> = components.iter().map(|u| u.period).collect();
-        let step = options
-            .step
-            .or_else(|| common_step(&periods))
-            .or(desc.step_size)
-            .ok_or_else(|| anyhow!("no communication step: give --step, none of the FMUs has a DefaultExperiment stepSize"))?;
-        if !(step.is_finite() && step > 0.0) {
-            bail!("communication step {step} must be positive");
-        }
-        let start_time = desc.start_time;
-        let stop_time = options.stop_time.or(desc.stop_time).ok_or_else(|| {
-            anyhow!(
-                "{}: no stop time: give --stop or a DefaultExperiment stopTime",
-                desc.file.display()
-            )
-        })?;
-        if stop_time <= start_time {
-            bail!("stop time {stop_time} is not after the start time {start_time}");
-        }
+        // The step and where it came from, for the errors.
+        let (step, step_is) = if let Some(h) = options.step {
+            (h, format!("--step {}", num(h)))
+        } else if let Some(h) = common_step(&periods) {
+            (h, format!("the components' common step {} s", num(h)))
+        } else if let Some(h) = desc.step_size {
+            let at = format!("{}:{}", desc.file.display(), desc.step_line);
+            (h, format!("{at}: baseStepSize {}", num(h)))
+        } else {
+            bail!(
+                "no communication step: give --step, none of the FMUs has a DefaultExperiment stepSize"
+            );
+        };
+        let (start_time, stop_time) = Self::check_times(&desc, &options, step, &step_is)?;
+        let width = record_slots.len() + 1;
         Ok(Simulation {
             slots: vec![0.0; slot_count],
             batch: vec![0.0; slot_count + source_of.len()],
@@ -480,12 +508,94 @@ impl Simulation {
             record_slots,
             record_gets,
             record_names,
+            row: Vec::with_capacity(width),
             step,
             start_time,
             stop_time,
             options,
             _unpacked: None,
+            _polling: Polling::new(),
         })
+    }
+
+    /// The start and stop time, once the step, the stop and the number of communication
+    /// points are known to be sound; the errors name the option or the file and line.
+    fn check_times(
+        desc: &SystemDesc,
+        options: &Options,
+        step: f64,
+        step_is: &str,
+    ) -> Result<(f64, f64)> {
+        let file = desc.file.display();
+        if !(step.is_finite() && step > 0.0) {
+            bail!(
+                "{}: the communication step must be a positive, finite number of seconds",
+                step_is
+            );
+        }
+        let start_time = desc.start_time;
+        let stop_time = options.stop_time.or(desc.stop_time).ok_or_else(|| {
+            anyhow!("{file}: no stop time: give --stop or a DefaultExperiment stopTime")
+        })?;
+        let stop_is = || match options.stop_time {
+            Some(t) => format!("--stop {}", num(t)),
+            None => format!(
+                "{file}:{}: stopTime {}",
+                desc.experiment_line,
+                num(stop_time)
+            ),
+        };
+        if !stop_time.is_finite() {
+            bail!(
+                "{}: the stop time must be a finite number of seconds",
+                stop_is()
+            );
+        }
+        if stop_time <= start_time {
+            bail!(
+                "{}: the stop time is not after the start time {start_time} s",
+                stop_is()
+            );
+        }
+        let span = stop_time - start_time;
+        let points = (span / step).round();
+        if points < 1.0 {
+            bail!(
+                "{}: the communication step is longer than the run ({span} s from {start_time} s)",
+                step_is
+            );
+        }
+        if points > MAX_POINTS as f64 {
+            let what = if options.step.is_some() {
+                format!("{} over {} s", step_is, num(span))
+            } else {
+                format!("{} at a communication step of {} s", stop_is(), num(step))
+            };
+            bail!(
+                "{what} is {points:e} communication points; at most {:e} are allowed",
+                MAX_POINTS as f64
+            );
+        }
+        Ok((start_time, stop_time))
+    }
+
+    /// The communication points after the start: the run samples `n + 1` instants.
+    pub fn steps(&self) -> u64 {
+        ((self.stop_time - self.start_time) / self.step).round() as u64
+    }
+
+    /// The recorded rows' header: time, then `record_names`.
+    pub fn header(&self) -> Vec<String> {
+        let mut header = vec!["time".to_string()];
+        header.extend(self.record_names.iter().cloned());
+        header
+    }
+
+    /// How many rows a run records.
+    pub fn recorded_rows(&self) -> u64 {
+        let n = self.steps();
+        let every = self.options.record_every.max(1) as u64;
+        n / every + 1 + u64::from(!n.is_multiple_of(every))
     }
 
     /// How many FMU binaries are loaded: one per source, or one per component for FMUs
@@ -578,7 +688,7 @@ impl Simulation {
         Ok(())
     }
 
-    fn sample(&mut self, t: f64) -> Result<Vec<f64>> {
+    fn sample(&mut self, t: f64, sink: &mut dyn RowSink) -> Result<()> {
         for (component, vrs, slots) in &self.record_gets {
             read_into_slots(
                 &mut self.components[*component],
@@ -588,10 +698,11 @@ impl Simulation {
                 &mut self.slots,
             )?;
         }
-        let mut row = Vec::with_capacity(self.record_slots.len() + 1);
-        row.push(t);
-        row.extend(self.record_slots.iter().map(|&s| self.slots[s]));
-        Ok(row)
+        self.row.clear();
+        self.row.push(t);
+        self.row
+            .extend(self.record_slots.iter().map(|&s| self.slots[s]));
+        sink.row(&self.row)
     }
 
     /// Prints what the FMUs logged at warning level or worse, with their names.
@@ -606,10 +717,35 @@ impl Simulation {
         }
     }
 
-    /// Runs from the start to the stop time and returns what was recorded.
-    pub fn run(&mut self) -> Result<Recording> {
+    /// Runs from the start to the stop time and keeps what was recorded in memory (at
+    /// most [`MAX_IN_MEMORY_BYTES`]).
+    pub fn run_in_memory(&mut self) -> Result<Recording> {
+        let rows = self.recorded_rows();
+        let width = self.record_names.len() + 1;
+        // Each row: its values, the Vec and the allocator's overhead.
+        let bytes = rows as f64 * (width as f64 * 8.0 + 40.0);
+        if bytes > MAX_IN_MEMORY_BYTES {
+            bail!(
+                "recording {rows} rows of {width} values in memory needs {:.1} GB; at most {} GB \
+                 are allowed: record fewer variables or every n-th point",
+                bytes / 1e9,
+                MAX_IN_MEMORY_BYTES / 1e9
+            );
+        }
+        let mut rec = Recording {
+            header: self.header(),
+            rows: Vec::with_capacity(rows as usize),
+        };
+        self.run(&mut rec)?;
+        Ok(rec)
+    }
+
+    /// Runs from the start to the stop time, handing each recorded row to `sink` as it is
+    /// taken. Returns `Err("interrupted")` soon after Ctrl-C or SIGTERM.
+    pub fn run(&mut self, sink: &mut dyn RowSink) -> Result<()> {
+        interrupt::check()?;
         let (t0, h) = (self.start_time, self.step);
-        let n = ((self.stop_time - t0) / h).round() as u64;
+        let n = self.steps();
         for u in &mut self.components {
             u.instance
                 .setup_experiment(t0, Some(t0 + n as f64 * h))
@@ -637,12 +773,11 @@ impl Simulation {
             None
         };
         let every = self.options.record_every.max(1) as u64;
-        let mut rows = Vec::with_capacity((n / every + 2) as usize);
         for k in 0..=n {
             let t = t0 + k as f64 * h;
             self.evaluate()?;
             if k % every == 0 || k == n {
-                rows.push(self.sample(t)?);
+                self.sample(t, sink)?;
             }
             if k == n {
                 break;
@@ -653,6 +788,9 @@ impl Simulation {
                     .with_context(|| format!("component '{}' at t = {t}", u.name))?;
             }
             if k % 1000 == 0 {
+                if interrupt::interrupted() {
+                    bail!("interrupted at t = {t} s");
+                }
                 self.drain_log();
                 if let Some(bar) = &bar {
                     bar.set_position(k);
@@ -668,9 +806,7 @@ impl Simulation {
                 .with_context(|| format!("component '{}'", u.name))?;
         }
         self.drain_log();
-        let mut header = vec!["time".to_string()];
-        header.extend(self.record_names.iter().cloned());
-        Ok(Recording { header, rows })
+        Ok(())
     }
 }
 

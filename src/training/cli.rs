@@ -10,6 +10,55 @@ use crate::training::dataset::Dataset;
 use crate::training::generate::{self, GenerateOptions};
 use crate::training::train::{self, Fit, FitOptions};
 
+/// Parsers of the command line's numbers: each refuses, with the value, what the run
+/// cannot use (clap names the option: "invalid value 'nan' for '--stop <STOP>': ...").
+pub mod values {
+    fn number(s: &str) -> Result<f64, String> {
+        s.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("'{s}' is not a number"))
+    }
+
+    /// A finite number.
+    pub fn finite(s: &str) -> Result<f64, String> {
+        let x = number(s)?;
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err("must be a finite number".into())
+        }
+    }
+
+    /// A finite number above zero.
+    pub fn positive(s: &str) -> Result<f64, String> {
+        let x = finite(s)?;
+        if x > 0.0 {
+            Ok(x)
+        } else {
+            Err("must be a positive number".into())
+        }
+    }
+
+    /// A finite number, zero or above.
+    pub fn non_negative(s: &str) -> Result<f64, String> {
+        let x = finite(s)?;
+        if x >= 0.0 {
+            Ok(x)
+        } else {
+            Err("must not be negative".into())
+        }
+    }
+
+    /// A whole number, 1 or more.
+    pub fn at_least_one(s: &str) -> Result<usize, String> {
+        match s.trim().parse::<i128>() {
+            Ok(n) if n >= 1 => usize::try_from(n).map_err(|_| format!("{n} is too large")),
+            Ok(_) => Err("must be at least 1".into()),
+            Err(_) => Err(format!("'{s}' is not a whole number")),
+        }
+    }
+}
+
 /// Where the trained weights go by default: the InverseNeuralController's resources,
 /// which the packager ships in the FMU.
 pub fn default_weights() -> PathBuf {
@@ -77,22 +126,22 @@ pub enum TrainStep {
 #[derive(Args, Debug, Clone)]
 pub struct GenerateArgs {
     /// Lowest voltage step [V] (Table 3: 0).
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = values::finite)]
     pub u_min: f64,
     /// Highest voltage step [V] (Table 3: 4).
-    #[arg(long, default_value_t = 4.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 4.0, allow_negative_numbers = true, value_parser = values::finite)]
     pub u_max: f64,
     /// Shortest hold of a voltage step [s].
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true, value_parser = values::positive)]
     pub hold_min: f64,
     /// Longest hold of a voltage step [s].
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true, value_parser = values::positive)]
     pub hold_max: f64,
-    /// Length of the run [s].
-    #[arg(long, default_value_t = 60.0)]
+    /// Length of the run [s]; duration / dt is at most 1e7 samples.
+    #[arg(long, default_value_t = 60.0, allow_negative_numbers = true, value_parser = values::positive)]
     pub duration: f64,
     /// Sample period dt_INN [s].
-    #[arg(long, default_value_t = 0.005)]
+    #[arg(long, default_value_t = 0.005, allow_negative_numbers = true, value_parser = values::positive)]
     pub dt: f64,
     /// Seed of the random steps.
     #[arg(long, default_value_t = 1)]
@@ -101,11 +150,11 @@ pub struct GenerateArgs {
     #[arg(long)]
     pub fmu: Option<PathBuf>,
     /// The driver's current limit I_max for the run [A] [default: the FMU's, Table 3's 1 A].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = values::positive)]
     pub i_max: Option<f64>,
     /// A constant disturbance torque on the wheel [N.m] (positive brakes): the data of a
     /// loaded wheel, to train a model for that wheel alone.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = values::finite)]
     pub tau_z: f64,
 }
 
@@ -132,6 +181,11 @@ impl Default for FitArgs {
 }
 
 impl GenerateArgs {
+    /// The samples the run takes: duration / dt.
+    fn samples(&self) -> f64 {
+        (self.duration / self.dt).round()
+    }
+
     fn options(&self) -> GenerateOptions {
         GenerateOptions {
             fmu: self.fmu.clone().unwrap_or_else(generate::default_fmu),
@@ -152,19 +206,20 @@ impl GenerateArgs {
 #[derive(Args, Debug, Clone)]
 pub struct FitArgs {
     /// Neurons per hidden layer, comma-separated (8: the 5-8-1 network; 10,6: two layers).
-    #[arg(long, value_delimiter = ',', default_value = "8")]
+    /// The Levenberg-Marquardt matrices of the network and the data may take at most 4 GB.
+    #[arg(long, value_delimiter = ',', default_value = "8", allow_negative_numbers = true, value_parser = values::at_least_one)]
     pub hidden: Vec<usize>,
     /// Most Levenberg-Marquardt iterations.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, allow_negative_numbers = true, value_parser = values::at_least_one)]
     pub max_iterations: usize,
     /// Seed of the initial weights.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Fractions of the contiguous training, validation and test blocks (Fig. 6).
-    #[arg(long, value_delimiter = ',', default_value = "0.7,0.15,0.15")]
+    #[arg(long, value_delimiter = ',', default_value = "0.7,0.15,0.15", allow_negative_numbers = true, value_parser = values::positive)]
     pub split: Vec<f64>,
     /// Stop after this many iterations without a validation improvement.
-    #[arg(long, default_value_t = 6)]
+    #[arg(long, default_value_t = 6, allow_negative_numbers = true, value_parser = values::at_least_one)]
     pub patience: usize,
     /// Also write the scaled data, the initial weights and the trace of the fit (JSON) for
     /// benches/train_vs_scipy.py.
@@ -223,9 +278,9 @@ pub fn fit_weights(data: &Dataset, opts: &FitArgs, out: &Path) -> Result<Fit> {
     let fit = train::fit(data, &opts.options()?).map_err(|e| anyhow!(e))?;
     let json = fit.weights_file().to_json().map_err(|e| anyhow!(e))?;
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)?;
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    std::fs::write(out, json).with_context(|| format!("writing {}", out.display()))?;
+    crate::output::write_text(out, &json)?;
     Ok(fit)
 }
 
@@ -235,7 +290,7 @@ fn fit_to(data: &Dataset, opts: &FitArgs, out: &Path) -> Result<()> {
     println!("wrote {}", out.display());
     if let Some(path) = &opts.export_initial {
         let text = serde_json::to_string(&fit.export())?;
-        std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
+        crate::output::write_text(path, &text)?;
         println!("wrote {}", path.display());
     }
     Ok(())
@@ -252,6 +307,12 @@ pub fn run(args: TrainArgs) -> Result<()> {
             fit_to(&data, &opts, &out.unwrap_or_else(default_weights))?;
         }
         None => {
+            // The network must fit in memory for the data about to be generated: say so
+            // before generating it.
+            let rows = args.generate.samples().min(usize::MAX as f64) as usize;
+            let split = args.fit.options()?.split;
+            train::check_size(&args.fit.hidden, (split[0] * rows as f64) as usize)
+                .map_err(|e| anyhow!(e))?;
             let data_out = args.data_out.unwrap_or_else(default_dataset);
             let data = generate_to(&args.generate, &data_out)?;
             fit_to(&data, &args.fit, &args.out.unwrap_or_else(default_weights))?;

@@ -15,7 +15,8 @@
 //!   must be within 0.1 % of dt;
 //! - `u` \[V\]: the motor voltage commanded at `time` and held until the next row;
 //! - `omega` \[rad/s\]: the wheel's angular velocity measured at `time`;
-//! - every value a finite decimal number; at least [`MIN_ROWS`] rows.
+//! - every value a finite decimal number; at least [`MIN_ROWS`] rows;
+//! - a UTF-8 byte order mark at the start (a CSV saved by a spreadsheet) is skipped.
 //!
 //! A malformed file is refused with its name, the line and the column of the problem.
 
@@ -99,6 +100,8 @@ impl Dataset {
         let (mut time, mut u, mut omega) = (Vec::new(), Vec::new(), Vec::new());
         let mut dt = f64::NAN;
         let mut last_line = 0;
+        // Spreadsheets save CSV with a byte order mark: it is not part of the header.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         for (i, raw) in text.lines().enumerate() {
             let n = i + 1;
             last_line = n;
@@ -249,28 +252,39 @@ impl Dataset {
         Ok(data)
     }
 
-    /// The CSV text: comments, header, rows (shortest round-trip decimal form).
-    pub fn to_csv(&self) -> String {
-        let mut s = String::new();
+    /// Writes the CSV text: comments, header, rows (shortest round-trip decimal form).
+    pub fn write_csv(&self, w: &mut impl std::io::Write) -> std::io::Result<()> {
         for c in &self.comments {
-            s.push_str(&format!("# {c}\n"));
+            writeln!(w, "# {c}")?;
         }
-        s.push_str(&COLUMNS.join(","));
-        s.push('\n');
+        writeln!(w, "{}", COLUMNS.join(","))?;
         for k in 0..self.len() {
-            s.push_str(&format!(
-                "{},{},{}\n",
-                self.time[k], self.u[k], self.omega[k]
-            ));
+            writeln!(w, "{},{},{}", self.time[k], self.u[k], self.omega[k])?;
         }
-        s
+        Ok(())
     }
 
-    pub fn write(&self, path: &Path) -> std::io::Result<()> {
+    /// The CSV text of [`Dataset::write_csv`].
+    pub fn to_csv(&self) -> String {
+        let mut bytes = Vec::new();
+        self.write_csv(&mut bytes).expect("writing to memory");
+        String::from_utf8(bytes).expect("the CSV text is UTF-8")
+    }
+
+    /// Writes the dataset to `path` (creating its folder), through a temporary file that
+    /// replaces `path` only once it is complete.
+    pub fn write(&self, path: &Path) -> anyhow::Result<()> {
+        use anyhow::Context;
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)?;
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
-        std::fs::write(path, self.to_csv())
+        let mut file = std::io::BufWriter::new(crate::output::OutputFile::create(path)?);
+        self.write_csv(&mut file)
+            .with_context(|| format!("writing {}", path.display()))?;
+        let file = file
+            .into_inner()
+            .map_err(|e| anyhow::anyhow!("writing {}: {}", path.display(), e.error()))?;
+        file.commit()
     }
 
     /// The regressors of eq. (23) with `w(k+1) = omega(k+1)` and their targets `u(k)`,
@@ -330,6 +344,16 @@ mod tests {
             "w(k+1), omega(k..k-2), u(k-1)"
         );
         assert_eq!(y.len(), 117);
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_skipped() {
+        let plain = Dataset::parse(&good(120), "d.csv").unwrap();
+        let text = format!("\u{feff}{}", good(120));
+        assert_eq!(Dataset::parse(&text, "d.csv").unwrap(), plain);
+        let bare = good(120).replacen("# made by a test\n", "", 1);
+        let with_bom = Dataset::parse(&format!("\u{feff}{bare}"), "d.csv").unwrap();
+        assert_eq!(with_bom.time, plain.time);
     }
 
     #[test]

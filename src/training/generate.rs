@@ -14,6 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 
 use crate::importer::Fmu;
+use crate::output::number;
 use crate::training::dataset::Dataset;
 
 /// How to excite the wheel.
@@ -44,37 +45,61 @@ pub fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
 }
 
+/// The most samples a run may take (a dataset of 1e7 rows is 240 MB in memory, 14 hours
+/// of data at 5 ms); more is a mistyped duration or dt.
+pub const MAX_SAMPLES: f64 = 1e7;
+
 impl GenerateOptions {
-    fn check(&self) -> Result<(), String> {
-        let finite = [
-            self.u_min,
-            self.u_max,
-            self.hold_min,
-            self.hold_max,
-            self.duration,
-            self.dt,
-            self.tau_z,
-        ]
-        .iter()
-        .all(|v| v.is_finite());
-        if !finite {
-            return Err("every option must be a finite number".into());
+    /// Refuses, naming the command line's option and its value, what cannot be run.
+    pub fn check(&self) -> Result<(), String> {
+        let named = [
+            ("--u-min", self.u_min),
+            ("--u-max", self.u_max),
+            ("--hold-min", self.hold_min),
+            ("--hold-max", self.hold_max),
+            ("--duration", self.duration),
+            ("--dt", self.dt),
+            ("--tau-z", self.tau_z),
+            ("--i-max", self.i_max.unwrap_or(1.0)),
+        ];
+        for (option, v) in named {
+            if !v.is_finite() {
+                return Err(format!("{option} {}: must be a finite number", number(v)));
+            }
+        }
+        for (option, v) in [
+            ("--dt", self.dt),
+            ("--duration", self.duration),
+            ("--i-max", self.i_max.unwrap_or(1.0)),
+        ] {
+            if v <= 0.0 {
+                return Err(format!("{option} {}: must be a positive number", number(v)));
+            }
         }
         if self.u_min >= self.u_max {
             return Err(format!(
-                "the voltage bounds {} V .. {} V are empty",
+                "--u-min {} .. --u-max {}: the voltage bounds are empty",
                 self.u_min, self.u_max
             ));
         }
-        if !(self.dt > 0.0 && self.hold_min >= self.dt && self.hold_max >= self.hold_min) {
+        if !(self.hold_min >= self.dt && self.hold_max >= self.hold_min) {
             return Err(format!(
-                "need 0 < dt ({} s) <= hold-min ({} s) <= hold-max ({} s)",
+                "need --dt ({} s) <= --hold-min ({} s) <= --hold-max ({} s)",
                 self.dt, self.hold_min, self.hold_max
             ));
         }
-        if self.duration < 100.0 * self.dt {
+        let samples = (self.duration / self.dt).round();
+        if samples > MAX_SAMPLES {
             return Err(format!(
-                "a duration of {} s gives fewer than 100 samples at dt = {} s",
+                "--duration {} s at --dt {} s is {samples:e} samples; at most {MAX_SAMPLES:e} \
+                 are allowed",
+                number(self.duration),
+                number(self.dt)
+            ));
+        }
+        if samples < 100.0 {
+            return Err(format!(
+                "--duration {} s gives fewer than 100 samples at --dt {} s",
                 self.duration, self.dt
             ));
         }
@@ -85,6 +110,8 @@ impl GenerateOptions {
 /// Runs the wheel and returns the sampled log; `name` becomes the dataset's name.
 pub fn generate(opts: &GenerateOptions, name: &str) -> Result<Dataset, String> {
     opts.check()?;
+    // A signal sets the interrupt flag while the FMU is unpacked; the loop polls it.
+    let _polling = crate::master::interrupt::Polling::new();
     let fmu = Fmu::open(&opts.fmu).map_err(|e| {
         format!("{e} (run `cargo run --release -- package` to build the FMUs first)")
     })?;
@@ -139,6 +166,9 @@ pub fn generate(opts: &GenerateOptions, name: &str) -> Result<Dataset, String> {
     let mut hold_left = 0usize;
     for k in 0..n {
         let t = k as f64 * opts.dt;
+        if k % 1000 == 0 && crate::master::interrupt::interrupted() {
+            return Err(format!("interrupted at t = {t} s"));
+        }
         if hold_left == 0 {
             u = opts.u_min + (opts.u_max - opts.u_min) * uniform(&mut rng);
             let hold = opts.hold_min + (opts.hold_max - opts.hold_min) * uniform(&mut rng);
@@ -161,8 +191,7 @@ pub fn default_fmu() -> PathBuf {
     crate::package::fmu_path("WheelDrive")
 }
 
-/// Writes a dataset, with the path in the error.
+/// Writes a dataset (replacing `path` only once it is complete), with the path in the error.
 pub fn write(data: &Dataset, path: &Path) -> Result<(), String> {
-    data.write(path)
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+    data.write(path).map_err(|e| format!("{e:#}"))
 }

@@ -143,15 +143,53 @@ pub fn initial_params(net: &Mlp, seed: u64) -> Vec<f64> {
     p
 }
 
+/// The most memory the Levenberg-Marquardt matrices of one fit may take.
+pub const MAX_FIT_BYTES: f64 = 4e9;
+
+/// Refuses a network whose Levenberg-Marquardt matrices on `rows` training rows would
+/// not fit in [`MAX_FIT_BYTES`]: the Jacobian and its transpose (2 n p numbers), J^T J and
+/// its factor (2 p^2), the activations and deltas of the batch (2 n per neuron).
+pub fn check_size(hidden: &[usize], rows: usize) -> Result<(), String> {
+    if hidden.contains(&0) {
+        return Err("--hidden: a hidden layer needs at least one neuron".into());
+    }
+    let mut sizes = vec![5.0];
+    sizes.extend(hidden.iter().map(|&h| h as f64));
+    sizes.push(1.0);
+    let params: f64 = sizes.windows(2).map(|w| (w[0] + 1.0) * w[1]).sum();
+    let neurons: f64 = sizes[1..].iter().sum();
+    let n = rows as f64;
+    let bytes = 8.0 * (2.0 * n * params + 2.0 * params * params + 2.0 * n * neurons);
+    if bytes > MAX_FIT_BYTES {
+        let layers = sizes
+            .iter()
+            .map(|s| s.to_string())
+            .collect::<Vec<_>>()
+            .join("-");
+        let hidden = hidden
+            .iter()
+            .map(|h| h.to_string())
+            .collect::<Vec<_>>()
+            .join(",");
+        return Err(format!(
+            "--hidden {hidden}: the {layers} network has {params} weights; Levenberg-Marquardt \
+             on {rows} training rows needs {:.3} GB; at most {} GB are allowed",
+            bytes / 1e9,
+            MAX_FIT_BYTES / 1e9
+        ));
+    }
+    Ok(())
+}
+
 fn check(opts: &FitOptions) -> Result<(), String> {
     let [a, b, c] = opts.split;
     if !(a > 0.0 && b > 0.0 && c > 0.0 && ((a + b + c) - 1.0).abs() < 1e-9) {
         return Err(format!(
-            "the split {a},{b},{c} must be three positive fractions that sum to 1"
+            "--split {a},{b},{c}: must be three positive fractions that sum to 1"
         ));
     }
     if opts.hidden.contains(&0) {
-        return Err("a hidden layer needs at least one neuron".into());
+        return Err("--hidden: a hidden layer needs at least one neuron".into());
     }
     if opts.max_iterations == 0 || opts.patience == 0 {
         return Err("max-iterations and patience must be at least 1".into());
@@ -168,6 +206,7 @@ pub fn prepare(data: &Dataset, opts: &FitOptions) -> Result<(Mlp, Blocks, [usize
     let n_train = (opts.split[0] * n as f64).round() as usize;
     let n_val = (opts.split[1] * n as f64).round() as usize;
     let sizes = [n_train, n_val, n.saturating_sub(n_train + n_val)];
+    check_size(&opts.hidden, n_train)?;
     if sizes.iter().any(|&s| s < MIN_BLOCK) {
         return Err(format!(
             "{}: {n} regressor rows split {:?} give blocks of {sizes:?}; each needs at least \

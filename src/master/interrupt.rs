@@ -1,0 +1,68 @@
+//! Ctrl-C and SIGTERM: a flag that the long loops (the master's run, the training-data
+//! generator) poll, so that an interrupted run returns an error ("interrupted") and its
+//! destructors remove the unpacked FMUs and the temporary output file.
+//!
+//! The handler only sets the flag while some code that polls it is alive (a [`Polling`]
+//! guard: a loaded [`super::Simulation`], a running generator, an output file being
+//! written); otherwise, and on a second signal, it ends the process at once with status
+//! 130 (128 + SIGINT), as the default action would.
+
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use anyhow::{Result, bail};
+
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+static POLLERS: AtomicUsize = AtomicUsize::new(0);
+
+/// The exit status of an interrupted command.
+pub const EXIT_STATUS: i32 = 130;
+
+/// Installs the handler of SIGINT, SIGTERM and SIGHUP (once per process; the CLI calls it).
+pub fn install() -> Result<()> {
+    ctrlc::set_handler(|| {
+        let again = INTERRUPTED.swap(true, Ordering::SeqCst);
+        if again || POLLERS.load(Ordering::SeqCst) == 0 {
+            std::process::exit(EXIT_STATUS);
+        }
+    })?;
+    Ok(())
+}
+
+/// Whether a signal arrived.
+#[inline]
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(Ordering::Relaxed)
+}
+
+/// `Err("interrupted")` once a signal arrived.
+#[inline]
+pub fn check() -> Result<()> {
+    if interrupted() {
+        bail!("interrupted");
+    }
+    Ok(())
+}
+
+/// While one is alive, a signal sets the flag instead of ending the process: hold one for
+/// as long as something must be cleaned up and a loop polls [`check`].
+#[derive(Debug)]
+pub struct Polling(());
+
+impl Polling {
+    pub fn new() -> Polling {
+        POLLERS.fetch_add(1, Ordering::SeqCst);
+        Polling(())
+    }
+}
+
+impl Default for Polling {
+    fn default() -> Self {
+        Polling::new()
+    }
+}
+
+impl Drop for Polling {
+    fn drop(&mut self) {
+        POLLERS.fetch_sub(1, Ordering::SeqCst);
+    }
+}
