@@ -8,6 +8,7 @@
 pub mod interrupt;
 mod plan;
 pub mod ssd;
+mod time;
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -20,6 +21,7 @@ use crate::importer::{Fmu, Slave};
 use crate::output::number as num;
 use interrupt::Polling;
 use ssd::{ParamValue, SystemDesc};
+pub use time::common_step;
 
 /// The most communication points a run may have (at about 2 us each for the PI loop, over
 /// half an hour of computing); more is a mistyped step or stop time.
@@ -120,20 +122,6 @@ impl Recording {
         let i = self.header.iter().position(|h| h == name)?;
         Some(self.rows.iter().map(|r| r[i]).collect())
     }
-}
-
-fn gcd(a: u64, b: u64) -> u64 {
-    if b == 0 { a } else { gcd(b, a % b) }
-}
-
-/// The largest step (to the nanosecond) that divides every period.
-pub fn common_step(periods: &[f64]) -> Option<f64> {
-    let ns: Vec<u64> = periods
-        .iter()
-        .filter(|p| p.is_finite() && **p > 0.0)
-        .map(|p| (p * 1e9).round().max(1.0) as u64)
-        .collect();
-    ns.into_iter().reduce(gcd).map(|g| g as f64 * 1e-9)
 }
 
 /// One Get batch: the Real values `vrs` of `component` into the value slots `targets`, through
@@ -516,67 +504,6 @@ impl Simulation {
             _unpacked: None,
             _polling: Polling::new(),
         })
-    }
-
-    /// The start and stop time, once the step, the stop and the number of communication
-    /// points are known to be sound; the errors name the option or the file and line.
-    fn check_times(
-        desc: &SystemDesc,
-        options: &Options,
-        step: f64,
-        step_is: &str,
-    ) -> Result<(f64, f64)> {
-        let file = desc.file.display();
-        if !(step.is_finite() && step > 0.0) {
-            bail!(
-                "{}: the communication step must be a positive, finite number of seconds",
-                step_is
-            );
-        }
-        let start_time = desc.start_time;
-        let stop_time = options.stop_time.or(desc.stop_time).ok_or_else(|| {
-            anyhow!("{file}: no stop time: give --stop or a DefaultExperiment stopTime")
-        })?;
-        let stop_is = || match options.stop_time {
-            Some(t) => format!("--stop {}", num(t)),
-            None => format!(
-                "{file}:{}: stopTime {}",
-                desc.experiment_line,
-                num(stop_time)
-            ),
-        };
-        if !stop_time.is_finite() {
-            bail!(
-                "{}: the stop time must be a finite number of seconds",
-                stop_is()
-            );
-        }
-        if stop_time <= start_time {
-            bail!(
-                "{}: the stop time is not after the start time {start_time} s",
-                stop_is()
-            );
-        }
-        let span = stop_time - start_time;
-        let points = (span / step).round();
-        if points < 1.0 {
-            bail!(
-                "{}: the communication step is longer than the run ({span} s from {start_time} s)",
-                step_is
-            );
-        }
-        if points > MAX_POINTS as f64 {
-            let what = if options.step.is_some() {
-                format!("{} over {} s", step_is, num(span))
-            } else {
-                format!("{} at a communication step of {} s", stop_is(), num(step))
-            };
-            bail!(
-                "{what} is {points:e} communication points; at most {:e} are allowed",
-                MAX_POINTS as f64
-            );
-        }
-        Ok((start_time, stop_time))
     }
 
     /// The communication points after the start: the run samples `n + 1` instants.
