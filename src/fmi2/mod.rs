@@ -5,3 +5,4 @@ pub mod instance;
 pub mod model;
 pub mod state;
 pub mod types;
+pub mod uri;
