@@ -46,12 +46,193 @@ fn fmu_profile(debug: bool) -> (&'static str, &'static str) {
     }
 }
 
-/// `cargo build` of the FMU crates, with the `fmu-release` profile unless `debug`.
-pub fn build_binaries(debug: bool) -> Result<()> {
+/// A platform of the FMI 2.0 standard the packager can build binaries for: the folder
+/// under `binaries/` and the file the binary has there.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Platform {
+    /// `binaries/linux64/<id>.so`, target x86_64-unknown-linux-gnu.
+    Linux64,
+    /// `binaries/win64/<id>.dll`, target x86_64-pc-windows-gnu, linked by mingw-w64's gcc
+    /// (.cargo/config.toml). Rust links libgcc and mingw's runtime statically on this
+    /// target, so the DLL needs only DLLs of Windows itself (tests/windows.rs checks its
+    /// import table).
+    Win64,
+    /// `binaries/darwin64/<id>.dylib`, the Mac's own target; built only on a Mac (Apple's
+    /// linker and SDK), and not tested by this project.
+    Darwin64,
+}
+
+impl Platform {
+    pub const ALL: [Platform; 3] = [Platform::Linux64, Platform::Win64, Platform::Darwin64];
+
+    /// The FMI name (the folder under `binaries/`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Platform::Linux64 => "linux64",
+            Platform::Win64 => "win64",
+            Platform::Darwin64 => "darwin64",
+        }
+    }
+
+    /// The Rust target triple.
+    pub fn triple(self) -> &'static str {
+        match self {
+            Platform::Linux64 => "x86_64-unknown-linux-gnu",
+            Platform::Win64 => "x86_64-pc-windows-gnu",
+            // FMI 2.0 names one darwin64; a Mac builds for its own processor.
+            Platform::Darwin64 if cfg!(target_arch = "aarch64") => "aarch64-apple-darwin",
+            Platform::Darwin64 => "x86_64-apple-darwin",
+        }
+    }
+
+    /// The extension of the binary inside the FMU.
+    pub fn extension(self) -> &'static str {
+        match self {
+            Platform::Linux64 => "so",
+            Platform::Win64 => "dll",
+            Platform::Darwin64 => "dylib",
+        }
+    }
+
+    /// The file cargo writes for a cdylib crate.
+    fn cargo_file(self, crate_name: &str) -> String {
+        match self {
+            Platform::Win64 => format!("{crate_name}.dll"),
+            _ => format!("lib{crate_name}.{}", self.extension()),
+        }
+    }
+
+    /// The platform this program runs on, whose binaries cargo builds without `--target`.
+    pub fn host() -> Option<Platform> {
+        match (std::env::consts::OS, std::env::consts::ARCH) {
+            ("linux", "x86_64") => Some(Platform::Linux64),
+            ("windows", "x86_64") => Some(Platform::Win64),
+            ("macos", _) => Some(Platform::Darwin64),
+            _ => None,
+        }
+    }
+
+    /// `binaries/<platform>/<id>.<ext>` inside the FMU.
+    pub fn fmu_entry(self, model_identifier: &str) -> String {
+        format!(
+            "binaries/{}/{model_identifier}.{}",
+            self.name(),
+            self.extension()
+        )
+    }
+
+    /// Ok when this machine can build the platform's binaries, else why not.
+    pub fn availability(self) -> Result<(), String> {
+        if Platform::host() == Some(self) {
+            return Ok(());
+        }
+        if self == Platform::Darwin64 {
+            return Err("needs a macOS host (Apple's linker and SDK)".into());
+        }
+        let rustc = std::env::var_os("RUSTC").unwrap_or_else(|| "rustc".into());
+        let sysroot = Command::new(&rustc)
+            .args(["--print", "sysroot"])
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim()))
+            .ok_or("cannot run rustc --print sysroot")?;
+        let std_dir = sysroot.join("lib/rustlib").join(self.triple()).join("lib");
+        if !std_dir.is_dir() {
+            return Err(format!(
+                "the Rust target is not installed (rustup target add {})",
+                self.triple()
+            ));
+        }
+        if self == Platform::Win64 {
+            let linker = "x86_64-w64-mingw32-gcc";
+            let found = Command::new(linker)
+                .arg("--version")
+                .output()
+                .is_ok_and(|o| o.status.success());
+            if !found {
+                return Err(format!(
+                    "the linker {linker} is missing (Debian: apt-get install gcc-mingw-w64-x86-64)"
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl std::str::FromStr for Platform {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Platform, String> {
+        Platform::ALL
+            .into_iter()
+            .find(|p| p.name() == s.trim())
+            .ok_or_else(|| format!("unknown platform '{s}' (linux64, win64, darwin64)"))
+    }
+}
+
+/// A comma-separated list of platforms, as `--platforms linux64,win64` takes it.
+pub fn parse_platforms(list: &str) -> Result<Vec<Platform>, String> {
+    let mut out = Vec::new();
+    for p in list.split(',').filter(|p| !p.trim().is_empty()) {
+        let p: Platform = p.parse()?;
+        if !out.contains(&p) {
+            out.push(p);
+        }
+    }
+    if out.is_empty() {
+        return Err("no platform named (linux64, win64, darwin64)".into());
+    }
+    Ok(out)
+}
+
+/// What to build: `DIFFDRIVE_PLATFORMS` (as `--platforms` takes it) when set, else every
+/// platform whose toolchain is installed; says on stderr which it skips and why.
+pub fn selected_platforms() -> Result<Vec<Platform>> {
+    if let Some(list) = std::env::var_os("DIFFDRIVE_PLATFORMS") {
+        let list = list.to_string_lossy();
+        let chosen =
+            parse_platforms(&list).map_err(|e| anyhow::anyhow!("DIFFDRIVE_PLATFORMS: {e}"))?;
+        for p in &chosen {
+            if let Err(why) = p.availability() {
+                bail!("cannot build the {} binaries: {why}", p.name());
+            }
+        }
+        return Ok(chosen);
+    }
+    let mut chosen = Vec::new();
+    for p in Platform::ALL {
+        match p.availability() {
+            Ok(()) => chosen.push(p),
+            Err(why) => eprintln!("package: skipping {}: {why}", p.name()),
+        }
+    }
+    if chosen.is_empty() {
+        bail!("no platform can be built here");
+    }
+    Ok(chosen)
+}
+
+/// Where cargo writes a platform's FMU binaries.
+fn binary_dir(platform: Platform, debug: bool) -> PathBuf {
+    let profile = fmu_profile(debug).1;
+    if Platform::host() == Some(platform) {
+        target_dir().join(profile)
+    } else {
+        target_dir().join(platform.triple()).join(profile)
+    }
+}
+
+/// `cargo build` of the FMU crates for one platform, with the `fmu-release` profile
+/// unless `debug`. The host platform builds without `--target` (binaries in
+/// `target/<profile>/`), the others in `target/<triple>/<profile>/`.
+pub fn build_binaries(platform: Platform, debug: bool) -> Result<()> {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let mut cmd = Command::new(cargo);
     cmd.arg("build").current_dir(workspace_root());
     cmd.args(["--profile", fmu_profile(debug).0]);
+    if Platform::host() != Some(platform) {
+        cmd.args(["--target", platform.triple()]);
+    }
     for fmu in ALL {
         cmd.args(["-p", fmu.crate_name]);
     }
@@ -59,7 +240,10 @@ pub fn build_binaries(debug: bool) -> Result<()> {
         .status()
         .context("cannot run cargo to build the FMU binaries")?;
     if !status.success() {
-        bail!("building the FMU binaries failed ({status})");
+        bail!(
+            "building the FMU binaries for {} failed ({status})",
+            platform.name()
+        );
     }
     Ok(())
 }
@@ -92,9 +276,9 @@ fn write_icon(path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Writes one .fmu from a built binary. Entries carry a fixed timestamp so that the same
-/// inputs give the same archive.
-pub fn write_fmu(fmu: &FmuEntry, binary: &Path, out: &Path) -> Result<()> {
+/// Writes one .fmu from its built binaries, one per platform. Entries carry a fixed
+/// timestamp so that the same inputs give the same archive.
+pub fn write_fmu(fmu: &FmuEntry, binaries: &[(Platform, PathBuf)], out: &Path) -> Result<()> {
     let problems = (fmu.problems)();
     let info = (fmu.info)();
     if !problems.is_empty() {
@@ -104,7 +288,6 @@ pub fn write_fmu(fmu: &FmuEntry, binary: &Path, out: &Path) -> Result<()> {
             problems.join("\n  ")
         );
     }
-    let so = std::fs::read(binary).with_context(|| format!("reading {}", binary.display()))?;
     let icon_dir = tempfile::tempdir()?;
     let icon = icon_dir.path().join("model.png");
     write_icon(&icon)?;
@@ -118,10 +301,11 @@ pub fn write_fmu(fmu: &FmuEntry, binary: &Path, out: &Path) -> Result<()> {
         Ok(())
     };
     add("modelDescription.xml", (fmu.model_description)().as_bytes())?;
-    add(
-        &format!("binaries/linux64/{}.so", info.model_identifier),
-        &so,
-    )?;
+    for (platform, binary) in binaries {
+        let bytes =
+            std::fs::read(binary).with_context(|| format!("reading {}", binary.display()))?;
+        add(&platform.fmu_entry(info.model_identifier), &bytes)?;
+    }
     add("documentation/index.html", (fmu.documentation)().as_bytes())?;
     add("model.png", &std::fs::read(&icon)?)?;
     let resources = workspace_root()
@@ -183,8 +367,14 @@ pub fn refresh_descriptions() -> Result<Vec<String>> {
 }
 
 /// The whole `package` command: build, write each .fmu and .ssp, refresh the descriptions.
+/// The platforms are those of `selected_platforms`.
 pub fn package(debug: bool) -> Result<Vec<PathBuf>> {
-    let written = package_fmus(debug)?;
+    package_for(debug, &selected_platforms()?)
+}
+
+/// `package` for the given platforms (`diffdrive package --platforms linux64,win64`).
+pub fn package_for(debug: bool, platforms: &[Platform]) -> Result<Vec<PathBuf>> {
+    let written = package_fmus(debug, platforms)?;
     for name in refresh_descriptions()? {
         eprintln!("updated modelDescription/{name}.xml");
     }
@@ -205,7 +395,7 @@ pub fn ensure_packaged() -> Result<()> {
                 .with_context(|| format!("creating {}", path.display()))?;
             file.lock()
                 .with_context(|| format!("locking {}", path.display()))?;
-            package_fmus(false)?;
+            package_fmus(false, &selected_platforms()?)?;
             Ok(())
         };
         lock().map_err(|e| format!("{e:#}"))
@@ -215,17 +405,28 @@ pub fn ensure_packaged() -> Result<()> {
 }
 
 /// Builds the FMU binaries and writes every .fmu and example .ssp.
-fn package_fmus(debug: bool) -> Result<Vec<PathBuf>> {
-    build_binaries(debug)?;
-    let profile = fmu_profile(debug).1;
+fn package_fmus(debug: bool, platforms: &[Platform]) -> Result<Vec<PathBuf>> {
+    if platforms.is_empty() {
+        bail!("no platform to build");
+    }
+    for &platform in platforms {
+        let t = std::time::Instant::now();
+        build_binaries(platform, debug)?;
+        eprintln!(
+            "package: built the {} binaries ({:.1} s)",
+            platform.name(),
+            t.elapsed().as_secs_f64()
+        );
+    }
     std::fs::create_dir_all(fmu_dir())?;
     let mut written = Vec::new();
     for fmu in ALL {
-        let binary = target_dir()
-            .join(profile)
-            .join(format!("lib{}.so", fmu.crate_name));
+        let binaries: Vec<(Platform, PathBuf)> = platforms
+            .iter()
+            .map(|&p| (p, binary_dir(p, debug).join(p.cargo_file(fmu.crate_name))))
+            .collect();
         let out = fmu_path((fmu.info)().model_name);
-        write_fmu(fmu, &binary, &out)?;
+        write_fmu(fmu, &binaries, &out)?;
         written.push(out);
     }
     for ssp in write_example_systems()? {
@@ -289,4 +490,45 @@ pub fn write_example_systems() -> Result<Vec<PathBuf>> {
         written.push(out);
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn platforms_parse_as_the_option_takes_them() {
+        assert_eq!(
+            parse_platforms("linux64,win64").unwrap(),
+            [Platform::Linux64, Platform::Win64]
+        );
+        assert_eq!(
+            parse_platforms(" win64 ,win64,").unwrap(),
+            [Platform::Win64]
+        );
+        assert!(parse_platforms("linux32").unwrap_err().contains("linux32"));
+        assert!(parse_platforms("").is_err());
+    }
+
+    #[test]
+    fn each_platform_has_its_place_in_the_fmu() {
+        assert_eq!(
+            Platform::Linux64.fmu_entry("Robot"),
+            "binaries/linux64/Robot.so"
+        );
+        assert_eq!(
+            Platform::Win64.fmu_entry("Robot"),
+            "binaries/win64/Robot.dll"
+        );
+        assert_eq!(
+            Platform::Darwin64.fmu_entry("Robot"),
+            "binaries/darwin64/Robot.dylib"
+        );
+        assert_eq!(Platform::Win64.cargo_file("wheel_drive"), "wheel_drive.dll");
+        assert_eq!(
+            Platform::Linux64.cargo_file("wheel_drive"),
+            "libwheel_drive.so"
+        );
+        assert!(Platform::Darwin64.availability().is_err() || cfg!(target_os = "macos"));
+    }
 }

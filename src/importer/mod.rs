@@ -309,6 +309,21 @@ impl std::fmt::Display for CallError {
 
 impl std::error::Error for CallError {}
 
+/// The binary of this platform in an unpacked FMU: `binaries/linux64/<id>.so` on Linux,
+/// `binaries/win64/<id>.dll` on Windows, `binaries/darwin64/<id>.dylib` on macOS.
+fn binary_path(dir: &Path, id: &str) -> std::path::PathBuf {
+    let (platform, ext) = if cfg!(windows) {
+        ("win64", "dll")
+    } else if cfg!(target_os = "macos") {
+        ("darwin64", "dylib")
+    } else {
+        ("linux64", "so")
+    };
+    dir.join("binaries")
+        .join(platform)
+        .join(format!("{id}.{ext}"))
+}
+
 impl Fmu {
     /// Unpacks a .fmu into a temporary directory (removed on drop) and loads it.
     pub fn open(path: &Path) -> Result<Fmu, String> {
@@ -345,11 +360,7 @@ impl Fmu {
                 md_path.display()
             )
         })?;
-        let binary = dir
-            .join("binaries")
-            .join("linux64")
-            .join(format!("{id}.so"));
-        let api = Api::load(&binary)?;
+        let api = Api::load(&binary_path(dir, &id))?;
         Ok(Fmu {
             description,
             dir: dir.to_path_buf(),
