@@ -89,7 +89,12 @@ def test_zip_layout(any_fmu):
         assert f"binaries/linux64/lib{identifier}.so" not in names
         assert zf.read(so)[:4] == b"\x7fELF"
         binaries = [n for n in names if n.startswith("binaries/") and not n.endswith("/")]
-        assert binaries == [so], binaries
+        # linux64 always; win64 and darwin64 when the packager had their toolchains.
+        dll = f"binaries/win64/{identifier}.dll"
+        dylib = f"binaries/darwin64/{identifier}.dylib"
+        assert set(binaries) <= {so, dll, dylib}, binaries
+        if dll in names:
+            assert zf.read(dll)[:2] == b"MZ"
 
         assert "documentation/index.html" in names
         html = zf.read("documentation/index.html").decode("utf-8")

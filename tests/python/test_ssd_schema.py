@@ -1,0 +1,41 @@
+"""Every shipped system (target/ssp/*.ssp) against the SSP 1.0 schema that FMPy ships, with
+xmllint, and with the annotation OMSimulator needs to open it: a co-simulation system with
+its master algorithm and step (org.openmodelica, oms:FixedStepMaster)."""
+
+import subprocess
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import fmpy
+import pytest
+
+from conftest import TARGET_DIR
+
+SSD_XSD = Path(fmpy.__file__).parent / "ssp" / "schema" / "SystemStructureDescription.xsd"
+SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
+SSC = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"
+OMS = "{https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd}"
+
+SYSTEMS = sorted((TARGET_DIR / "ssp").glob("*.ssp"))
+
+
+@pytest.mark.parametrize("ssp", SYSTEMS, ids=[p.stem for p in SYSTEMS])
+def test_ssd_is_valid_and_carries_the_openmodelica_annotation(ssp, tmp_path):
+    with zipfile.ZipFile(ssp) as zf:
+        ssd = tmp_path / "SystemStructure.ssd"
+        ssd.write_bytes(zf.read("SystemStructure.ssd"))
+    subprocess.run(["xmllint", "--noout", "--schema", str(SSD_XSD), str(ssd)], check=True)
+    system = ET.parse(ssd).getroot().find(f"{SSD}System")
+    annotations = system.findall(f"{SSD}Annotations/{SSC}Annotation[@type='org.openmodelica']")
+    assert len(annotations) == 1, "no org.openmodelica annotation in the system"
+    master = annotations[0].find(f"{OMS}Annotations/{OMS}SimulationInformation/{OMS}FixedStepMaster")
+    assert master is not None
+    assert master.get("description") == "oms-ma"
+    assert float(master.get("stepSize")) == 0.001
+
+
+def test_every_example_is_shipped():
+    examples = Path(__file__).resolve().parents[2] / "examples"
+    names = {p.parent.name for p in examples.glob("*/SystemStructure.ssd")}
+    assert names and names == {p.stem for p in SYSTEMS}
