@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The project's test command: lint, package the FMUs, run the Rust tests and the
-# third-party importer tests (FMPy, libcosim, fmu-manipulation-toolbox, xmllint).
+# The project's test command: lint, package the FMUs (linux64 and win64), run the Rust
+# tests (the win64 binaries under Wine among them) and the third-party importer tests
+# (FMPy, libcosim, fmu-manipulation-toolbox, xmllint).
 # Run it from any directory; it installs what is missing (Debian packages, .venv).
 set -euo pipefail
 
@@ -54,9 +55,15 @@ as_root() {
 
 # ---------------------------------------------------------------------------
 heading "system packages"
-# libclang-dev: bindgen of fmi-sys (the `fmi` dev-dependency); libxml2-utils: xmllint.
+# libclang-dev: bindgen of fmi-sys (the `fmi` dev-dependency); libxml2-utils: xmllint;
+# gcc-mingw-w64-x86-64: the linker of the win64 FMU binaries and the test driver;
+# wine64, wine: run them (tests/windows.rs), unless DIFFDRIVE_SKIP_WINE=1.
+wanted=(libclang-dev libxml2-utils gcc-mingw-w64-x86-64)
+if [ "${DIFFDRIVE_SKIP_WINE:-}" != 1 ]; then
+    wanted+=(wine64 wine)
+fi
 missing=()
-for pkg in libclang-dev libxml2-utils; do
+for pkg in "${wanted[@]}"; do
     if ! dpkg -s "$pkg" >/dev/null 2>&1; then
         missing+=("$pkg")
     fi
@@ -67,7 +74,23 @@ if [ "${#missing[@]}" -gt 0 ]; then
     as_root apt-get update
     as_root apt-get install -y "${missing[@]}"
 else
-    echo "libclang-dev and libxml2-utils are installed"
+    echo "installed: ${wanted[*]}"
+fi
+# The win64 binaries: the Rust target (rustup) and mingw's gcc; the package stage below
+# builds them and fails when it cannot.
+WIN_TARGET=x86_64-pc-windows-gnu
+if ! [ -d "$(rustc --print sysroot)/lib/rustlib/$WIN_TARGET/lib" ]; then
+    if ! command -v rustup >/dev/null 2>&1; then
+        echo "the Rust target $WIN_TARGET is missing and there is no rustup to add it" >&2
+        exit 1
+    fi
+    rustup target add "$WIN_TARGET"
+fi
+x86_64-w64-mingw32-gcc --version | head -n 1
+if [ "${DIFFDRIVE_SKIP_WINE:-}" != 1 ]; then
+    wine --version
+else
+    echo "DIFFDRIVE_SKIP_WINE=1: the win64 binaries are built but not run"
 fi
 # Where bindgen cannot find clang's own headers (stddef.h), gcc's serve; harmless elsewhere.
 BINDGEN_EXTRA_CLANG_ARGS="-I$(gcc -print-file-name=include)"
@@ -102,11 +125,12 @@ cargo clippy --all-targets -- -D warnings
 done_stage
 
 # ---------------------------------------------------------------------------
-heading "cargo run --release -- package"
+heading "cargo run --release -- package (linux64, win64)"
 # The committed descriptions must be current: package rewrites a stale one, which a clean
 # checkout then shows as a change.
 dirty_before="$(git status --porcelain -- modelDescription 2>/dev/null || true)"
-cargo run --release -- package
+# Every platform this machine can build; a missing win64 toolchain is an error here.
+DIFFDRIVE_PLATFORMS=linux64,win64 cargo run --release -- package
 if [ -z "$dirty_before" ] && ! git diff --quiet -- modelDescription 2>/dev/null; then
     git diff --stat -- modelDescription
     echo "modelDescription/ was stale (package rewrote the files above): commit them" >&2
