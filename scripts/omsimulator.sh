@@ -1,0 +1,93 @@
+#!/usr/bin/env bash
+# Runs every shipped system (target/ssp/*.ssp) through OpenModelica's OMSimulator and
+# through the project's master, and prints the robot's final position from both and the
+# difference.
+#
+#   bash scripts/omsimulator.sh PATH_TO_OMSimulator
+#
+# The systems must be packaged (cargo run --release -- package); the master is
+# target/release/diffdrive, built when missing. OMSimulator reads the step from the
+# system's org.openmodelica annotation (oms:FixedStepMaster, 1 ms) and the stop time from
+# its DefaultExperiment; the master takes the same 1 ms step here. Exit status 1 when
+# OMSimulator fails on a system or a position differs by more than $TOLERANCE (default
+# 1e-6 m).
+set -euo pipefail
+
+if [ "$#" -ne 1 ]; then
+    echo "usage: $0 PATH_TO_OMSimulator" >&2
+    exit 2
+fi
+OMS="$(command -v "$1" || true)"
+if [ -z "$OMS" ] || ! [ -x "$OMS" ]; then
+    echo "$1: not an executable" >&2
+    exit 2
+fi
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+TARGET="${CARGO_TARGET_DIR:-$ROOT/target}"
+case "$TARGET" in /*) ;; *) TARGET="$ROOT/$TARGET" ;; esac
+TOLERANCE="${TOLERANCE:-1e-6}"
+
+shopt -s nullglob
+systems=("$TARGET"/ssp/*.ssp)
+if [ "${#systems[@]}" -eq 0 ]; then
+    echo "no systems in $TARGET/ssp: run 'cargo run --release -- package' first" >&2
+    exit 1
+fi
+MASTER="$TARGET/release/diffdrive"
+if ! [ -x "$MASTER" ]; then
+    (cd "$ROOT" && cargo build --release --bin diffdrive)
+fi
+
+WORK="$(mktemp -d)"
+trap 'rm -rf "$WORK"' EXIT
+"$OMS" --version 2>/dev/null | head -n 1 || true
+
+status=0
+printf '%-22s %-10s %22s %22s %12s\n' system tool x y "|dpos| [m]"
+for ssp in "${systems[@]}"; do
+    name="$(basename "$ssp" .ssp)"
+    dir="$WORK/$name"
+    mkdir -p "$dir"
+    "$MASTER" simulate "$ssp" --step 0.001 --record robot.x,robot.y -o "$dir/master.csv" \
+        2>"$dir/master.log"
+    # OMSimulator writes its result where it runs; --resultFile names it.
+    if ! (cd "$dir" && "$OMS" --resultFile=oms.csv "$ssp" >"$dir/oms.log" 2>&1); then
+        echo "$name: OMSimulator failed:" >&2
+        tail -n 20 "$dir/oms.log" >&2
+        status=1
+        continue
+    fi
+    if ! python3 - "$name" "$dir/master.csv" "$dir/oms.csv" "$TOLERANCE" <<'EOF'; then
+import csv
+import math
+import sys
+
+name, master, oms, tol = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4])
+
+
+def final(path, suffixes):
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    header = [h.strip().strip('"') for h in rows[0]]
+    last = rows[-1]
+    out = []
+    for s in suffixes:
+        cols = [i for i, h in enumerate(header) if h == s or h.endswith("." + s)]
+        if not cols:
+            sys.exit(f"{name}: {path} has no column {s} (columns: {', '.join(header[:8])} ...)")
+        out.append(float(last[cols[0]]))
+    return out, float(last[0])
+
+
+(mx, my), mt = final(master, ["robot.x", "robot.y"])
+(ox, oy), ot = final(oms, ["robot.x", "robot.y"])
+d = math.hypot(mx - ox, my - oy)
+print(f"{name:<22} {'master':<10} {mx:22.15f} {my:22.15f}")
+print(f"{'':<22} {'OMSimulator':<10} {ox:22.15f} {oy:22.15f} {d:12.3e}   (t = {mt:g} s / {ot:g} s)")
+if abs(mt - ot) > 1e-9 or not d <= tol:
+    sys.exit(f"{name}: OMSimulator and the master differ by {d:.3e} m")
+EOF
+        status=1
+    fi
+done
+exit "$status"
