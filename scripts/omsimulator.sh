@@ -7,8 +7,8 @@
 #
 # The systems must be packaged (cargo run --release -- package); the master is
 # target/release/diffdrive, built when missing. OMSimulator reads the step from the
-# system's org.openmodelica annotation (oms:FixedStepMaster, 1 ms) and the stop time from
-# its DefaultExperiment; the master takes the same 1 ms step here. Exit status 1 when
+# system's org.openmodelica annotation (oms:FixedStepMaster, 1 ms) and is given the stop
+# time of its DefaultExperiment; the master takes the same 1 ms step here. Exit status 1 when
 # OMSimulator fails on a system or a position differs by more than $TOLERANCE (default
 # 1e-6 m).
 set -euo pipefail
@@ -50,8 +50,13 @@ for ssp in "${systems[@]}"; do
     mkdir -p "$dir"
     "$MASTER" simulate "$ssp" --step 0.001 --record robot.x,robot.y -o "$dir/master.csv" \
         2>"$dir/master.log"
+    # The stop time of the system's DefaultExperiment, which OMSimulator's command line
+    # does not take from the file (it stops at 1 s without --stopTime).
+    stop="$(python3 -c 'import sys, zipfile; sys.stdout.write(zipfile.ZipFile(sys.argv[1]).read("SystemStructure.ssd").decode())' "$ssp" |
+        sed -n 's/.*<ssd:DefaultExperiment[^>]*stopTime="\([^"]*\)".*/\1/p' | head -n 1)"
     # OMSimulator writes its result where it runs; --resultFile names it.
-    if ! (cd "$dir" && "$OMS" --resultFile=oms.csv "$ssp" >"$dir/oms.log" 2>&1); then
+    if ! (cd "$dir" && "$OMS" --resultFile=oms.csv --stopTime="${stop:-10}" "$ssp" \
+        >"$dir/oms.log" 2>&1); then
         echo "$name: OMSimulator failed:" >&2
         tail -n 20 "$dir/oms.log" >&2
         status=1
