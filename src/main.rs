@@ -25,6 +25,10 @@ enum Cmd {
         /// Use the debug profile (faster to build, slower to run).
         #[arg(long)]
         debug: bool,
+        /// Platforms to build, e.g. `linux64,win64` (default: every platform whose
+        /// toolchain is installed; the skipped ones are named with the reason).
+        #[arg(long, value_delimiter = ',')]
+        platforms: Option<Vec<diffdrive::package::Platform>>,
     },
     /// Run an SSP 1.0 system of FMI 2.0 co-simulation FMUs and write the recorded variables to CSV.
     Simulate {
@@ -90,8 +94,12 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Cmd::Package { debug } => {
-            for path in diffdrive::package::package(debug)? {
+        Cmd::Package { debug, platforms } => {
+            let written = match platforms {
+                Some(p) => diffdrive::package::package_for(debug, &p)?,
+                None => diffdrive::package::package(debug)?,
+            };
+            for path in written {
                 println!("{}", path.display());
             }
         }

@@ -28,6 +28,21 @@ pub struct Fmu {
     _unpacked: Option<tempfile::TempDir>,
 }
 
+/// The binary of this platform in an unpacked FMU: `binaries/linux64/<id>.so` on Linux,
+/// `binaries/win64/<id>.dll` on Windows, `binaries/darwin64/<id>.dylib` on macOS.
+fn binary_path(dir: &Path, id: &str) -> std::path::PathBuf {
+    let (platform, ext) = if cfg!(windows) {
+        ("win64", "dll")
+    } else if cfg!(target_os = "macos") {
+        ("darwin64", "dylib")
+    } else {
+        ("linux64", "so")
+    };
+    dir.join("binaries")
+        .join(platform)
+        .join(format!("{id}.{ext}"))
+}
+
 impl Fmu {
     /// Unpacks a .fmu into a temporary directory (removed on drop) and loads it.
     pub fn open(path: &Path) -> Result<Fmu, String> {
@@ -64,11 +79,7 @@ impl Fmu {
                 md_path.display()
             )
         })?;
-        let binary = dir
-            .join("binaries")
-            .join("linux64")
-            .join(format!("{id}.so"));
-        let api = Api::load(&binary)?;
+        let api = Api::load(&binary_path(dir, &id))?;
         Ok(Fmu {
             description,
             dir: dir.to_path_buf(),
@@ -79,12 +90,23 @@ impl Fmu {
 
     pub fn resource_uri(&self) -> String {
         let path = self.dir.join("resources");
+        let mut text = path.to_string_lossy().into_owned();
+        if cfg!(windows) {
+            // C:\dir\resources is file:///C:/dir/resources.
+            text = format!("/{}", text.replace('\\', "/"));
+        }
         let mut uri = String::from("file://");
-        for b in path.to_string_lossy().bytes() {
+        for b in text.bytes() {
             match b {
-                b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'/' | b'-' | b'_' | b'.' | b'~' => {
-                    uri.push(b as char)
-                }
+                b'A'..=b'Z'
+                | b'a'..=b'z'
+                | b'0'..=b'9'
+                | b'/'
+                | b'-'
+                | b'_'
+                | b'.'
+                | b'~'
+                | b':' => uri.push(b as char),
                 _ => uri.push_str(&format!("%{b:02X}")),
             }
         }

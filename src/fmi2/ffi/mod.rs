@@ -114,34 +114,10 @@ pub fn version() -> *const std::ffi::c_char {
     c"2.0".as_ptr()
 }
 
-/// Percent-decodes a file URI's path; accepts `file:///abs`, `file://localhost/abs`, `file:/abs`.
+/// The directory a resource URI names, in every form importers pass (see
+/// [`crate::fmi2::uri`]).
 pub fn resource_path(uri: &str) -> Result<PathBuf, String> {
-    let rest = uri
-        .strip_prefix("file://localhost/")
-        .map(|r| format!("/{r}"))
-        .or_else(|| uri.strip_prefix("file:///").map(|r| format!("/{r}")))
-        .or_else(|| uri.strip_prefix("file:/").map(|r| format!("/{r}")))
-        .ok_or_else(|| format!("fmuResourceLocation '{uri}' is not a file URI"))?;
-    let bytes = rest.as_bytes();
-    let mut out = Vec::with_capacity(bytes.len());
-    let mut i = 0;
-    while i < bytes.len() {
-        if bytes[i] == b'%' {
-            let hex = bytes
-                .get(i + 1..i + 3)
-                .and_then(|h| std::str::from_utf8(h).ok())
-                .and_then(|h| u8::from_str_radix(h, 16).ok())
-                .ok_or_else(|| format!("fmuResourceLocation '{uri}' has a bad %-escape"))?;
-            out.push(hex);
-            i += 3;
-        } else {
-            out.push(bytes[i]);
-            i += 1;
-        }
-    }
-    let path = String::from_utf8(out)
-        .map_err(|_| format!("fmuResourceLocation '{uri}' is not UTF-8 after decoding"))?;
-    Ok(PathBuf::from(path))
+    crate::fmi2::uri::resource_path(uri)
 }
 
 #[cfg(test)]
