@@ -80,6 +80,10 @@ u follows the current inputs at once (a Get after a Set sees them: direct feedth
 its memory is committed when fmi2DoStep leaves the instant. With a communication step that
 divides Ts the FMU is the sampled-data loop exactly; otherwise it samples at the first
 communication point at or after each sample instant and logs a warning once.</p>
+<p>Each step finds its sample instant in constant time. The grid must be resolved in
+double precision: times where the spacing of doubles exceeds Ts/65536 (|t| &gt;= 2^29 s,
+about 17 years, for Ts = 5 ms) are refused with fmi2Error naming t and Ts, a start time
+there when Initialization Mode is left, a step ending there in fmi2DoStep.</p>
 "#;
 
 /// The path a `weights_file` value names: a plain path or a file: URI.
@@ -92,6 +96,18 @@ fn weights_path(value: &str) -> Result<PathBuf, String> {
 }
 
 impl InverseNeuralController {
+    /// Whether the state is one the FMU could have reached (for a restored FMU state): the
+    /// sample-and-hold consistent ([`SampleHold::check`]), the held voltage finite.
+    pub fn validate_state(&self) -> Result<(), String> {
+        self.hold.check()?;
+        let u = self.hold.held();
+        if u.is_finite() {
+            Ok(())
+        } else {
+            Err(format!("held voltage u = {u} V is not finite"))
+        }
+    }
+
     fn use_weights(&mut self, path: &Path) -> Result<(), String> {
         let (file, net) = WeightsFile::load(path)?;
         let trained = file
@@ -197,8 +213,8 @@ impl Model for InverseNeuralController {
                 self.ts, self.net_origin, self.net_dt
             ));
         }
+        self.hold.start(self.ts, start)?;
         self.controller = InverseController::default();
-        self.hold.start(self.ts, start);
         log.event(&format!("weights: {}", self.net_origin));
         Ok(())
     }

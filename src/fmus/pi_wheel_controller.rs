@@ -160,7 +160,25 @@ its memory is committed when fmi2DoStep leaves the instant. With a communication
 that divides Ts the FMU is the sampled-data loop exactly. Otherwise it samples at the
 first communication point at or after each sample instant and logs a warning once
 (category logStatusWarning).</p>
+<p>Each step finds its sample instant in constant time. The grid must be resolved in
+double precision: times where the spacing of doubles exceeds Ts/65536 (|t| &gt;= 2^28 s,
+about 8.5 years, for Ts = 2 ms) are refused with fmi2Error naming t and Ts, a start time
+there when Initialization Mode is left, a step ending there in fmi2DoStep.</p>
 "#;
+
+impl PiWheelController {
+    /// Whether the state is one the FMU could have reached (for a restored FMU state): the
+    /// sample-and-hold consistent ([`SampleHold::check`]), the held voltage finite.
+    pub fn validate_state(&self) -> Result<(), String> {
+        self.hold.check()?;
+        let u = self.hold.held();
+        if u.is_finite() {
+            Ok(())
+        } else {
+            Err(format!("held voltage u = {u} V is not finite"))
+        }
+    }
+}
 
 impl super::HasDrive for PiWheelController {
     fn drive(&mut self) -> &mut DriveParams {
@@ -359,10 +377,10 @@ impl Model for PiWheelController {
     }
 
     fn exit_initialization(&mut self, start: f64, log: &mut dyn Log) -> Result<(), String> {
+        self.hold.start(self.params.ts, start)?;
         let d = self.design();
         let drive = &self.params.drive;
         self.pi = PiController::new(d.q(), drive.u_min, drive.u_max);
-        self.hold.start(self.params.ts, start);
         log.event(&format!(
             "PI gains r0 = {:.5} V.s/rad, r_-1 = {:.5} V/rad ({}; Table 2: 0.1598 (a typo for \
              0.1498), 2.9529); q0 = {:.6}, q1 = {:.6} at Ts = {} s",

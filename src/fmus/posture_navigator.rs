@@ -86,11 +86,36 @@ instant the outputs follow the current inputs at once (direct feedthrough). With
 communication step that divides Ts the FMU is the sampled-data controller exactly;
 otherwise it samples at the first communication point at or after each sample instant
 and logs a warning once (category logStatusWarning).</p>
+<p>Each step finds its sample instant in constant time. The grid must be resolved in
+double precision: times where the spacing of doubles exceeds Ts/65536 (|t| &gt;= 2^30 s,
+about 34 years, for Ts = 10 ms) are refused with fmi2Error naming t and Ts, a start time
+there when Initialization Mode is left, a step ending there in fmi2DoStep.</p>
 "#;
 
 impl PostureNavigator {
     fn evaluate(&self) -> NavOutputs {
         navigate(&self.params, &self.robot, &self.reference)
+    }
+
+    /// Whether the state is one the FMU could have reached (for a restored FMU state): the
+    /// sample-and-hold consistent ([`SampleHold::check`]), the held outputs finite.
+    pub fn validate_state(&self) -> Result<(), String> {
+        self.hold.check()?;
+        let o = self.hold.held();
+        let held = [
+            o.v_ref,
+            o.omega_ref,
+            o.omega_r_ref,
+            o.omega_l_ref,
+            o.rho,
+            o.alpha,
+            o.beta,
+        ];
+        if held.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(format!("held outputs are not finite: {o:?}"))
+        }
     }
 }
 
@@ -265,7 +290,7 @@ impl Model for PostureNavigator {
     }
 
     fn exit_initialization(&mut self, start: f64, log: &mut dyn Log) -> Result<(), String> {
-        self.hold.start(self.ts, start);
+        self.hold.start(self.ts, start)?;
         log.event(&format!(
             "navigating the point {} m ahead of P at Ts = {} s",
             self.params.nav_offset, self.ts

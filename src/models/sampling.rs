@@ -5,6 +5,13 @@
 //! first communication point at or after each instant it has not taken yet. When the
 //! communication step `h` divides `Ts` every instant is a communication point and the
 //! co-simulation is the sampled-data loop exactly; otherwise the sampler says so once.
+//!
+//! Every operation takes constant time: the instant due at `t` is computed from `t`, not
+//! counted up to. That needs the grid to be resolved in double precision: at `|t|` where
+//! the spacing of doubles, ulp(t), exceeds `Ts / 2^16` the instants `start + k Ts` can no
+//! longer be told apart reliably, and the sampler refuses such times (see
+//! [`Sampler::time_limit`]: 2.7e8 s, about 8.5 years, for Ts = 2 ms) rather than sample
+//! on a grid it cannot represent.
 
 use serde::{Deserialize, Serialize};
 
@@ -15,6 +22,12 @@ use crate::fmi2::model::Log;
 pub fn time_tolerance(t: f64) -> f64 {
     1e-9 * t.abs().max(1.0)
 }
+
+/// The sample grid is resolved where ulp(t) is at most `Ts` times this.
+const RESOLUTION: f64 = 1.0 / 65536.0;
+/// The sampler's time tolerance is at most `Ts` times this (64 ulp(t) or more wherever the
+/// grid is resolved), so that it never spans more than one instant.
+const TOLERANCE_OF_TS: f64 = 1.0 / 1024.0;
 
 /// Sample instants `start + k ts` and the index of the next one not yet taken.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize)]
@@ -32,7 +45,8 @@ pub struct Sampler {
 }
 
 impl Sampler {
-    /// Instants at `start`, `start + ts`, ...; none taken yet. `ts` must be positive.
+    /// Instants at `start`, `start + ts`, ...; none taken yet. `ts` must be positive
+    /// ([`Self::check`] says whether it is, and whether `start` is in range).
     pub fn new(ts: f64, start: f64) -> Self {
         Sampler {
             ts,
@@ -53,16 +67,50 @@ impl Sampler {
         self.start + k as f64 * self.ts
     }
 
-    /// Whether `t` is on the sample grid, within the time tolerance.
+    /// The sampler's tolerance at `t`: the clock's, [`time_tolerance`], but at most
+    /// `Ts / 1024`. The two agree below `t = 9.8e5 Ts` (1953 s for Ts = 2 ms); beyond,
+    /// the clock's 1e-9 relative would span several instants, whereas the times the
+    /// export layer passes (its own `anchor + n h`) stay within a few ulp of the grid.
+    pub fn tolerance(&self, t: f64) -> f64 {
+        time_tolerance(t).min(self.ts * TOLERANCE_OF_TS)
+    }
+
+    /// The magnitude of time from which on the grid is not resolved: the smallest power
+    /// of two `2^e` with ulp(2^e) > `Ts / 2^16`. Times (and the start) must stay below it.
+    pub fn time_limit(&self) -> f64 {
+        time_limit(self.ts)
+    }
+
+    /// Whether the grid is resolved at `t`; the message calls `t` `what` and names it,
+    /// `Ts` and the limit.
+    pub fn resolves(&self, t: f64, what: &str) -> Result<(), String> {
+        let limit = self.time_limit();
+        if t.abs() < limit {
+            return Ok(());
+        }
+        Err(format!("{what} {t:e} s is {}", self.beyond(limit)))
+    }
+
+    /// Why a time at or beyond `limit` is refused.
+    #[cold]
+    fn beyond(&self, limit: f64) -> String {
+        format!(
+            "beyond the range where the sample grid of Ts = {} s is resolved in double \
+             precision (|t| < {limit:e} s, where the spacing of doubles is at most Ts/65536)",
+            self.ts
+        )
+    }
+
+    /// Whether `t` is on the sample grid, within the tolerance.
     pub fn is_sample_instant(&self, t: f64) -> bool {
         let k = ((t - self.start) / self.ts).round();
-        k >= 0.0 && (t - self.instant(k as u64)).abs() <= time_tolerance(t)
+        k >= 0.0 && (t - self.instant(k as u64)).abs() <= self.tolerance(t)
     }
 
     /// Whether the controller samples at the communication point `t`: an instant not yet
     /// taken lies at or before `t`. Equals [`Self::is_sample_instant`] when `h` divides `Ts`.
     pub fn is_due(&self, t: f64) -> bool {
-        self.instant(self.next) <= t + time_tolerance(t)
+        self.instant(self.next) <= t + self.tolerance(t)
     }
 
     /// Whether the communication step `h` divides `Ts` (`Ts / h` an integer, 1e-9
@@ -90,11 +138,41 @@ impl Sampler {
         }
     }
 
-    /// Takes the sample due at `t`: marks every instant at or before `t` as taken. Warns
-    /// once when the instant is taken late (communication points off the grid although
-    /// each step divided `Ts`, e.g. after a change of step size).
-    pub fn take(&mut self, t: f64, log: &mut dyn Log) {
-        let tol = time_tolerance(t);
+    /// The index of the first instant after `x`, `min {k : start + k Ts > x}`: estimated
+    /// by division, then corrected by at most a few steps (the instants are non-decreasing
+    /// in `k`, and the estimate is within one of the answer wherever the grid is resolved).
+    /// `None` where it is not.
+    pub fn first_after(&self, x: f64) -> Option<u64> {
+        let estimate = ((x - self.start) / self.ts).floor() + 1.0;
+        // Beyond 2^53 an index is no longer exact, beyond u64 not representable.
+        if estimate.is_nan() || estimate >= MAX_INDEX {
+            return None;
+        }
+        let mut k = estimate.max(0.0) as u64;
+        for _ in 0..4 {
+            if k > 0 && self.instant(k - 1) > x {
+                k -= 1;
+            } else if self.instant(k) <= x {
+                k += 1;
+            } else {
+                return Some(k);
+            }
+        }
+        None
+    }
+
+    /// Takes the sample due at `t`: marks every instant at or before `t` as taken, in
+    /// constant time. Warns once when the instant is taken late (communication points off
+    /// the grid although each step divided `Ts`, e.g. after a change of step size).
+    /// Refuses a `t` where the grid is not resolved ([`Self::resolves`]).
+    pub fn take(&mut self, t: f64, log: &mut dyn Log) -> Result<(), String> {
+        self.resolves(t, "t =")?;
+        self.take_resolved(t, log)
+    }
+
+    /// [`Self::take`] for a `t` known to be where the grid is resolved.
+    fn take_resolved(&mut self, t: f64, log: &mut dyn Log) -> Result<(), String> {
+        let tol = self.tolerance(t);
         let due = self.instant(self.next);
         if !self.warned && due < t - tol {
             self.warned = true;
@@ -106,15 +184,64 @@ impl Sampler {
                 self.ts
             ));
         }
-        // First instant after t: estimate by division, then correct the rounding.
-        let mut k = (((t - self.start) / self.ts).floor().max(0.0) as u64).max(self.next);
-        while self.instant(k) <= t + tol {
-            k += 1;
+        match self.first_after(t + tol) {
+            Some(k) => {
+                self.next = k.max(self.next);
+                Ok(())
+            }
+            None => Err(format!(
+                "the sample instant after t = {t:e} s on the grid of Ts = {} s from {} s \
+                 cannot be computed",
+                self.ts, self.start
+            )),
         }
-        while k > self.next && self.instant(k - 1) > t + tol {
-            k -= 1;
+    }
+
+    /// Whether the sampler is one this module could have made (for a state restored from
+    /// outside): `Ts` positive and finite, the start and the next instant finite and where
+    /// the grid is resolved.
+    pub fn check(&self) -> Result<(), String> {
+        let limit = self.time_limit();
+        let next = self.instant(self.next);
+        // time_limit is 0 unless Ts is positive and finite; NaN fails every comparison.
+        if self.start.abs() < limit && next.abs() < limit && (self.next as f64) < MAX_INDEX {
+            return Ok(());
         }
-        self.next = k;
+        Err(if limit <= 0.0 {
+            format!("sampler: Ts = {} s must be positive and finite", self.ts)
+        } else if self.start.abs() >= limit || self.start.is_nan() {
+            format!(
+                "sampler: start time {:e} s is {}",
+                self.start,
+                self.beyond(limit)
+            )
+        } else {
+            format!(
+                "sampler: next sample index {} (at {next:e} s) on the grid of Ts = {} s is \
+                 out of range",
+                self.next, self.ts
+            )
+        })
+    }
+}
+
+/// Indices stay below 2^53, where `k as f64` is exact.
+const MAX_INDEX: f64 = 9_007_199_254_740_992.0;
+
+/// [`Sampler::time_limit`] of a period `ts`: `2^(floor(log2(ts / 2^16)) + 53)`, 0 for a `ts`
+/// that is not positive and finite (or so small that `ts / 2^16` is not a normal double).
+fn time_limit(ts: f64) -> f64 {
+    let q = ts * RESOLUTION;
+    if q.is_normal() && q > 0.0 {
+        // floor(log2 q) + 53 as the biased exponent of the result; below 2^971 for any
+        // finite ts, so the sum stays a finite exponent.
+        let biased = ((q.to_bits() >> 52) & 0x7ff) + 53;
+        if biased < 0x7ff {
+            return f64::from_bits(biased << 52);
+        }
+        f64::INFINITY
+    } else {
+        0.0
     }
 }
 
@@ -133,13 +260,24 @@ pub struct SampleHold<T> {
     time: f64,
     /// Present from leaving Initialization Mode on.
     sampler: Option<Sampler>,
+    /// [`Sampler::time_limit`] once [`Self::check`] has passed on this hold; 0 (not yet
+    /// checked) in a hold read from outside, so that a deserialized state is checked at its
+    /// first step. A hold this module made needs no check.
+    #[serde(skip)]
+    checked_limit: f64,
 }
 
 impl<T: Copy> SampleHold<T> {
-    /// Starts the grid `start + k ts` when Initialization Mode is left.
-    pub fn start(&mut self, ts: f64, start: f64) {
+    /// Starts the grid `start + k ts` when Initialization Mode is left. Refuses a `ts`
+    /// that is not positive and a start time where the grid is not resolved (the message
+    /// names the start time and Ts), leaving the hold as it was.
+    pub fn start(&mut self, ts: f64, start: f64) -> Result<(), String> {
+        let sampler = Sampler::new(ts, start);
+        sampler.check()?;
         self.time = start;
-        self.sampler = Some(Sampler::new(ts, start));
+        self.sampler = Some(sampler);
+        self.checked_limit = sampler.time_limit();
+        Ok(())
     }
 
     /// Whether the controller samples at its current time (always before initialization
@@ -154,8 +292,70 @@ impl<T: Copy> SampleHold<T> {
         if self.is_due() { sample() } else { self.held }
     }
 
+    /// The output of the last sample, held until the next.
+    pub fn held(&self) -> T {
+        self.held
+    }
+
+    /// Whether the hold is one this module could have made (for a state restored from
+    /// outside): its sampler valid ([`Sampler::check`]), its time finite, where the grid is
+    /// resolved and not before the start, and no instant after its time marked taken.
+    pub fn check(&self) -> Result<(), String> {
+        let Some(s) = &self.sampler else {
+            return if self.time.is_finite() {
+                Ok(())
+            } else {
+                Err(format!("controller time {} s is not finite", self.time))
+            };
+        };
+        s.check()?;
+        s.resolves(self.time, "controller time")?;
+        let tol = s.tolerance(self.time);
+        if self.time < s.start - tol {
+            return Err(format!(
+                "controller time {} s is before its start time {} s",
+                self.time, s.start
+            ));
+        }
+        if s.next > 0 && s.instant(s.next - 1) > self.time + tol {
+            return Err(format!(
+                "sample {} (at {} s) is marked taken, but the controller is at t = {} s",
+                s.next - 1,
+                s.instant(s.next - 1),
+                self.time
+            ));
+        }
+        Ok(())
+    }
+
+    /// The first step of a hold not known to be valid: [`Self::check`], then the limit
+    /// remembered; afterwards a step only compares its end with the limit.
+    #[cold]
+    #[inline(never)]
+    fn check_once(&mut self) -> Result<(), String> {
+        self.check()?;
+        self.checked_limit = self.sampler.map_or(0.0, |s| s.time_limit());
+        Ok(())
+    }
+
+    /// Why a step whose end is not below the limit is refused.
+    #[cold]
+    #[inline(never)]
+    fn beyond_limit(&self, t: f64, h: f64) -> String {
+        let Some(s) = &self.sampler else {
+            return "the controller is not initialized".into();
+        };
+        format!(
+            "the step from t = {t} s by h = {h} s ends at {:e} s, {}",
+            t + h,
+            s.beyond(s.time_limit())
+        )
+    }
+
     /// The step from `t` to `t + h`: when it leaves a sample instant, `commit()` updates the
-    /// controller's memory and returns the output to hold until the next sample.
+    /// controller's memory and returns the output to hold until the next sample. Refuses,
+    /// changing nothing, a hold that fails [`Self::check`] and a step that ends where the
+    /// grid is not resolved (the message names the time and Ts).
     pub fn step(
         &mut self,
         t: f64,
@@ -163,16 +363,25 @@ impl<T: Copy> SampleHold<T> {
         log: &mut dyn Log,
         commit: impl FnOnce() -> T,
     ) -> Result<(), String> {
+        if self.checked_limit == 0.0 {
+            self.check_once()?;
+        }
+        let end = t + h;
+        // NaN fails the comparisons.
+        let inside = end.abs() < self.checked_limit && t.abs() < self.checked_limit;
+        if !inside {
+            return Err(self.beyond_limit(t, h));
+        }
         let sampler = self
             .sampler
             .as_mut()
             .ok_or("the controller is not initialized")?;
         sampler.check_step(h, log);
         if sampler.is_due(t) {
-            sampler.take(t, log);
+            sampler.take_resolved(t, log)?;
             self.held = commit();
         }
-        self.time = t + h;
+        self.time = end;
         Ok(())
     }
 }
@@ -199,7 +408,7 @@ mod tests {
             s.check_step(h, log);
             if s.is_due(t) {
                 points.push(n);
-                s.take(t, log);
+                s.take(t, log).unwrap();
             }
         }
         points
@@ -248,7 +457,7 @@ mod tests {
         for (t, h) in [(0.0, 0.001), (0.001, 0.002), (0.003, 0.002), (0.005, 0.002)] {
             s.check_step(h, &mut log);
             if s.is_due(t) {
-                s.take(t, &mut log);
+                s.take(t, &mut log).unwrap();
             }
         }
         assert_eq!(log.0.len(), 1, "{:?}", log.0);
@@ -261,10 +470,266 @@ mod tests {
         let mut s = Sampler::new(0.002, 1.0);
         assert!(!s.is_due(0.999));
         assert!(s.is_due(1.0));
-        s.take(1.0101, &mut log);
+        s.take(1.0101, &mut log).unwrap();
         assert!(!s.is_due(1.0101));
         assert!(!s.is_due(1.0119));
         assert!(s.is_due(1.012));
         assert!(s.is_due(1.012 - 1e-10), "within the tolerance");
+    }
+    /// The counting `take` this module had before: up from the division's estimate, then
+    /// down to `next`. `None` when it has not ended after `budget` steps (it loops about
+    /// `tolerance / Ts` times, forever once ulp(t) exceeds Ts).
+    fn counted_take(s: &Sampler, t: f64, tol: f64, budget: u64) -> Option<u64> {
+        let mut k = (((t - s.start) / s.ts).floor().max(0.0) as u64).max(s.next);
+        let mut steps = 0;
+        while s.instant(k) <= t + tol {
+            k += 1;
+            steps += 1;
+            if steps > budget {
+                return None;
+            }
+        }
+        while k > s.next && s.instant(k - 1) > t + tol {
+            k -= 1;
+            steps += 1;
+            if steps > budget {
+                return None;
+            }
+        }
+        Some(k)
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(4000))]
+
+        /// The computed instant is the counted one wherever counting ends quickly: over
+        /// periods from 1 us to 10 s, start times of either sign up to 1e7 s, times from
+        /// the start to far beyond, on and just off the grid, and any next index behind.
+        #[test]
+        fn computed_take_is_the_counted_one(
+            ts_exp in -6.0..1.0_f64,
+            ts_mantissa in 1.0..10.0_f64,
+            start_frac_exp in -12.0..0.0_f64,
+            start_sign in proptest::prop_oneof![
+                proptest::strategy::Just(0.0),
+                proptest::strategy::Just(1.0),
+                proptest::strategy::Just(-1.0),
+            ],
+            t_frac_exp in -15.0..0.0_f64,
+            off in proptest::prop_oneof![
+                proptest::strategy::Just(0.0),
+                -1e-9..1e-9_f64,
+                -0.6..0.6_f64,
+            ],
+            lag in 0u64..5,
+        ) {
+            let ts = ts_mantissa * 10f64.powf(ts_exp);
+            let mut s = Sampler::new(ts, 0.0);
+            let limit = s.time_limit();
+            // A start anywhere in (-limit/2, limit/2), a point on the grid from it up to
+            // 0.9 limit, and a time on it or off it.
+            let start = start_sign * 0.5 * limit * 10f64.powf(start_frac_exp);
+            s.start = start;
+            let k = ((0.9 * limit - start) / ts * 10f64.powf(t_frac_exp)).floor() as u64;
+            let t = s.instant(k) + off * ts;
+            proptest::prop_assert!(s.resolves(t, "t").is_ok());
+            // Any earlier state: the next index up to `lag` instants behind t.
+            s.next = s.first_after(t).unwrap().saturating_sub(1 + lag);
+            // Counting ends after a step or two here: the tolerance is below Ts / 1024.
+            let counted = counted_take(&s, t, s.tolerance(t), 16);
+            proptest::prop_assert!(counted.is_some());
+            let mut log = Recorder::default();
+            let mut computed = s;
+            computed.take(t, &mut log).unwrap();
+            proptest::prop_assert_eq!(Some(computed.next), counted, "t = {}, ts = {}", t, ts);
+            // And the defining property: every instant at or before t is taken, no later one.
+            let tol = s.tolerance(t);
+            proptest::prop_assert!(s.instant(computed.next) > t + tol);
+            proptest::prop_assert!(
+                computed.next == s.next || s.instant(computed.next - 1) <= t + tol
+            );
+        }
+    }
+
+    /// Where the tolerance is the clock's (below 9.8e5 Ts), the computed take is also the
+    /// counted one with that tolerance, the old sampler exactly; a sweep over the
+    /// experiment's periods, starts and an hour of points.
+    #[test]
+    fn computed_take_is_the_old_one_in_an_hour_long_run() {
+        let mut log = Recorder::default();
+        for ts in [0.002, 0.005, 0.01, 0.003, 0.1] {
+            for start in [0.0, 0.25, -3.0, 1000.0] {
+                for n in (0..3_600_000u64).step_by(997) {
+                    for h in [0.001, 0.0007] {
+                        let mut s = Sampler::new(ts, start);
+                        let t = start + n as f64 * h;
+                        s.next = s.first_after(t - 3.0 * ts).unwrap();
+                        // The old sampler's tolerance, where this one still uses it.
+                        if s.tolerance(t) != time_tolerance(t) {
+                            assert!(t > 9.7e5 * ts, "t = {t}, ts = {ts}");
+                            continue;
+                        }
+                        let counted = counted_take(&s, t, time_tolerance(t), 16).unwrap();
+                        s.take(t, &mut log).unwrap();
+                        assert_eq!(s.next, counted, "ts {ts} start {start} t {t}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_tolerance_is_the_clocks_until_it_would_span_instants() {
+        let s = Sampler::new(0.002, 0.0);
+        for t in [0.0, 0.5, 1.0, 10.0, 3600.0 * 0.5, 1953.0] {
+            assert_eq!(s.tolerance(t), time_tolerance(t), "t = {t}");
+        }
+        assert_eq!(s.tolerance(1e6), 0.002 / 1024.0);
+        assert_eq!(s.tolerance(-1e8), 0.002 / 1024.0);
+    }
+
+    #[test]
+    fn the_time_limit_is_where_ulp_reaches_ts_over_65536() {
+        for ts in [1e-6, 0.002, 0.005, 0.01, 0.1, 1.0, 3.0] {
+            let s = Sampler::new(ts, 0.0);
+            let limit = s.time_limit();
+            let below = limit.next_down();
+            let ulp = |t: f64| t.next_up() - t;
+            assert!(ulp(below) <= ts / 65536.0, "ts = {ts}");
+            assert!(ulp(limit) > ts / 65536.0, "ts = {ts}");
+            assert!(s.resolves(below, "t").is_ok() && s.resolves(-below, "t").is_ok());
+            let e = s.resolves(limit, "t =").unwrap_err();
+            assert!(e.contains(&format!("Ts = {ts} s")), "{e}");
+        }
+        // Ts = 2 ms: 2^28 s, 8.5 years.
+        assert_eq!(Sampler::new(0.002, 0.0).time_limit(), 268_435_456.0);
+        for ts in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e-310] {
+            assert_eq!(time_limit(ts), 0.0, "ts = {ts}");
+        }
+        assert!(time_limit(f64::MAX).is_infinite());
+    }
+
+    /// Takes at times up to the limit end at once, and keep sampling on the grid: at 1e8 s
+    /// and h = Ts / 2 every second point, as at 0 s.
+    #[test]
+    fn large_times_sample_on_the_grid_in_constant_time() {
+        let mut log = Recorder::default();
+        for start in [0.0, 1e8, -1e8, 2.5e8] {
+            let mut s = Sampler::new(0.002, start);
+            let t0 = if start == 0.0 { 2.6e8 } else { start };
+            let mut taken = Vec::new();
+            // The first instant at or after t0, then 20 points at h = 1 ms.
+            let first = s.first_after(t0 - 1e-6).unwrap();
+            let base = s.instant(first);
+            for n in 0..20u64 {
+                let t = base + n as f64 * 0.001;
+                if s.is_due(t) {
+                    taken.push(n);
+                    s.take(t, &mut log).unwrap();
+                }
+            }
+            assert_eq!(
+                taken,
+                (0..10).map(|k| 2 * k).collect::<Vec<_>>(),
+                "start {start}"
+            );
+        }
+        // The old warning for a late sample: the first take from 0 at 2.6e8 s is late.
+        assert!(
+            log.0.iter().all(|m| m.contains("taken late")),
+            "{:?}",
+            log.0
+        );
+    }
+
+    #[test]
+    fn times_beyond_the_limit_are_refused_not_counted() {
+        let mut log = Recorder::default();
+        let mut s = Sampler::new(0.002, 0.0);
+        for t in [1e16, 1e20, f64::MAX, f64::INFINITY, f64::NAN] {
+            let e = s.take(t, &mut log).unwrap_err();
+            assert!(e.contains("Ts = 0.002 s"), "{e}");
+        }
+        assert_eq!(s.next, 0, "nothing taken");
+        let mut hold = SampleHold::<f64>::default();
+        let e = hold.start(0.002, 1e16).unwrap_err();
+        assert!(
+            e.contains("start time 1e16 s") && e.contains("Ts = 0.002 s"),
+            "{e}"
+        );
+        assert!(hold.sampler.is_none(), "a refused start changes nothing");
+        hold.start(0.002, 0.0).unwrap();
+        let e = hold.step(0.0, 1e20, &mut log, || 1.0).unwrap_err();
+        assert!(e.contains("1e20") && e.contains("Ts = 0.002 s"), "{e}");
+        assert_eq!(
+            (hold.time, hold.held),
+            (0.0, 0.0),
+            "a refused step changes nothing"
+        );
+        hold.step(0.0, 0.001, &mut log, || 1.0).unwrap();
+        assert_eq!((hold.time, hold.held), (0.001, 1.0));
+    }
+
+    #[test]
+    fn restored_states_are_checked() {
+        let mut log = Recorder::default();
+        let mut hold = SampleHold::<f64>::default();
+        assert!(hold.check().is_ok(), "before initialization");
+        hold.start(0.002, 0.0).unwrap();
+        for n in 0..5 {
+            hold.step(n as f64 * 0.001, 0.001, &mut log, || n as f64)
+                .unwrap();
+            assert!(hold.check().is_ok());
+        }
+        // (time 5 ms, next instant 6 ms: 0, 2 and 4 ms taken.)
+        assert_eq!(hold.sampler.unwrap().next, 3);
+        let bad = |f: &dyn Fn(&mut SampleHold<f64>)| {
+            let mut h = hold;
+            f(&mut h);
+            // As a state read from outside: not yet checked.
+            h.checked_limit = 0.0;
+            let e = h.check().unwrap_err();
+            // A step refuses it too and changes nothing.
+            let before = format!("{h:?}");
+            let step = h.step(h.time, 0.001, &mut Recorder::default(), || 9.0);
+            assert_eq!(step.unwrap_err(), e);
+            assert_eq!(format!("{h:?}"), before);
+            e
+        };
+        let sampler =
+            |f: fn(&mut Sampler)| move |h: &mut SampleHold<f64>| f(h.sampler.as_mut().unwrap());
+        assert!(bad(&sampler(|s| s.ts = -0.002)).contains("Ts = -0.002 s must be positive"));
+        assert!(bad(&sampler(|s| s.ts = f64::NAN)).contains("must be positive"));
+        assert!(bad(&sampler(|s| s.ts = f64::INFINITY)).contains("must be positive"));
+        assert!(bad(&sampler(|s| s.start = f64::NAN)).contains("start time"));
+        assert!(bad(&sampler(|s| s.start = 1e16)).contains("start time 1e16"));
+        assert!(bad(&sampler(|s| s.next = u64::MAX)).contains("out of range"));
+        assert!(bad(&sampler(|s| s.next = 5)).contains("marked taken"));
+        assert!(bad(&|h| h.time = f64::NAN).contains("controller time NaN"));
+        assert!(bad(&|h| h.time = 1e300).contains("controller time 1e300"));
+        assert!(bad(&|h| h.time = -1.0).contains("before its start"));
+        // Through the bytes of an FMU state: a valid hold steps on, a corrupt one is refused
+        // at its first step.
+        let bytes = postcard::to_stdvec(&hold).unwrap();
+        let mut back: SampleHold<f64> = postcard::from_bytes(&bytes).unwrap();
+        assert_eq!(
+            back.checked_limit, 0.0,
+            "checked again after deserialization"
+        );
+        back.step(back.time, 0.001, &mut log, || 8.0).unwrap();
+        assert_eq!(back.checked_limit, 268_435_456.0);
+        let mut corrupt = hold;
+        corrupt.sampler.as_mut().unwrap().next = 5;
+        let bytes = postcard::to_stdvec(&corrupt).unwrap();
+        let mut back: SampleHold<f64> = postcard::from_bytes(&bytes).unwrap();
+        let e = back.step(back.time, 0.001, &mut log, || 8.0).unwrap_err();
+        assert!(e.contains("marked taken"), "{e}");
+        // An index behind the time is a state the sampler can be in (after a long step):
+        // the next step samples, late, and catches up in one take.
+        let mut h = hold;
+        h.sampler.as_mut().unwrap().next = 0;
+        assert!(h.check().is_ok());
+        h.step(h.time, 0.001, &mut log, || 7.0).unwrap();
+        assert_eq!((h.held, h.sampler.unwrap().next), (7.0, 3));
     }
 }
