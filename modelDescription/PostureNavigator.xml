@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="PostureNavigator" guid="{b91fbf16-fc28-5fe5-8a96-837201798605}" description="Posture navigation controller of a differential-drive robot, eqs. (25)-(35), with wheel references by eq. (6)" author="diffdrive-fmu contributors" version="0.1.0" copyright="Copyright (c) 2026 diffdrive-fmu contributors" license="MIT OR Apache-2.0" generationTool="diffdrive-fmu 0.1.0" generationDateAndTime="2026-12-13T00:00:00Z" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="PostureNavigator" guid="{a1209f6f-6c5c-5989-b1fe-02335a387a67}" description="Posture navigation controller of a differential-drive robot, eqs. (25)-(35), with wheel references by eq. (6)" author="diffdrive-fmu contributors" version="0.1.0" copyright="Copyright (c) 2026 diffdrive-fmu contributors" license="MIT OR Apache-2.0" generationTool="diffdrive-fmu 0.1.0" generationDateAndTime="2026-12-13T00:00:00Z" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="PostureNavigator" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="m">
@@ -120,6 +120,10 @@
     <ScalarVariable name="nav_offset" valueReference="108" description="Navigated point ahead of P along the heading; -d: the axle midpoint, where (30) holds" causality="parameter" variability="fixed" initial="exact">
       <Real start="-0.005" unit="m"/>
     </ScalarVariable>
+    <!-- index 23 -->
+    <ScalarVariable name="rho_goal" valueReference="109" description="Goal disc: for rho &lt; rho_goal, v_ref = 0 and omega_ref = k_alpha wrap(phi_ref - phi) (the law (25)-(35) is singular at rho = 0); 0: the paper&apos;s law everywhere" causality="parameter" variability="fixed" initial="exact">
+      <Real start="0.0000001" unit="m" min="0"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -132,13 +136,13 @@
       <Unknown index="13" dependencies="1 2 3 4 5 6" dependenciesKind="dependent dependent dependent dependent dependent dependent"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="7" dependencies="1 2 3 4 5 6 14 15 16 17 18 20 21 22" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
-      <Unknown index="8" dependencies="1 2 3 4 5 6 14 15 16 17 18 20 21 22" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
-      <Unknown index="9" dependencies="1 2 3 4 5 6 14 15 16 17 18 20 21 22" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
-      <Unknown index="10" dependencies="1 2 3 4 5 6 14 15 16 17 18 20 21 22" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
-      <Unknown index="11" dependencies="1 2 3 4 5 6 14 15 16 17 18 20 21 22" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
-      <Unknown index="12" dependencies="1 2 3 4 5 6 14 15 16 17 18 20 21 22" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
-      <Unknown index="13" dependencies="1 2 3 4 5 6 14 15 16 17 18 20 21 22" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="7" dependencies="1 2 3 4 5 6 14 15 16 17 18 20 21 22 23" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="8" dependencies="1 2 3 4 5 6 14 15 16 17 18 20 21 22 23" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="9" dependencies="1 2 3 4 5 6 14 15 16 17 18 20 21 22 23" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="10" dependencies="1 2 3 4 5 6 14 15 16 17 18 20 21 22 23" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="11" dependencies="1 2 3 4 5 6 14 15 16 17 18 20 21 22 23" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="12" dependencies="1 2 3 4 5 6 14 15 16 17 18 20 21 22 23" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="13" dependencies="1 2 3 4 5 6 14 15 16 17 18 20 21 22 23" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -45,6 +45,7 @@ mod vr {
     pub const R: u32 = 106;
     pub const B: u32 = 107;
     pub const NAV_OFFSET: u32 = 108;
+    pub const RHO_GOAL: u32 = 109;
 }
 
 /// Every output follows every input at a sample instant.
@@ -59,6 +60,7 @@ const OUTPUT_DEPS: &[u32] = &[
     vr::R,
     vr::B,
     vr::NAV_OFFSET,
+    vr::RHO_GOAL,
 ];
 
 const DOCUMENTATION: &str = r#"
@@ -70,6 +72,11 @@ is v_ref = k_rho rho (31) and omega_ref = k_alpha alpha + k_beta beta (32), limi
 are omega_R = (v_ref + b omega_ref)/r, omega_L = (v_ref - b omega_ref)/r (6). Gains that
 violate (35), k_rho &gt; 0, k_beta &lt; 0, k_alpha - k_rho &gt; 0, are refused when
 initialization is left.</p>
+<p>At the goal, rho &lt; rho_goal (default 1e-7 m), the navigator stops translating and
+turns to the reference heading: v_ref = 0, alpha = phi_ref - phi wrapped to (-pi, pi],
+beta = 0, and omega_ref = k_alpha alpha, limited to omega_max as outside (32 with the
+bearing of the goal replaced by phi_ref; k_alpha is the law's own gain on the heading at a
+fixed goal).</p>
 <h2>Departures from the paper's letter</h2>
 <ul>
 <li>Eq. (28) is implemented as alpha = atan2(y_ref - y_n, x_ref - x_n) - phi, wrapped to
@@ -79,6 +86,15 @@ x_ref &gt; x. beta = phi_ref - phi - alpha is wrapped the same way.</li>
 P (the centre of gravity the robot FMU reports): (30) is the kinematics of the axle
 midpoint, and steering P makes alpha and beta chatter at +-pi near the goal. Set
 nav_offset = 0 to steer P as the paper's letter says.</li>
+<li>The goal disc rho &lt; rho_goal. The polar law is singular at rho = 0: there alpha is
+the bearing of whatever error is left, and driven on, the robot passes its goal, alpha
+flips to +-pi and omega_ref saturates; with U_min = 0 V the wheels cannot reverse, and the
+robot circles the goal (3.9 cm away, for good, in the PI loop after 11.6 s). The default
+1e-7 m is where the PI loop stops following the law cleanly and below the 1.3e-7 m it
+reaches in the 10 s of the paper's experiment, which therefore does not change. The rule
+keeps no memory: after v_ref = 0 a PI wheel coasts about T2 v = 0.28 rho_goal further
+towards the goal, so the robot stays inside. rho_goal = 0 is the paper's law
+everywhere.</li>
 </ul>
 <h2>Sampling</h2>
 <p>The navigator samples at t = start + k Ts and holds its outputs in between. At a sample
@@ -278,6 +294,15 @@ impl Model for PostureNavigator {
                 "Navigated point ahead of P along the heading; -d: the axle midpoint, \
                      where (30) holds",
             ),
+            Variable::real("rho_goal", vr::RHO_GOAL, |m: &mut M| &mut m.params.rho_goal)
+                .parameter(Fixed, Start::Real(crate::models::navigator::RHO_GOAL))
+                .unit("m")
+                .min(0.0)
+                .describe(
+                    "Goal disc: for rho < rho_goal, v_ref = 0 and omega_ref = k_alpha \
+                     wrap(phi_ref - phi) (the law (25)-(35) is singular at rho = 0); 0: the \
+                     paper's law everywhere",
+                ),
         ]
     }
 
@@ -292,8 +317,8 @@ impl Model for PostureNavigator {
     fn exit_initialization(&mut self, start: f64, log: &mut dyn Log) -> Result<(), String> {
         self.hold.start(self.ts, start)?;
         log.event(&format!(
-            "navigating the point {} m ahead of P at Ts = {} s",
-            self.params.nav_offset, self.ts
+            "navigating the point {} m ahead of P at Ts = {} s, goal disc rho_goal = {} m",
+            self.params.nav_offset, self.ts, self.params.rho_goal
         ));
         Ok(())
     }
@@ -353,6 +378,7 @@ mod tests {
             "r",
             "b",
             "nav_offset",
+            "rho_goal",
         ]
         .map(|n| fmu.get(n));
         assert_eq!(
@@ -365,7 +391,8 @@ mod tests {
                 p.omega_max,
                 p.r,
                 p.b,
-                p.nav_offset
+                p.nav_offset,
+                p.rho_goal
             ]
         );
         assert_eq!(fmu.get("Ts"), 0.01);

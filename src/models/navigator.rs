@@ -7,6 +7,13 @@
 //! gravity) is `d` ahead of it and moves sideways at `d omega`, which adds about
 //! `(d / rho) omega` to the error dynamics; close to the goal `alpha` and `beta` then
 //! chatter at +-pi. Steering the axle midpoint, `nav_offset = -d`, converges cleanly.
+//!
+//! Why a goal disc: the polar law is singular at `rho = 0`, where the bearing of the goal,
+//! and with it `alpha`, is the direction of whatever is left of the error. Driven on, the
+//! robot passes the goal (the PI loop at 11.6 s, 3e-10 m away), `alpha` flips to +-pi,
+//! `omega_ref` saturates, and with `U_min = 0 V` the wheels cannot reverse: the robot
+//! circles the goal for good. Below `rho_goal` the navigator stops translating and turns
+//! to `phi_ref` ([`navigate`]).
 
 use std::f64::consts::PI;
 
@@ -35,6 +42,9 @@ pub struct NavigatorParams {
     /// Offset of the navigated point ahead of P along the heading \[m\]; `-d` is the axle
     /// midpoint.
     pub nav_offset: f64,
+    /// Radius of the goal disc \[m\]: closer than this the navigator stops translating and
+    /// turns to the reference heading (0: the polar law everywhere, the paper's letter).
+    pub rho_goal: f64,
 }
 
 impl Default for NavigatorParams {
@@ -50,9 +60,16 @@ impl Default for NavigatorParams {
             r: 0.025,
             b: 0.035,
             nav_offset: -0.005,
+            rho_goal: RHO_GOAL,
         }
     }
 }
+
+/// The default goal disc, 1e-7 m. The PI loop follows the polar law cleanly down to about
+/// this distance (it is there at 10.1 s; below, at a few 1e-8 m, alpha and beta begin to
+/// wander, and at 3e-10 m the robot passes the goal), and it is below the 1.3e-7 m the PI
+/// loop reaches in the experiment's 10 s, so the experiment does not change.
+pub const RHO_GOAL: f64 = 1e-7;
 
 /// What the navigator outputs.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -122,12 +139,28 @@ pub fn polar_errors(x: f64, y: f64, phi: f64, reference: &Posture) -> (f64, f64,
 
 /// One evaluation of the navigator: errors, the control law (31)-(32) with its limits,
 /// and the wheel references (6).
+///
+/// Inside the goal disc, `rho < rho_goal`, where the bearing of the goal is undefined, the
+/// reference heading takes its place: `alpha = wrap(phi_ref - phi)` and `beta = 0`, so
+/// (32) becomes `omega_ref = k_alpha wrap(phi_ref - phi)` (the law's own gain on the
+/// heading at a fixed goal, `d omega_ref / d phi = -k_alpha`), limited as outside, and
+/// `v_ref = 0`. No memory is needed: the disc is left only by the reference moving away or
+/// by the robot being pushed out; after `v_ref = 0` a PI wheel coasts (at `U_min = 0 V` it
+/// cannot brake harder than its back-EMF) about `T2 v = T2 k_rho rho_goal = 0.28 rho_goal`
+/// on towards the goal, and turning about a stopped wheel moves the midpoint by `b` times
+/// the heading error, a few 1e-9 m in the experiment.
 pub fn navigate(p: &NavigatorParams, robot: &Posture, reference: &Posture) -> NavOutputs {
     let (x, y) = navigated_point(robot, p.nav_offset);
-    let (rho, alpha, beta) = polar_errors(x, y, robot.phi, reference);
+    let (rho, mut alpha, mut beta) = polar_errors(x, y, robot.phi, reference);
     // max/min rather than clamp: clamp panics on a negative limit.
     let limit = |value: f64, bound: f64| value.max(-bound).min(bound);
-    let v_ref = limit(p.k_rho * rho, p.v_max);
+    let v_ref = if rho < p.rho_goal {
+        alpha = wrap_angle(reference.phi - robot.phi);
+        beta = 0.0;
+        0.0
+    } else {
+        limit(p.k_rho * rho, p.v_max)
+    };
     let omega_ref = limit(p.k_alpha * alpha + p.k_beta * beta, p.omega_max);
     NavOutputs {
         v_ref,
@@ -322,8 +355,86 @@ mod tests {
     }
 
     #[test]
+    fn at_the_goal_it_stops_and_turns_to_the_reference_heading() {
+        let p = NavigatorParams::default();
+        let goal = Posture {
+            x: 1.0,
+            y: 2.0,
+            phi: FRAC_PI_4,
+        };
+        // The axle midpoint on the goal, or 1e-12 m off it in any direction, heading off by
+        // 1e-3 rad: alpha is the heading error, not the bearing of the rounding (+-pi).
+        for k in 0..16 {
+            let a = k as f64 * PI / 8.0;
+            for off in [0.0, 1e-12, 0.9e-7] {
+                let phi = FRAC_PI_4 - 1e-3;
+                let robot = Posture {
+                    x: 1.0 + off * a.cos() + 0.005 * phi.cos(),
+                    y: 2.0 + off * a.sin() + 0.005 * phi.sin(),
+                    phi,
+                };
+                let out = navigate(&p, &robot, &goal);
+                assert!(out.rho < p.rho_goal, "{out:?}");
+                assert_eq!((out.v_ref, out.beta), (0.0, 0.0));
+                assert!((out.alpha - 1e-3).abs() < 1e-12, "{out:?}");
+                assert!((out.omega_ref - 5e-3).abs() < 1e-11, "{out:?}");
+                assert!((out.omega_r_ref + out.omega_l_ref).abs() < 1e-15);
+            }
+        }
+        // Limited like (32), and the wrap keeps alpha in (-pi, pi] at any winding of phi.
+        let robot = Posture {
+            x: 1.0 + 0.005 * (-1.0_f64).cos(),
+            y: 2.0 + 0.005 * (-1.0_f64).sin(),
+            phi: -1.0 - 40.0 * PI,
+        };
+        let out = navigate(&p, &robot, &goal);
+        assert!((out.alpha - (FRAC_PI_4 + 1.0)).abs() < 1e-12, "{out:?}");
+        assert_eq!(out.omega_ref, 3.0);
+        // Outside the disc the polar law as before; rho_goal = 0 is the law everywhere.
+        let robot = Posture {
+            x: 1.0 - 2e-7 + 0.005 * FRAC_PI_4.cos(),
+            y: 2.0 + 0.005 * FRAC_PI_4.sin(),
+            phi: FRAC_PI_4,
+        };
+        let out = navigate(&p, &robot, &goal);
+        assert!(out.rho > p.rho_goal && out.v_ref > 0.0, "{out:?}");
+        // The paper's law on the goal: alpha = atan2(0, 0) - phi, and (32) turns the robot
+        // away from phi_ref.
+        let paper = NavigatorParams {
+            rho_goal: 0.0,
+            nav_offset: 0.0,
+            ..p
+        };
+        let on_goal = Posture {
+            x: 1.0,
+            y: 2.0,
+            phi: 0.0,
+        };
+        let out = navigate(&paper, &on_goal, &goal);
+        assert_eq!((out.rho, out.alpha, out.beta), (0.0, 0.0, FRAC_PI_4));
+        assert_eq!(out.omega_ref, -FRAC_PI_4);
+    }
+
+    /// The kinematic loop of the test above, on past the point where the PI loop passed
+    /// its goal: it stays in the disc with the heading settled.
+    #[test]
+    fn the_kinematic_loop_stays_on_its_goal() {
+        let trace = kinematic_loop(-0.005, 60.0);
+        let p = NavigatorParams::default();
+        let settled: Vec<_> = trace.iter().filter(|(t, _)| *t >= 20.0).collect();
+        assert!(
+            settled
+                .iter()
+                .all(|(_, o)| o.rho < p.rho_goal && o.v_ref == 0.0)
+        );
+        let last = trace.last().unwrap().1;
+        assert!(last.alpha.abs() < 1e-12 && last.beta == 0.0, "{last:?}");
+    }
+
+    #[test]
     fn steering_the_centre_of_gravity_chatters() {
         // Why nav_offset defaults to -d: with P itself, (30) does not hold near the goal.
+        // (It chatters at 1e-5 m, far outside the goal disc.)
         let trace = kinematic_loop(0.0, 10.0);
         assert!(sign_flips(&trace, 7.0) > 10);
     }
