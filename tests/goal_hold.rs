@@ -93,7 +93,9 @@ fn run(system: &Path, stop: f64) -> Vec<(f64, f64, f64, f64)> {
     };
     let mut sim =
         Simulation::load(Path::new(&system), options).unwrap_or_else(|e| panic!("{system}: {e:#}"));
-    let rec = sim.run().unwrap_or_else(|e| panic!("{system}: {e:#}"));
+    let rec = sim
+        .run_in_memory()
+        .unwrap_or_else(|e| panic!("{system}: {e:#}"));
     let col = |n: &str| rec.column(n).unwrap();
     let (t, x, y, phi, rho) = (
         col("time"),

@@ -98,7 +98,7 @@ fn weights_path(value: &str) -> Result<PathBuf, String> {
 impl InverseNeuralController {
     /// Whether the state is one the FMU could have reached (for a restored FMU state): the
     /// sample-and-hold consistent ([`SampleHold::check`]), the held voltage finite.
-    pub fn validate_state(&self) -> Result<(), String> {
+    fn validate_state(&self) -> Result<(), String> {
         self.hold.check()?;
         let u = self.hold.held();
         if u.is_finite() {
@@ -186,6 +186,16 @@ impl Model for InverseNeuralController {
             .resource_dir
             .ok_or("no resource directory, so no weights: the FMU ships resources/weights.json")?;
         self.use_weights(&dir.join(SHIPPED_WEIGHTS))
+    }
+
+    /// The held output and the sample grid, and the network as a weights file would be
+    /// checked (sizes, scaling, finite numbers, dt).
+    fn check_state(&self) -> Result<(), String> {
+        self.validate_state()?;
+        WeightsFile::from_mlp(&self.net, self.net_dt, serde_json::Value::Null)
+            .to_mlp()
+            .map(|_| ())
+            .map_err(|e| format!("the network in the state: {e}"))
     }
 
     fn check_parameters(&self) -> Result<(), String> {
@@ -279,5 +289,27 @@ mod tests {
             fmu.step(t, 1e-3);
         }
         assert!(fmu.messages().iter().any(|m| m.contains("weights: ")));
+    }
+
+    /// A state read back from bytes whose network no weights file could describe is
+    /// refused (Model::check_state), not run.
+    #[test]
+    fn a_deserialized_state_with_a_broken_network_is_refused() {
+        let mut fmu =
+            InProcess::<InverseNeuralController>::initialized("inverse_neural_controller", &[]);
+        let good = fmu.inst.save_state();
+        let bytes = fmu.inst.serialize_state(&good).unwrap();
+        assert!(fmu.inst.deserialize_state(&bytes).is_ok());
+        let mut broken = good.clone();
+        broken.model.net_dt = -1.0;
+        let bytes = fmu.inst.serialize_state(&broken).unwrap();
+        assert!(fmu.inst.deserialize_state(&bytes).is_err());
+        assert!(
+            fmu.messages()
+                .iter()
+                .any(|m| m.contains("the network in the state")),
+            "{:?}",
+            fmu.messages()
+        );
     }
 }

@@ -169,7 +169,7 @@ there when Initialization Mode is left, a step ending there in fmi2DoStep.</p>
 impl PiWheelController {
     /// Whether the state is one the FMU could have reached (for a restored FMU state): the
     /// sample-and-hold consistent ([`SampleHold::check`]), the held voltage finite.
-    pub fn validate_state(&self) -> Result<(), String> {
+    fn validate_state(&self) -> Result<(), String> {
         self.hold.check()?;
         let u = self.hold.held();
         if u.is_finite() {
@@ -336,6 +336,10 @@ impl Model for PiWheelController {
             }
         }
         v
+    }
+
+    fn check_state(&self) -> Result<(), String> {
+        self.validate_state()
     }
 
     fn check_parameters(&self) -> Result<(), String> {

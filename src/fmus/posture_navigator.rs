@@ -115,7 +115,7 @@ impl PostureNavigator {
 
     /// Whether the state is one the FMU could have reached (for a restored FMU state): the
     /// sample-and-hold consistent ([`SampleHold::check`]), the held outputs finite.
-    pub fn validate_state(&self) -> Result<(), String> {
+    fn validate_state(&self) -> Result<(), String> {
         self.hold.check()?;
         let o = self.hold.held();
         let held = [
@@ -304,6 +304,10 @@ impl Model for PostureNavigator {
                      paper's law everywhere",
                 ),
         ]
+    }
+
+    fn check_state(&self) -> Result<(), String> {
+        self.validate_state()
     }
 
     fn check_parameters(&self) -> Result<(), String> {
