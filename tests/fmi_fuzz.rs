@@ -339,7 +339,9 @@ impl Run<'_> {
     }
 
     fn setup(&mut self) {
-        let start = *self.rng.pick(&[0.0, 0.0, 0.0, 1.5, -2.0, f64::NAN]);
+        // 1e16 s: beyond the times at which a 2 ms sample grid can be told apart in f64, so
+        // the controllers must refuse it rather than hang.
+        let start = *self.rng.pick(&[0.0, 0.0, 0.0, 1.5, -2.0, 1e16, f64::NAN]);
         let stop = *self
             .rng
             .pick(&[None, None, Some(start + 10.0), Some(start - 1.0)]);
@@ -360,15 +362,19 @@ impl Run<'_> {
     fn do_step(&mut self) {
         let h = *self
             .rng
-            .pick(&[1e-3, 1e-3, 2e-3, 5e-3, 1e-2, 0.0, -1e-3, f64::NAN]);
+            .pick(&[1e-3, 1e-3, 2e-3, 5e-3, 1e-2, 0.0, -1e-3, 1e20, f64::NAN]);
         let tc = if self.rng.chance(0.9) {
             self.time
         } else {
             self.time + 0.5
         };
         let good = tc == self.time && h > 0.0 && self.stop.is_none_or(|s| tc + h <= s + 1e-9);
+        // A step to a time too large for a controller's sample grid may be refused.
+        let huge = (tc + h).abs() > 1e9;
         let expect = if !self.legal("fmi2DoStep") || !good {
             Expect::Error
+        } else if huge {
+            Expect::Any
         } else {
             Expect::NotError
         };
