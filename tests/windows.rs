@@ -359,10 +359,6 @@ fn every_fmu_carries_linux64_and_win64_binaries_that_need_only_windows_dlls() {
 #[test]
 fn the_fmi_contract_holds_under_wine_as_on_linux() {
     let Some(wine) = wine() else { return };
-    let delegated =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("src/fmi2/ffi.rs"))
-            .unwrap()
-            .contains("uri::resource_path");
     for (name, fmu) in packaged_fmus() {
         let tmp = tempfile::tempdir().unwrap();
         let dir = tmp.path().join(&name);
@@ -428,7 +424,7 @@ fn the_fmi_contract_holds_under_wine_as_on_linux() {
         );
         let checks = win_out.lines().filter(|l| l.starts_with("ok ")).count();
         eprintln!("{name}: {checks} checks pass under wine as on Linux; {win_uri}");
-        if (name == "InverseNeuralController") && delegated {
+        if name == "InverseNeuralController" {
             assert_eq!(
                 win_uri, "windows-uri accepted",
                 "{name}: the DLL refuses {windows_uri}"
@@ -610,10 +606,8 @@ fn the_pi_loop_under_wine_agrees_with_the_linux_master() {
 
 #[test]
 fn the_neural_loop_under_wine_agrees_with_the_linux_master() {
-    // Not 1e-12: the DLLs take exp from the Windows C runtime (msvcrt.dll, Wine's own
-    // under Wine) and tanh, sin, cos, atan2, hypot, expm1 from mingw-w64's libmingwex,
-    // which differ from glibc's in the last bit for some arguments; the neural loop's
-    // high-gain controller carries such a bit to about 2e-10 over the 10 s (the PI loop
-    // to 2e-14). The linux64 control above shows that the evaluation is the master's.
-    loop_under_wine("neural_loop", 1e-9);
+    // The models take exp, sin, cos, atan2 and hypot from the libm crate, not from each
+    // platform's C library, so the high-gain neural controller has no last bit to carry:
+    // with the C libraries' functions this loop differed by 2e-10.
+    loop_under_wine("neural_loop", 1e-12);
 }

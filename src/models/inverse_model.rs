@@ -49,9 +49,10 @@ impl Activation {
 /// `f64::tanh` here (12.5 against 17 ns), and the training evaluates it some 10^5 times
 /// per iteration; the absolute error stays below 5e-16 (the relative error grows near 0,
 /// where the value is tiny beside the other terms of a neuron's sum). Training and the
-/// FMU share it, so they compute the same network.
+/// FMU share it, so they compute the same network; `exp` is `libm`'s, the same on every
+/// platform, so the win64 and linux64 binaries do too.
 pub fn tanh(z: f64) -> f64 {
-    let t = 1.0 - 2.0 / ((2.0 * z.abs()).exp() + 1.0);
+    let t = 1.0 - 2.0 / (libm::exp(2.0 * z.abs()) + 1.0);
     t.copysign(z)
 }
 

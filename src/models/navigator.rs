@@ -123,7 +123,7 @@ pub fn check_gains(k_rho: f64, k_alpha: f64, k_beta: f64) -> Result<(), String> 
 
 /// The navigated point `(x + a cos phi, y + a sin phi)`, `a = nav_offset`.
 pub fn navigated_point(robot: &Posture, nav_offset: f64) -> (f64, f64) {
-    let (sin, cos) = robot.phi.sin_cos();
+    let (sin, cos) = libm::sincos(robot.phi);
     (robot.x + nav_offset * cos, robot.y + nav_offset * sin)
 }
 
@@ -131,8 +131,8 @@ pub fn navigated_point(robot: &Posture, nav_offset: f64) -> (f64, f64) {
 /// `alpha = wrap(atan2(y_ref - y, x_ref - x) - phi)`, `beta = wrap(phi_ref - phi - alpha)`.
 pub fn polar_errors(x: f64, y: f64, phi: f64, reference: &Posture) -> (f64, f64, f64) {
     let (dx, dy) = (reference.x - x, reference.y - y);
-    let rho = dx.hypot(dy);
-    let alpha = wrap_angle(dy.atan2(dx) - phi);
+    let rho = libm::hypot(dx, dy);
+    let alpha = wrap_angle(libm::atan2(dy, dx) - phi);
     let beta = wrap_angle(reference.phi - phi - alpha);
     (rho, alpha, beta)
 }

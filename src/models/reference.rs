@@ -62,7 +62,7 @@ impl ReferenceParams {
     /// the centre is `radius` to the left of the start (to the right when turning right).
     pub fn circle_centre(&self) -> (f64, f64) {
         let side = if self.angular_speed < 0.0 { -1.0 } else { 1.0 };
-        let (sin, cos) = self.heading.sin_cos();
+        let (sin, cos) = libm::sincos(self.heading);
         (
             self.x_start - side * self.radius * sin,
             self.y_start + side * self.radius * cos,
@@ -75,7 +75,7 @@ impl ReferenceParams {
         let tau = elapsed.clamp(0.0, self.duration.max(0.0));
         match self.shape {
             Shape::Line => {
-                let (sin, cos) = self.heading.sin_cos();
+                let (sin, cos) = libm::sincos(self.heading);
                 Posture {
                     x: self.x_start + self.speed * tau * cos,
                     y: self.y_start + self.speed * tau * sin,
@@ -87,8 +87,8 @@ impl ReferenceParams {
                 let theta = self.heading + self.angular_speed * tau;
                 let (xc, yc) = self.circle_centre();
                 Posture {
-                    x: xc + side * self.radius * theta.sin(),
-                    y: yc - side * self.radius * theta.cos(),
+                    x: xc + side * self.radius * libm::sin(theta),
+                    y: yc - side * self.radius * libm::cos(theta),
                     phi: theta,
                 }
             }

@@ -150,7 +150,7 @@ pub fn derivatives(p: &RobotParams, s: &RobotState, inp: &RobotInputs) -> RobotS
     let drive = &p.drive;
     let k = drive.motor_constant();
     let (omega_r, omega_l) = s.wheel_speeds(p);
-    let (sin_phi, cos_phi) = s.phi.sin_cos();
+    let (sin_phi, cos_phi) = libm::sincos(s.phi);
     let u_r = drive.applied_voltage(inp.u_r, omega_r);
     let u_l = drive.applied_voltage(inp.u_l, omega_l);
     let (v_dot, omega_dot) = body_accelerations(p, s, inp);
@@ -307,7 +307,7 @@ impl PiecewiseAffineSystem<5, 4, 2> for RobotSystem<'_> {
     /// The kinematics of the point `(x, y)`, eq. (2) for the point at distance `d`.
     fn quadrature(&self, _mode: RobotMode, x: &SVector<f64, 5>) -> SVector<f64, 2> {
         let (phi, v, omega) = (x[PHI], x[V], x[OMEGA]);
-        let (sin_phi, cos_phi) = phi.sin_cos();
+        let (sin_phi, cos_phi) = libm::sincos(phi);
         let d = self.p.d;
         SVector::<f64, 2>::new(
             v * cos_phi - d * omega * sin_phi,
