@@ -20,6 +20,30 @@ use self::logger::{LogBuffer, logger};
 pub use self::slave::{CallError, FmuState, Slave};
 use crate::fmi2::types::*;
 
+unsafe extern "C" {
+    fn calloc(nobj: usize, size: usize) -> *mut c_void;
+    fn free(ptr: *mut c_void);
+}
+
+/// The FMI memory callback `allocateMemory`: C's `calloc` (zeroed memory; NULL when out of
+/// memory).
+///
+/// # Safety
+/// Any arguments are valid; the FMU frees the memory with [`free_memory`].
+unsafe extern "C" fn allocate_memory(nobj: usize, size: usize) -> *mut c_void {
+    // SAFETY: calloc accepts any arguments and checks nobj * size for overflow.
+    unsafe { calloc(nobj, size) }
+}
+
+/// The FMI memory callback `freeMemory`: C's `free` (NULL is ignored).
+///
+/// # Safety
+/// `obj` is NULL or was returned by [`allocate_memory`] and not freed since.
+unsafe extern "C" fn free_memory(obj: *mut c_void) {
+    // SAFETY: the caller passes NULL or memory from allocate_memory (calloc).
+    unsafe { free(obj) }
+}
+
 /// A loaded FMU: its unpacked files, its description and its binary.
 pub struct Fmu {
     pub description: ModelDescription,
@@ -103,8 +127,10 @@ impl Fmu {
         let log: Box<LogBuffer> = Box::new(Mutex::new(Vec::new()));
         let functions = Box::new(fmi2CallbackFunctions {
             logger: logger(),
-            allocateMemory: None,
-            freeMemory: None,
+            allocateMemory: Some(allocate_memory),
+            freeMemory: Some(free_memory),
+            // DoStep is always called synchronously (the FMU returns when the step is done):
+            // the standard lets stepFinished be NULL then.
             stepFinished: None,
             componentEnvironment: &*log as *const LogBuffer as *mut c_void,
         });

@@ -44,10 +44,12 @@ pub struct Options {
 
 struct Component {
     name: String,
+    /// Freed before `fmu` (fields drop in order), so an FMU's unpacked files outlive its
+    /// instance.
+    instance: Slave,
     /// Shared by the components of one source (unpacked and loaded once) unless the FMU
     /// can be instantiated only once per process.
     fmu: Rc<Fmu>,
-    instance: Slave,
     period: f64,
 }
 

@@ -1,0 +1,232 @@
+//! The master against FMUs written in C (tests/c/), built by the test with the system C
+//! compiler and packaged with a modelDescription.xml of the test's own: the parts of the
+//! standard the project's own FMUs do not exercise (memory callbacks, FMUs that ask to
+//! stop, non-Real connections, ...).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+use diffdrive::master::{Options, Simulation};
+
+/// tests/c/test_fmu.c compiled once per test process.
+fn test_fmu_binary() -> &'static Path {
+    static BINARY: OnceLock<PathBuf> = OnceLock::new();
+    BINARY.get_or_init(|| {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("master_c_fmus");
+        std::fs::create_dir_all(&dir).unwrap();
+        let out = dir.join(format!("test_fmu.{}.so", std::process::id()));
+        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/c/test_fmu.c");
+        let status = Command::new("cc")
+            .args([
+                "-shared",
+                "-fPIC",
+                "-fvisibility=hidden",
+                "-O1",
+                "-Wall",
+                "-o",
+            ])
+            .arg(&out)
+            .arg(&src)
+            .status()
+            .expect("a C compiler (cc) is needed for these tests");
+        assert!(status.success(), "cc failed on {}", src.display());
+        out
+    })
+}
+
+/// What a test FMU's modelDescription.xml declares beyond its fixed variables.
+#[derive(Clone, Default)]
+struct Declared {
+    /// DefaultExperiment stepSize.
+    step_size: Option<f64>,
+    can_handle_variable_step: bool,
+}
+
+fn model_description(d: &Declared) -> String {
+    let experiment = d
+        .step_size
+        .map(|h| format!("  <DefaultExperiment stepSize=\"{h}\"/>\n"))
+        .unwrap_or_default();
+    format!(
+        r#"<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="TestFmu" guid="{{test-fmu}}" variableNamingConvention="flat">
+  <CoSimulation modelIdentifier="test_fmu" canHandleVariableCommunicationStepSize="{var}"/>
+{experiment}  <ModelVariables>
+    <ScalarVariable name="u" valueReference="0" causality="input" variability="continuous"><Real start="1"/></ScalarVariable>
+    <ScalarVariable name="y" valueReference="1" causality="output" variability="continuous"><Real/></ScalarVariable>
+    <ScalarVariable name="x" valueReference="2" causality="output" variability="continuous"><Real/></ScalarVariable>
+    <ScalarVariable name="gain" valueReference="3" causality="parameter" variability="tunable"><Real start="1"/></ScalarVariable>
+    <ScalarVariable name="stop_at" valueReference="4" causality="parameter" variability="fixed"><Real start="1e300"/></ScalarVariable>
+    <ScalarVariable name="k" valueReference="5" causality="input" variability="discrete"><Integer start="0"/></ScalarVariable>
+    <ScalarVariable name="n" valueReference="6" causality="output" variability="discrete"><Integer/></ScalarVariable>
+    <ScalarVariable name="b" valueReference="7" causality="input" variability="discrete"><Boolean start="false"/></ScalarVariable>
+    <ScalarVariable name="nb" valueReference="8" causality="output" variability="discrete"><Boolean/></ScalarVariable>
+    <ScalarVariable name="s" valueReference="9" causality="input" variability="discrete"><String start=""/></ScalarVariable>
+    <ScalarVariable name="s_out" valueReference="10" causality="output" variability="discrete"><String/></ScalarVariable>
+    <ScalarVariable name="t" valueReference="11" causality="output" variability="continuous"><Real/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+      <Unknown index="2" dependencies="1"/>
+      <Unknown index="3" dependencies=""/>
+      <Unknown index="7" dependencies="6"/>
+      <Unknown index="9" dependencies="8"/>
+      <Unknown index="11" dependencies="10"/>
+      <Unknown index="12" dependencies=""/>
+    </Outputs>
+  </ModelStructure>
+</fmiModelDescription>
+"#,
+        var = d.can_handle_variable_step
+    )
+}
+
+/// Writes the test FMU as `path` (a .fmu archive).
+fn write_fmu(path: &Path, d: &Declared) {
+    let file = std::fs::File::create(path).unwrap();
+    let mut zip = zip::ZipWriter::new(file);
+    let opts = zip::write::SimpleFileOptions::default();
+    zip.start_file("modelDescription.xml", opts).unwrap();
+    zip.write_all(model_description(d).as_bytes()).unwrap();
+    zip.start_file("binaries/linux64/test_fmu.so", opts)
+        .unwrap();
+    zip.write_all(&std::fs::read(test_fmu_binary()).unwrap())
+        .unwrap();
+    zip.finish().unwrap();
+}
+
+const SSD_HEAD: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription version="1.0" name="test"
+  xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+  xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+  xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues""#;
+
+/// A system directory: `SystemStructure.ssd` (the root element's attributes after the
+/// standard namespaces, then `body`) beside `resources/test.fmu`.
+struct System {
+    dir: tempfile::TempDir,
+    ssd: PathBuf,
+}
+
+fn system_with(root_attrs: &str, body: &str, d: &Declared) -> System {
+    let dir = tempfile::tempdir().unwrap();
+    let res = dir.path().join("resources");
+    std::fs::create_dir(&res).unwrap();
+    write_fmu(&res.join("test.fmu"), d);
+    let ssd = dir.path().join("SystemStructure.ssd");
+    std::fs::write(
+        &ssd,
+        format!("{SSD_HEAD}{root_attrs}>\n{body}\n</ssd:SystemStructureDescription>\n"),
+    )
+    .unwrap();
+    System { dir, ssd }
+}
+
+fn system(body: &str) -> System {
+    system_with("", body, &Declared::default())
+}
+
+/// A component of the test FMU with Real parameter values.
+fn component(name: &str, params: &[(&str, &str)]) -> String {
+    let params: String = params
+        .iter()
+        .map(|(n, v)| {
+            format!("<ssv:Parameter name=\"{n}\"><ssv:Real value=\"{v}\"/></ssv:Parameter>")
+        })
+        .collect();
+    format!(
+        r#"<ssd:Component name="{name}" source="resources/test.fmu">
+  <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
+    <ssv:ParameterSet version="1.0" name="p"><ssv:Parameters>{params}
+      <ssv:Parameter name="k"><ssv:Integer value="0"/></ssv:Parameter>
+      <ssv:Parameter name="b"><ssv:Boolean value="false"/></ssv:Parameter>
+      <ssv:Parameter name="s"><ssv:String value=""/></ssv:Parameter>
+    </ssv:Parameters></ssv:ParameterSet>
+  </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+</ssd:Component>"#
+    )
+}
+
+fn in_system(elements: &str, connections: &str, experiment: &str) -> String {
+    format!(
+        "<ssd:System name=\"s\"><ssd:Elements>\n{elements}\n</ssd:Elements>\n<ssd:Connections>{connections}</ssd:Connections></ssd:System>\n{experiment}"
+    )
+}
+
+fn run(sys: &System, options: Options) -> diffdrive::master::Recording {
+    let mut sim = Simulation::load(&sys.ssd, options).unwrap_or_else(|e| panic!("{e:#}"));
+    sim.run_in_memory().unwrap_or_else(|e| panic!("{e:#}"))
+}
+
+fn last(rec: &diffdrive::master::Recording, column: &str) -> f64 {
+    *rec.column(column)
+        .unwrap_or_else(|| panic!("no column {column} in {:?}", rec.header))
+        .last()
+        .unwrap()
+}
+
+fn diffdrive(args: &[&str], tmp: &Path) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_diffdrive"))
+        .args(args)
+        .env("TMPDIR", tmp)
+        .output()
+        .unwrap()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn an_fmu_that_allocates_through_the_callbacks_runs() {
+    // The FMU refuses to instantiate without allocateMemory/freeMemory and checks that the
+    // memory it gets is zeroed (calloc's contract).
+    let sys = system(&in_system(
+        &component("a", &[("u", "2"), ("gain", "3")]),
+        "",
+        r#"<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+    ));
+    let rec = run(
+        &sys,
+        Options {
+            step: Some(0.1),
+            ..Options::default()
+        },
+    );
+    assert_eq!(rec.rows.len(), 11);
+    assert!((last(&rec, "a.x") - 2.0).abs() < 1e-12);
+    assert_eq!(last(&rec, "a.y"), 6.0);
+    assert!((last(&rec, "a.t") - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn temporary_directories_are_removed_on_success_and_on_errors() {
+    let good = system(&in_system(
+        &component("a", &[("u", "2")]),
+        "",
+        r#"<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+    ));
+    let bad = system(&in_system(
+        &component("a", &[("no_such_parameter", "2")]),
+        "",
+        r#"<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+    ));
+    for (sys, ok) in [(&good, true), (&bad, false)] {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = sys.dir.path().join("out.csv");
+        let result = diffdrive(
+            &["simulate", s(&sys.ssd), "--step", "0.1", "-o", s(&out)],
+            tmp.path(),
+        );
+        assert_eq!(
+            result.status.success(),
+            ok,
+            "{}",
+            String::from_utf8_lossy(&result.stderr)
+        );
+        let left: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().collect();
+        assert!(left.is_empty(), "left behind: {left:?}");
+    }
+}
