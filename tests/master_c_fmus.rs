@@ -230,3 +230,86 @@ fn temporary_directories_are_removed_on_success_and_on_errors() {
         assert!(left.is_empty(), "left behind: {left:?}");
     }
 }
+
+/// Two components: `a` (u = 2, gain = 3, so a.y = 6) and `b` (u = 1).
+fn two_components(connections: &str, annotations: &str) -> String {
+    format!(
+        "<ssd:System name=\"s\"><ssd:Elements>\n{}\n{}\n</ssd:Elements>\n<ssd:Connections>{connections}</ssd:Connections>{annotations}</ssd:System>\n<ssd:DefaultExperiment startTime=\"0\" stopTime=\"1\"/>",
+        component("a", &[("u", "2"), ("gain", "3")]),
+        component("b", &[("u", "1")]),
+    )
+}
+
+const EX_NS: &str = r#"
+  xmlns:ex="http://example.com/vendor"
+  xmlns:oms="https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+  xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations""#;
+
+fn step(h: f64) -> Options {
+    Options {
+        step: Some(h),
+        ..Options::default()
+    }
+}
+
+#[test]
+fn only_ssp_elements_are_structure() {
+    // A vendor annotation holding an element named Connection, a foreign element among the
+    // components and a prefixed attribute named like an SSP one: none of them is structure.
+    let annotation = r#"<ssd:Annotations><ssc:Annotation type="com.example.wiring">
+        <ex:Connection startElement="a" startConnector="y" endElement="b" endConnector="u"/>
+      </ssc:Annotation></ssd:Annotations>"#;
+    let body = two_components("", annotation)
+        .replace(
+            "<ssd:Elements>",
+            "<ssd:Elements><ex:Component name=\"ghost\" source=\"resources/missing.fmu\"/>",
+        )
+        .replace(
+            "<ssd:Component name=\"b\"",
+            "<ssd:Component name=\"b\" ex:name=\"zzz\"",
+        );
+    let sys = system_with(EX_NS, &body, &Declared::default());
+    let rec = run(&sys, step(0.1));
+    assert!((last(&rec, "b.x") - 1.0).abs() < 1e-12, "b.u stays 1");
+    assert!((last(&rec, "a.x") - 2.0).abs() < 1e-12);
+    // The same connection as SSP structure is one.
+    let body = two_components(
+        r#"<ssd:Connection startElement="a" startConnector="y" endElement="b" endConnector="u"/>"#,
+        "",
+    );
+    let rec = run(&system_with(EX_NS, &body, &Declared::default()), step(0.1));
+    assert!((last(&rec, "b.x") - 6.0).abs() < 1e-12, "b.u = a.y = 6");
+}
+
+#[test]
+fn step_annotations_of_osp_and_omsimulator_are_read() {
+    let oms = r#"<ssd:Annotations><ssc:Annotation type="org.openmodelica"><oms:Annotations>
+        <oms:SimulationInformation><oms:FixedStepMaster description="oms-ma" stepSize="0.25"/>
+        </oms:SimulationInformation></oms:Annotations></ssc:Annotation></ssd:Annotations>"#;
+    let osp = r#"<ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">
+        <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="0.125"/></osp:Algorithm>
+        </ssc:Annotation></ssd:Annotations>"#;
+    for (annotation, h) in [(oms, 0.25), (osp, 0.125)] {
+        let sys = system_with(EX_NS, &two_components("", annotation), &Declared::default());
+        let sim =
+            Simulation::load(&sys.ssd, Options::default()).unwrap_or_else(|e| panic!("{e:#}"));
+        assert_eq!(sim.step, h);
+    }
+    // The same element in an annotation of another type is not read.
+    let other = osp.replace("com.opensimulationplatform", "com.example");
+    let sys = system_with(EX_NS, &two_components("", &other), &Declared::default());
+    let e = format!(
+        "{:#}",
+        Simulation::load(&sys.ssd, Options::default())
+            .err()
+            .unwrap()
+    );
+    assert!(e.contains("no communication step"), "{e}");
+    // An undeclared prefix is an error of the file.
+    let sys = system(&two_components("", "<zz:Thing/>"));
+    let e = format!("{:#}", Simulation::load(&sys.ssd, step(0.1)).err().unwrap());
+    assert!(
+        e.contains("SystemStructure.ssd:") && e.contains("prefix 'zz' is not declared"),
+        "{e}"
+    );
+}

@@ -481,7 +481,7 @@ impl Simulation {
             (h, format!("the components' common step {} s", num(h)))
         } else if let Some(h) = desc.step_size {
             let at = format!("{}:{}", desc.file.display(), desc.step_line);
-            (h, format!("{at}: baseStepSize {}", num(h)))
+            (h, format!("{at}: {} {}", desc.step_from, num(h)))
         } else {
             bail!(
                 "no communication step: give --step, none of the FMUs has a DefaultExperiment stepSize"

@@ -1,15 +1,22 @@
 //! Reading an SSP 1.0 system: `SystemStructure.ssd` with its components, connectors,
 //! connections, parameter bindings and default experiment. Errors name the file and line.
 //!
+//! The file is read with its XML namespaces: only elements of the SSP namespaces (ssd, ssc,
+//! ssv, ssm, ssb) are structure. An element of any other namespace is skipped with
+//! everything inside it, and so is an `ssc:Annotation` of a type the master does not read;
+//! the annotations it reads are the communication step of OSP
+//! (`com.opensimulationplatform`: `FixedStepAlgorithm baseStepSize`) and of OMSimulator
+//! (`org.openmodelica`: `FixedStepMaster stepSize`).
+//!
 //! The file must be well-formed XML to its end: a file cut short (its root element not
 //! closed) is refused, not read as far as it goes. Times and steps must be finite and not
 //! negative, the stop after the start, the step positive; Real parameter values finite.
 
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use quick_xml::Reader;
+use quick_xml::NsReader;
 use quick_xml::events::Event;
+use quick_xml::name::ResolveResult;
 
 #[derive(Clone, Debug, PartialEq)]
 pub enum ParamValue {
@@ -53,262 +60,498 @@ pub struct SystemDesc {
     pub connections: Vec<ConnectionDesc>,
     pub start_time: f64,
     pub stop_time: Option<f64>,
-    /// A fixed step from an OSP annotation (`osp:FixedStepAlgorithm baseStepSize`).
+    /// A fixed step from an annotation (OSP `FixedStepAlgorithm baseStepSize`, OMSimulator
+    /// `FixedStepMaster stepSize`).
     pub step_size: Option<f64>,
+    /// Which annotation attribute gave `step_size`, for messages.
+    pub step_from: String,
     /// The lines of `DefaultExperiment` and of the step's annotation (0: absent), for errors.
     pub experiment_line: usize,
     pub step_line: usize,
 }
 
-fn local(name: &[u8]) -> String {
-    let name = String::from_utf8_lossy(name);
-    name.rsplit(':').next().unwrap_or_default().to_string()
+/// The namespaces of SSP 1.0 whose elements are structure.
+const SSP_NAMESPACES: [(&[u8], Ns); 5] = [
+    (
+        b"http://ssp-standard.org/SSP1/SystemStructureDescription",
+        Ns::Ssd,
+    ),
+    (
+        b"http://ssp-standard.org/SSP1/SystemStructureCommon",
+        Ns::Ssc,
+    ),
+    (
+        b"http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+        Ns::Ssv,
+    ),
+    (
+        b"http://ssp-standard.org/SSP1/SystemStructureParameterMapping",
+        Ns::Ssm,
+    ),
+    (
+        b"http://ssp-standard.org/SSP1/SystemStructureSignalDictionary",
+        Ns::Ssb,
+    ),
+];
+
+/// The annotation types whose content the master reads (the step); any other annotation is
+/// skipped whole.
+const READ_ANNOTATIONS: [&str; 2] = ["com.opensimulationplatform", "org.openmodelica"];
+
+/// Where an element of the tree comes from: an SSP namespace, or the inside of an
+/// annotation the master reads (any namespace).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Ns {
+    Ssd,
+    Ssc,
+    Ssv,
+    Ssm,
+    Ssb,
+    Annotation,
+}
+
+/// An element kept from the file: its namespace, local name, unprefixed attributes,
+/// children and line.
+#[derive(Clone, Debug)]
+struct Node {
+    ns: Ns,
+    name: String,
+    attrs: Vec<(String, String)>,
+    children: Vec<Node>,
+    line: usize,
+}
+
+impl Node {
+    fn attr(&self, key: &str) -> Option<&str> {
+        self.attrs
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+
+    fn is(&self, ns: Ns, name: &str) -> bool {
+        self.ns == ns && self.name == name
+    }
+
+    /// Every child `ns:name`, and every such child of a child `ns:wrapper` (SSP wraps lists:
+    /// `Elements`, `Connectors`, `Connections`, `ParameterBindings`, ...).
+    fn children_in<'a>(
+        &'a self,
+        wrapper: &'a str,
+        ns: Ns,
+        name: &'a str,
+    ) -> impl Iterator<Item = &'a Node> + 'a {
+        self.children
+            .iter()
+            .filter(move |w| w.ns == Ns::Ssd && w.name == wrapper)
+            .flat_map(|w| w.children.iter())
+            .filter(move |c| c.is(ns, name))
+    }
+}
+
+/// Reads `xml` into a tree of the elements that are structure; errors name `file` and the
+/// line. Checks that the file is well-formed to its end and its root is `root` (local name)
+/// in the namespace `root_ns`.
+fn read_tree(xml: &str, file: &Path, root: &str, root_ns: Ns) -> Result<Node, String> {
+    let line_of = |pos: u64| {
+        xml.as_bytes()[..(pos as usize).min(xml.len())]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+            + 1
+    };
+    let at = |line: usize| format!("{}:{line}", file.display());
+    let root_qname = format!("{}:{root}", prefix_of(root_ns));
+    let mut reader = NsReader::from_str(xml);
+    // The open elements: qualified name, line, and the kept node (None: skipped), with
+    // whether it is inside an annotation the master reads.
+    let mut open: Vec<(String, usize, Option<Node>, bool)> = Vec::new();
+    let mut tree: Option<Node> = None;
+    loop {
+        let pos = reader.buffer_position();
+        let (resolved, event) = match reader.read_resolved_event() {
+            Ok(r) => r,
+            Err(e) => {
+                let line = line_of(reader.buffer_position());
+                return Err(format!("{}: not well-formed XML: {e}", at(line)));
+            }
+        };
+        let ns = match resolved {
+            ResolveResult::Bound(ns) => SSP_NAMESPACES
+                .iter()
+                .find(|(uri, _)| *uri == ns.as_ref())
+                .map(|(_, n)| *n),
+            ResolveResult::Unbound => None,
+            ResolveResult::Unknown(prefix) => {
+                return Err(format!(
+                    "{}: not well-formed XML: the namespace prefix '{}' is not declared",
+                    at(line_of(pos)),
+                    String::from_utf8_lossy(&prefix)
+                ));
+            }
+        };
+        let line = line_of(pos);
+        match event {
+            Event::Start(ref e) | Event::Empty(ref e) => {
+                let empty = matches!(event, Event::Empty(_));
+                let qname = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+                let local = String::from_utf8_lossy(e.local_name().as_ref()).into_owned();
+                let (parent_kept, in_annotation) = match open.last() {
+                    Some((_, _, node, inside)) => (node.is_some(), *inside),
+                    None => {
+                        if tree.is_some() {
+                            return Err(format!(
+                                "{}: not well-formed XML: <{qname}> after the root element ended",
+                                at(line)
+                            ));
+                        }
+                        if local != root || ns != Some(root_ns) {
+                            return Err(format!(
+                                "{}: the root element is <{qname}>, not <{root_qname}> of SSP 1.0 \
+                                 (namespace {})",
+                                at(line),
+                                String::from_utf8_lossy(namespace_of(root_ns))
+                            ));
+                        }
+                        (true, false)
+                    }
+                };
+                let node_ns = match ns {
+                    Some(n) if parent_kept && !in_annotation => Some(n),
+                    _ if parent_kept && in_annotation => Some(Ns::Annotation),
+                    _ => None,
+                };
+                let mut node = None;
+                let mut inside = in_annotation;
+                if let Some(node_ns) = node_ns {
+                    let mut attrs = Vec::new();
+                    for a in e.attributes() {
+                        let a = a.map_err(|e| {
+                            format!("{}: not well-formed XML (attribute): {e}", at(line))
+                        })?;
+                        // SSP's attributes have no prefix; namespace declarations and
+                        // other vendors' attributes are not structure.
+                        if a.key.prefix().is_some() || a.key.as_ref() == b"xmlns" {
+                            continue;
+                        }
+                        let value = a
+                            .unescape_value()
+                            .map_err(|e| {
+                                format!("{}: not well-formed XML (attribute value): {e}", at(line))
+                            })?
+                            .into_owned();
+                        attrs.push((String::from_utf8_lossy(a.key.as_ref()).into_owned(), value));
+                    }
+                    let n = Node {
+                        ns: node_ns,
+                        name: local,
+                        attrs,
+                        children: Vec::new(),
+                        line,
+                    };
+                    if n.is(Ns::Ssc, "Annotation") {
+                        if n.attr("type")
+                            .is_some_and(|t| READ_ANNOTATIONS.contains(&t))
+                        {
+                            inside = true;
+                            node = Some(n);
+                        }
+                    } else {
+                        node = Some(n);
+                    }
+                }
+                if empty {
+                    match (node, open.last_mut()) {
+                        (Some(n), Some((_, _, Some(parent), _))) => parent.children.push(n),
+                        (Some(n), None) => tree = Some(n),
+                        _ => {}
+                    }
+                } else {
+                    open.push((qname, line, node, inside));
+                }
+            }
+            Event::End(_) => {
+                let (_, _, node, _) = open.pop().expect("quick-xml checks end tags");
+                match (node, open.last_mut()) {
+                    (Some(n), Some((_, _, Some(parent), _))) => parent.children.push(n),
+                    (Some(n), None) => tree = Some(n),
+                    _ => {}
+                }
+            }
+            Event::Eof => {
+                if let Some((name, opened, _, _)) = open.last() {
+                    return Err(format!(
+                        "{}: the file ends inside <{name}> (opened at line {opened}): it is \
+                         truncated or not well-formed XML",
+                        at(line_of(xml.trim_end().len() as u64))
+                    ));
+                }
+                return tree.ok_or_else(|| {
+                    format!(
+                        "{}: no <{root_qname}> element: the file is empty or not an SSP file",
+                        at(line_of(xml.len() as u64))
+                    )
+                });
+            }
+            _ => {}
+        }
+    }
+}
+
+fn prefix_of(ns: Ns) -> &'static str {
+    match ns {
+        Ns::Ssd => "ssd",
+        Ns::Ssc => "ssc",
+        Ns::Ssv => "ssv",
+        Ns::Ssm => "ssm",
+        Ns::Ssb => "ssb",
+        Ns::Annotation => "",
+    }
+}
+
+fn namespace_of(ns: Ns) -> &'static [u8] {
+    SSP_NAMESPACES
+        .iter()
+        .find(|(_, n)| *n == ns)
+        .map_or(b"", |(uri, _)| uri)
+}
+
+/// A time or step attribute: a finite number, not negative.
+fn time_attr(node: &Node, key: &str, at: &dyn Fn(usize) -> String) -> Result<Option<f64>, String> {
+    node.attr(key)
+        .map(|v| match v.trim().parse::<f64>() {
+            Ok(x) if x.is_finite() && x >= 0.0 => Ok(x),
+            Ok(_) => Err(format!(
+                "{}: {key}=\"{v}\" must be a finite number of seconds, not negative",
+                at(node.line)
+            )),
+            Err(_) => Err(format!("{}: {key}=\"{v}\" is not a number", at(node.line))),
+        })
+        .transpose()
+}
+
+fn need<'a>(node: &'a Node, key: &str, at: &dyn Fn(usize) -> String) -> Result<&'a str, String> {
+    node.attr(key).ok_or_else(|| {
+        format!(
+            "{}: <{}:{}> has no {key} attribute",
+            at(node.line),
+            prefix_of(node.ns),
+            node.name
+        )
+    })
+}
+
+/// The step annotations among the `ssd:Annotations` of `node`: (value, what gave it, line).
+fn step_annotations(
+    node: &Node,
+    at: &dyn Fn(usize) -> String,
+    found: &mut Vec<(f64, String, usize)>,
+) -> Result<(), String> {
+    fn walk(
+        n: &Node,
+        kind: &str,
+        at: &dyn Fn(usize) -> String,
+        found: &mut Vec<(f64, String, usize)>,
+    ) -> Result<(), String> {
+        let key = match (kind, n.name.as_str()) {
+            ("com.opensimulationplatform", "FixedStepAlgorithm") => Some("baseStepSize"),
+            ("org.openmodelica", "FixedStepMaster") => Some("stepSize"),
+            _ => None,
+        };
+        if let Some(key) = key
+            && let Some(h) = time_attr(n, key, at)?
+        {
+            if h == 0.0 {
+                return Err(format!("{}: {key} must be positive", at(n.line)));
+            }
+            found.push((h, format!("{} {key}", n.name), n.line));
+        }
+        n.children.iter().try_for_each(|c| walk(c, kind, at, found))
+    }
+    for a in node.children_in("Annotations", Ns::Ssc, "Annotation") {
+        let kind = a.attr("type").unwrap_or_default();
+        a.children
+            .iter()
+            .try_for_each(|c| walk(c, kind, at, found))?;
+    }
+    Ok(())
+}
+
+fn parameter_value(
+    p: &Node,
+    pname: &str,
+    at: &dyn Fn(usize) -> String,
+) -> Result<ParamValue, String> {
+    let Some(v) = p.children.iter().find(|c| {
+        c.ns == Ns::Ssv && matches!(c.name.as_str(), "Real" | "Integer" | "Boolean" | "String")
+    }) else {
+        return Err(format!(
+            "{}: parameter '{pname}' has no ssv:Real, ssv:Integer, ssv:Boolean or ssv:String value",
+            at(p.line)
+        ));
+    };
+    let raw = need(v, "value", at)?;
+    let bad = || {
+        format!(
+            "{}: parameter '{pname}': '{raw}' is not a valid {}",
+            at(v.line),
+            v.name
+        )
+    };
+    Ok(match v.name.as_str() {
+        "Real" => match raw.trim().parse::<f64>() {
+            Ok(x) if x.is_finite() => ParamValue::Real(x),
+            Ok(_) => {
+                return Err(format!(
+                    "{}: parameter '{pname}': '{raw}' is not a finite number",
+                    at(v.line)
+                ));
+            }
+            Err(_) => return Err(bad()),
+        },
+        "Integer" => ParamValue::Integer(raw.trim().parse().map_err(|_| bad())?),
+        "Boolean" => ParamValue::Boolean(match raw.trim() {
+            "true" | "1" => true,
+            "false" | "0" => false,
+            _ => return Err(bad()),
+        }),
+        _ => ParamValue::String(raw.to_string()),
+    })
+}
+
+fn component(c: &Node, at: &dyn Fn(usize) -> String) -> Result<ComponentDesc, String> {
+    let mut desc = ComponentDesc {
+        name: need(c, "name", at)?.to_string(),
+        source: need(c, "source", at)?.to_string(),
+        connectors: Vec::new(),
+        parameters: Vec::new(),
+        line: c.line,
+    };
+    for con in c.children_in("Connectors", Ns::Ssd, "Connector") {
+        let type_name = con
+            .children
+            .iter()
+            .find(|t| {
+                t.ns == Ns::Ssc
+                    && matches!(
+                        t.name.as_str(),
+                        "Real" | "Integer" | "Boolean" | "String" | "Enumeration" | "Binary"
+                    )
+            })
+            .map(|t| t.name.clone());
+        desc.connectors.push(ConnectorDesc {
+            name: need(con, "name", at)?.to_string(),
+            kind: need(con, "kind", at)?.to_string(),
+            type_name,
+            line: con.line,
+        });
+    }
+    for binding in c.children_in("ParameterBindings", Ns::Ssd, "ParameterBinding") {
+        if let Some(source) = binding.attr("source") {
+            return Err(format!(
+                "{}: parameter files (source=\"{source}\") are not supported; put the values inline",
+                at(binding.line)
+            ));
+        }
+        let sets = binding
+            .children
+            .iter()
+            .filter(|v| v.is(Ns::Ssd, "ParameterValues"))
+            .flat_map(|v| v.children.iter())
+            .filter(|s| s.is(Ns::Ssv, "ParameterSet"));
+        for set in sets {
+            let params = set
+                .children
+                .iter()
+                .filter(|w| w.is(Ns::Ssv, "Parameters"))
+                .flat_map(|w| w.children.iter())
+                .filter(|p| p.is(Ns::Ssv, "Parameter"));
+            for p in params {
+                let pname = need(p, "name", at)?.to_string();
+                let value = parameter_value(p, &pname, at)?;
+                desc.parameters.push((pname, value, p.line));
+            }
+        }
+    }
+    Ok(desc)
 }
 
 impl SystemDesc {
     pub fn parse(xml: &str, file: &Path) -> Result<SystemDesc, String> {
-        let line_of = |pos: u64| {
-            xml.as_bytes()[..(pos as usize).min(xml.len())]
-                .iter()
-                .filter(|&&b| b == b'\n')
-                .count()
-                + 1
-        };
-        let mut reader = Reader::from_str(xml);
+        let root = read_tree(xml, file, "SystemStructureDescription", Ns::Ssd)?;
+        let at = |line: usize| format!("{}:{line}", file.display());
         let mut sys = SystemDesc {
+            name: root.attr("name").unwrap_or_default().to_string(),
             file: file.to_path_buf(),
             ..Default::default()
         };
-        let mut depth_system = 0usize;
-        let mut component: Option<ComponentDesc> = None;
-        let mut connector: Option<ConnectorDesc> = None;
-        let mut parameter: Option<(String, usize)> = None;
-        // The open elements (name, line), to notice a file that ends inside one.
-        let mut open: Vec<(String, usize)> = Vec::new();
-        let mut root_seen = false;
-        let at = |line: usize| format!("{}:{line}", file.display());
-        loop {
-            let pos = reader.buffer_position();
-            let event = reader.read_event().map_err(|e| {
-                format!(
-                    "{}: not well-formed XML: {e}",
-                    at(line_of(reader.buffer_position()))
-                )
-            })?;
-            let line = line_of(pos);
-            if let Event::Start(e) | Event::Empty(e) = &event {
-                let qname = String::from_utf8_lossy(e.name().as_ref()).into_owned();
-                if open.is_empty() {
-                    if root_seen {
-                        return Err(format!(
-                            "{}: not well-formed XML: <{qname}> after the root element ended",
-                            at(line)
-                        ));
-                    }
-                    root_seen = true;
-                    if local(qname.as_bytes()) != "SystemStructureDescription" {
-                        return Err(format!(
-                            "{}: the root element is <{qname}>, not <ssd:SystemStructureDescription>",
-                            at(line)
-                        ));
-                    }
-                }
-                if matches!(event, Event::Start(_)) {
-                    open.push((qname, line));
-                }
+        let mut systems = root.children.iter().filter(|c| c.is(Ns::Ssd, "System"));
+        let system = systems
+            .next()
+            .ok_or_else(|| format!("{}: the file has no <ssd:System>", at(root.line)))?;
+        if let Some(s) = systems.next() {
+            return Err(format!("{}: a second <ssd:System>", at(s.line)));
+        }
+        if let Some(con) = system
+            .children_in("Connectors", Ns::Ssd, "Connector")
+            .next()
+        {
+            return Err(format!(
+                "{}: connector '{}' on the system itself: only component connectors are supported",
+                at(con.line),
+                con.attr("name").unwrap_or_default()
+            ));
+        }
+        if let Some(nested) = system.children_in("Elements", Ns::Ssd, "System").next() {
+            return Err(format!(
+                "{}: nested systems are not supported",
+                at(nested.line)
+            ));
+        }
+        for c in system.children_in("Elements", Ns::Ssd, "Component") {
+            sys.components.push(component(c, &at)?);
+        }
+        for con in system.children_in("Connections", Ns::Ssd, "Connection") {
+            sys.connections.push(ConnectionDesc {
+                start_element: need(con, "startElement", &at)?.to_string(),
+                start_connector: need(con, "startConnector", &at)?.to_string(),
+                end_element: need(con, "endElement", &at)?.to_string(),
+                end_connector: need(con, "endConnector", &at)?.to_string(),
+                line: con.line,
+            });
+        }
+        let mut steps = Vec::new();
+        step_annotations(&root, &at, &mut steps)?;
+        step_annotations(system, &at, &mut steps)?;
+        if let Some(exp) = root
+            .children
+            .iter()
+            .find(|c| c.is(Ns::Ssd, "DefaultExperiment"))
+        {
+            sys.start_time = time_attr(exp, "startTime", &at)?.unwrap_or(0.0);
+            sys.stop_time = time_attr(exp, "stopTime", &at)?;
+            sys.experiment_line = exp.line;
+            if let Some(stop) = sys.stop_time
+                && stop <= sys.start_time
+            {
+                return Err(format!(
+                    "{}: stopTime {stop} is not after startTime {}",
+                    at(exp.line),
+                    sys.start_time
+                ));
             }
-            let (el, empty) = match &event {
-                Event::Start(e) => (e.clone(), false),
-                Event::Empty(e) => (e.clone(), true),
-                Event::End(e) => {
-                    open.pop();
-                    match local(e.name().as_ref()).as_str() {
-                        "Component" => sys.components.extend(component.take()),
-                        "Connector" => {
-                            if let (Some(c), Some(comp)) = (connector.take(), component.as_mut()) {
-                                comp.connectors.push(c);
-                            }
-                        }
-                        "Parameter" => parameter = None,
-                        "System" => depth_system = depth_system.saturating_sub(1),
-                        _ => {}
-                    }
-                    continue;
-                }
-                Event::Eof => {
-                    if let Some((name, opened)) = open.last() {
-                        return Err(format!(
-                            "{}: the file ends inside <{name}> (opened at line {opened}): it is \
-                             truncated or not well-formed XML",
-                            at(line_of(xml.trim_end().len() as u64))
-                        ));
-                    }
-                    if !root_seen {
-                        return Err(format!(
-                            "{}: no <ssd:SystemStructureDescription> element: the file is empty \
-                             or not an SSD",
-                            at(line_of(xml.len() as u64))
-                        ));
-                    }
-                    break;
-                }
-                _ => continue,
-            };
-            let name = local(el.name().as_ref());
-            let mut attrs = HashMap::new();
-            for a in el.attributes() {
-                let a =
-                    a.map_err(|e| format!("{}: not well-formed XML (attribute): {e}", at(line)))?;
-                let value = a
-                    .unescape_value()
-                    .map_err(|e| {
-                        format!("{}: not well-formed XML (attribute value): {e}", at(line))
-                    })?
-                    .into_owned();
-                attrs.insert(local(a.key.as_ref()), value);
+            step_annotations(exp, &at, &mut steps)?;
+        }
+        if let Some((h, from, line)) = steps.first() {
+            if let Some((other, from2, line2)) = steps.iter().find(|(x, _, _)| x != h) {
+                return Err(format!(
+                    "{}: {from2} {other} disagrees with {from} {h} at line {line}",
+                    at(*line2)
+                ));
             }
-            let need = |k: &str| {
-                attrs
-                    .get(k)
-                    .cloned()
-                    .ok_or_else(|| format!("{}: <{name}> has no {k} attribute", at(line)))
-            };
-            // A time or step: a finite number, not negative.
-            let number = |k: &str| -> Result<Option<f64>, String> {
-                attrs
-                    .get(k)
-                    .map(|v| match v.trim().parse::<f64>() {
-                        Ok(x) if x.is_finite() && x >= 0.0 => Ok(x),
-                        Ok(_) => Err(format!(
-                            "{}: {k}=\"{v}\" must be a finite number of seconds, not negative",
-                            at(line)
-                        )),
-                        Err(_) => Err(format!("{}: {k}=\"{v}\" is not a number", at(line))),
-                    })
-                    .transpose()
-            };
-            match name.as_str() {
-                "SystemStructureDescription" => {
-                    sys.name = attrs.get("name").cloned().unwrap_or_default()
-                }
-                "System" => {
-                    depth_system += 1;
-                    if depth_system > 1 {
-                        return Err(format!("{}: nested systems are not supported", at(line)));
-                    }
-                }
-                "Component" => {
-                    let c = ComponentDesc {
-                        name: need("name")?,
-                        source: need("source")?,
-                        connectors: Vec::new(),
-                        parameters: Vec::new(),
-                        line,
-                    };
-                    if empty {
-                        sys.components.push(c);
-                    } else {
-                        component = Some(c);
-                    }
-                }
-                "Connector" if component.is_some() => {
-                    let c = ConnectorDesc {
-                        name: need("name")?,
-                        kind: need("kind")?,
-                        type_name: None,
-                        line,
-                    };
-                    if empty {
-                        component.as_mut().unwrap().connectors.push(c);
-                    } else {
-                        connector = Some(c);
-                    }
-                }
-                "Connector" => {
-                    return Err(format!(
-                        "{}: connector '{}' on the system itself: only component connectors are supported",
-                        at(line),
-                        attrs.get("name").cloned().unwrap_or_default()
-                    ));
-                }
-                "Real" | "Integer" | "Boolean" | "String" if connector.is_some() => {
-                    connector.as_mut().unwrap().type_name = Some(name.clone());
-                }
-                "ParameterBinding" => {
-                    if let Some(source) = attrs.get("source") {
-                        return Err(format!(
-                            "{}: parameter files (source=\"{source}\") are not supported; put the values inline",
-                            at(line)
-                        ));
-                    }
-                }
-                "Parameter" => parameter = Some((need("name")?, line)),
-                "Real" | "Integer" | "Boolean" | "String" if parameter.is_some() => {
-                    let (pname, pline) = parameter.clone().unwrap();
-                    let raw = need("value")?;
-                    let bad = || {
-                        format!(
-                            "{}: parameter '{pname}': '{raw}' is not a valid {name}",
-                            at(line)
-                        )
-                    };
-                    let value = match name.as_str() {
-                        "Real" => match raw.trim().parse::<f64>() {
-                            Ok(x) if x.is_finite() => ParamValue::Real(x),
-                            Ok(_) => {
-                                return Err(format!(
-                                    "{}: parameter '{pname}': '{raw}' is not a finite number",
-                                    at(line)
-                                ));
-                            }
-                            Err(_) => return Err(bad()),
-                        },
-                        "Integer" => ParamValue::Integer(raw.parse().map_err(|_| bad())?),
-                        "Boolean" => ParamValue::Boolean(match raw.as_str() {
-                            "true" | "1" => true,
-                            "false" | "0" => false,
-                            _ => return Err(bad()),
-                        }),
-                        _ => ParamValue::String(raw.clone()),
-                    };
-                    let Some(comp) = component.as_mut() else {
-                        return Err(format!(
-                            "{}: parameter '{pname}' outside a component",
-                            at(line)
-                        ));
-                    };
-                    comp.parameters.push((pname, value, pline));
-                }
-                "Connection" => sys.connections.push(ConnectionDesc {
-                    start_element: need("startElement")?,
-                    start_connector: need("startConnector")?,
-                    end_element: need("endElement")?,
-                    end_connector: need("endConnector")?,
-                    line,
-                }),
-                "DefaultExperiment" => {
-                    sys.start_time = number("startTime")?.unwrap_or(0.0);
-                    sys.stop_time = number("stopTime")?;
-                    sys.experiment_line = line;
-                    if let Some(stop) = sys.stop_time
-                        && stop <= sys.start_time
-                    {
-                        return Err(format!(
-                            "{}: stopTime {stop} is not after startTime {}",
-                            at(line),
-                            sys.start_time
-                        ));
-                    }
-                }
-                "FixedStepAlgorithm" => {
-                    sys.step_size = number("baseStepSize")?;
-                    sys.step_line = line;
-                    if sys.step_size == Some(0.0) {
-                        return Err(format!("{}: baseStepSize must be positive", at(line)));
-                    }
-                }
-                _ => {}
-            }
+            sys.step_size = Some(*h);
+            sys.step_from = from.clone();
+            sys.step_line = *line;
         }
         if sys.components.is_empty() {
             return Err(format!("{}: the system has no components", file.display()));
