@@ -33,8 +33,11 @@ enum Cmd {
         /// Stop time [s], after the start; default: the system's DefaultExperiment.
         #[arg(long, allow_negative_numbers = true, value_parser = values::finite)]
         stop: Option<f64>,
-        /// Communication step [s], positive; default: the largest step dividing every
-        /// component's period. A run has at most 1e9 communication points.
+        /// Communication step [s], positive; default: the system's step annotation (OSP
+        /// FixedStepAlgorithm baseStepSize, OMSimulator FixedStepMaster stepSize), else the
+        /// largest step dividing every FMU's DefaultExperiment stepSize. A stop time off the
+        /// step grid gets a shorter last step when every FMU can handle a variable step, and
+        /// is refused otherwise. A run has at most 1e9 communication points.
         #[arg(long, allow_negative_numbers = true, value_parser = values::positive)]
         step: Option<f64>,
         /// Variables to record, as component.variable, comma-separated; default: every output.

@@ -66,6 +66,7 @@ fn model_description(d: &Declared) -> String {
     <ScalarVariable name="s" valueReference="9" causality="input" variability="discrete"><String start=""/></ScalarVariable>
     <ScalarVariable name="s_out" valueReference="10" causality="output" variability="discrete"><String/></ScalarVariable>
     <ScalarVariable name="t" valueReference="11" causality="output" variability="continuous"><Real/></ScalarVariable>
+    <ScalarVariable name="Ts" valueReference="3" causality="parameter" variability="tunable" description="an alias of gain: a parameter named Ts is no sample period to the master"><Real start="1"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -312,4 +313,100 @@ fn step_annotations_of_osp_and_omsimulator_are_read() {
         e.contains("SystemStructure.ssd:") && e.contains("prefix 'zz' is not declared"),
         "{e}"
     );
+}
+
+mod common;
+
+#[test]
+fn the_step_comes_from_the_option_then_the_annotation_then_the_fmus() {
+    let hinted = Declared {
+        step_size: Some(0.05),
+        ..Declared::default()
+    };
+    let osp = r#"<ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">
+        <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="0.125"/></osp:Algorithm>
+        </ssc:Annotation></ssd:Annotations>"#;
+    let step_of = |annotation: &str, options: Options| {
+        let sys = system_with(EX_NS, &two_components("", annotation), &hinted);
+        Simulation::load(&sys.ssd, options)
+            .unwrap_or_else(|e| panic!("{e:#}"))
+            .step
+    };
+    assert_eq!(step_of(osp, step(0.1)), 0.1);
+    assert_eq!(
+        step_of(osp, Options::default()),
+        0.125,
+        "the annotation beats the FMUs' hints"
+    );
+    assert_eq!(step_of("", Options::default()), 0.05);
+    // A bound parameter named Ts is the FMU's business, not a sample period.
+    let body = two_components("", "").replace(
+        "<ssv:Parameter name=\"k\">",
+        "<ssv:Parameter name=\"Ts\"><ssv:Real value=\"0.3\"/></ssv:Parameter><ssv:Parameter name=\"k\">",
+    );
+    let sys = system_with(EX_NS, &body, &hinted);
+    let sim = Simulation::load(&sys.ssd, Options::default()).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(sim.step, 0.05);
+}
+
+#[test]
+fn the_shipped_systems_step_at_one_millisecond_with_or_without_their_annotation() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = std::fs::File::open(common::ssp_file("pi_loop")).unwrap();
+    zip::ZipArchive::new(file)
+        .unwrap()
+        .extract(dir.path())
+        .unwrap();
+    let ssd = dir.path().join("SystemStructure.ssd");
+    let with = Simulation::load(&ssd, Options::default()).unwrap();
+    assert_eq!(with.step, 1e-3);
+    drop(with);
+    let text = std::fs::read_to_string(&ssd).unwrap();
+    let start = text.find("<ssd:Annotations>").unwrap();
+    let end = text.find("</ssd:Annotations>").unwrap() + "</ssd:Annotations>".len();
+    let stripped = format!("{}{}", &text[..start], &text[end..]);
+    assert!(!stripped.contains("baseStepSize"));
+    std::fs::write(&ssd, stripped).unwrap();
+    // The robot's 1 ms, the PIs' 2 ms and the navigator's 10 ms.
+    let without = Simulation::load(&ssd, Options::default()).unwrap();
+    assert_eq!(without.step, 1e-3);
+}
+
+#[test]
+fn the_stop_time_is_met_exactly() {
+    let body = |stop: &str| {
+        in_system(
+            &component("a", &[("u", "2")]),
+            "",
+            &format!(r#"<ssd:DefaultExperiment startTime="0" stopTime="{stop}"/>"#),
+        )
+    };
+    // Off the grid, with an FMU that needs a fixed step: refused, with the grid's stops.
+    let sys = system(&body("1.05"));
+    let e = format!("{:#}", Simulation::load(&sys.ssd, step(0.1)).err().unwrap());
+    for needle in [
+        "stop time 1.05 s",
+        "--step 0.1",
+        "component(s) a",
+        "canHandleVariableCommunicationStepSize",
+        "1 s or 1.1 s",
+    ] {
+        assert!(e.contains(needle), "'{needle}' in: {e}");
+    }
+    // With FMUs that can take a shorter step: the last step is 0.05 s.
+    let variable = Declared {
+        can_handle_variable_step: true,
+        ..Declared::default()
+    };
+    let sys = system_with("", &body("1.05"), &variable);
+    let rec = run(&sys, step(0.1));
+    assert_eq!(rec.rows.len(), 12);
+    let times = rec.column("time").unwrap();
+    assert_eq!(times[10], 1.0);
+    assert_eq!(times[11], 1.05);
+    assert!((last(&rec, "a.t") - 1.05).abs() < 1e-12);
+    assert!((last(&rec, "a.x") - 2.1).abs() < 1e-12);
+    // On the grid: unchanged.
+    let rec = run(&system(&body("1")), step(0.1));
+    assert_eq!(rec.rows.len(), 11);
 }

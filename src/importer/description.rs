@@ -29,6 +29,8 @@ pub struct ModelDescription {
     /// The co-simulation model identifier; None when the FMU has no CoSimulation element.
     pub model_identifier: Option<String>,
     pub can_get_and_set_fmu_state: bool,
+    /// The FMU accepts a DoStep of another size than the one before.
+    pub can_handle_variable_step: bool,
     /// A second instance needs a second copy of the binary in the process.
     pub can_be_instantiated_only_once_per_process: bool,
     pub log_categories: Vec<String>,
@@ -113,11 +115,13 @@ impl ModelDescription {
                     md.model_identifier = get("modelIdentifier");
                     md.can_get_and_set_fmu_state =
                         get("canGetAndSetFMUstate").as_deref() == Some("true");
+                    md.can_handle_variable_step =
+                        get("canHandleVariableCommunicationStepSize").as_deref() == Some("true");
                     md.can_be_instantiated_only_once_per_process =
                         get("canBeInstantiatedOnlyOncePerProcess").as_deref() == Some("true");
                 }
                 "Category" => md.log_categories.extend(get("name")),
-                "DeclaredExperiment" => {
+                "DefaultExperiment" => {
                     md.default_experiment = DeclaredExperiment {
                         start_time: num("startTime"),
                         stop_time: num("stopTime"),

@@ -33,7 +33,8 @@ pub const MAX_IN_MEMORY_BYTES: f64 = 4e9;
 #[derive(Clone, Debug, Default)]
 pub struct Options {
     pub stop_time: Option<f64>,
-    /// Communication step; default: the largest step dividing every component's period.
+    /// Communication step; default: the system file's step annotation, else the largest
+    /// step dividing every FMU's DefaultExperiment stepSize.
     pub step: Option<f64>,
     /// `component.variable` names to record; default: every output.
     pub record: Option<Vec<String>>,
@@ -90,6 +91,10 @@ pub struct Simulation {
     /// One recorded row (time, then the recorded values), handed to the sink.
     row: Vec<f64>,
     pub step: f64,
+    /// The steps of size `step` from the start, then `last_step` when the stop time is not
+    /// on the step grid (every FMU can handle a variable step then).
+    full_steps: u64,
+    last_step: Option<f64>,
     pub start_time: f64,
     pub stop_time: f64,
     options: Options,
@@ -263,7 +268,8 @@ impl Simulation {
             {
                 instance.set_debug_logging(true, &["logStatusWarning"])?;
             }
-            let mut period = fmu
+            // The FMU's own hint of its period; the master reads no parameter for it.
+            let period = fmu
                 .description
                 .default_experiment
                 .step_size
@@ -278,12 +284,7 @@ impl Simulation {
                 })?;
                 let vr = [var.value_reference];
                 let result = match (value, var.type_name.as_str()) {
-                    (ParamValue::Real(v), "Real") => {
-                        if name == "Ts" {
-                            period = *v;
-                        }
-                        instance.set_real(&vr, &[*v])
-                    }
+                    (ParamValue::Real(v), "Real") => instance.set_real(&vr, &[*v]),
                     (ParamValue::Integer(v), "Integer" | "Enumeration") => {
                         instance.set_integer(&vr, &[*v])
                     }
@@ -477,17 +478,26 @@ impl Simulation {
         // The step and where it came from, for the errors.
         let (step, step_is) = if let Some(h) = options.step {
             (h, format!("--step {}", num(h)))
-        } else if let Some(h) = common_step(&periods) {
-            (h, format!("the components' common step {} s", num(h)))
         } else if let Some(h) = desc.step_size {
             let at = format!("{}:{}", desc.file.display(), desc.step_line);
             (h, format!("{at}: {} {}", desc.step_from, num(h)))
+        } else if let Some(h) = common_step(&periods) {
+            (
+                h,
+                format!(
+                    "the components' common step {} s (from their DefaultExperiment stepSize)",
+                    num(h)
+                ),
+            )
         } else {
             bail!(
-                "no communication step: give --step, none of the FMUs has a DefaultExperiment stepSize"
+                "no communication step: give --step, a step annotation in the system file, or \
+                 FMUs with a DefaultExperiment stepSize"
             );
         };
         let (start_time, stop_time) = Self::check_times(&desc, &options, step, &step_is)?;
+        let (full_steps, last_step) =
+            Self::last_step(&components, start_time, stop_time, step, &step_is)?;
         let width = record_slots.len() + 1;
         Ok(Simulation {
             slots: vec![0.0; slot_count],
@@ -500,6 +510,8 @@ impl Simulation {
             record_names,
             row: Vec::with_capacity(width),
             step,
+            full_steps,
+            last_step,
             start_time,
             stop_time,
             options,
@@ -510,7 +522,7 @@ impl Simulation {
 
     /// The communication points after the start: the run samples `n + 1` instants.
     pub fn steps(&self) -> u64 {
-        ((self.stop_time - self.start_time) / self.step).round() as u64
+        self.full_steps + u64::from(self.last_step.is_some())
     }
 
     /// The recorded rows' header: time, then `record_names`.
@@ -675,9 +687,13 @@ impl Simulation {
         interrupt::check()?;
         let (t0, h) = (self.start_time, self.step);
         let n = self.steps();
+        let stop = match self.last_step {
+            Some(_) => self.stop_time,
+            None => t0 + n as f64 * h,
+        };
         for u in &mut self.components {
             u.instance
-                .setup_experiment(t0, Some(t0 + n as f64 * h))
+                .setup_experiment(t0, Some(stop))
                 .with_context(|| format!("component '{}'", u.name))?;
             u.instance
                 .enter_initialization_mode()
@@ -702,8 +718,10 @@ impl Simulation {
             None
         };
         let every = self.options.record_every.max(1) as u64;
+        let full = self.full_steps;
         for k in 0..=n {
-            let t = t0 + k as f64 * h;
+            // The grid t0 + k h, then the stop time itself after a shorter last step.
+            let t = if k <= full { t0 + k as f64 * h } else { stop };
             self.evaluate()?;
             if k % every == 0 || k == n {
                 self.sample(t, sink)?;
@@ -711,6 +729,7 @@ impl Simulation {
             if k == n {
                 break;
             }
+            let h = if k < full { h } else { stop - t };
             for u in &mut self.components {
                 u.instance
                     .do_step(t, h)

@@ -4,7 +4,7 @@
 use anyhow::{Result, anyhow, bail};
 
 use super::ssd::SystemDesc;
-use super::{MAX_POINTS, Options, Simulation};
+use super::{Component, MAX_POINTS, Options, Simulation};
 use crate::output::number as num;
 
 fn gcd(a: u64, b: u64) -> u64 {
@@ -81,5 +81,42 @@ impl Simulation {
             );
         }
         Ok((start_time, stop_time))
+    }
+
+    /// The number of full steps from the start, and the shorter last step that meets the
+    /// stop time when it is not on the step grid (within a millionth of a step). A shorter
+    /// step is taken only when every FMU declares canHandleVariableCommunicationStepSize;
+    /// otherwise the run is refused, with the grid's nearest stop times.
+    pub(super) fn last_step(
+        components: &[Component],
+        start: f64,
+        stop: f64,
+        step: f64,
+        step_is: &str,
+    ) -> Result<(u64, Option<f64>)> {
+        let q = (stop - start) / step;
+        if (q - q.round()).abs() <= 1e-6 {
+            return Ok((q.round() as u64, None));
+        }
+        let full = q.floor();
+        let rigid: Vec<&str> = components
+            .iter()
+            .filter(|u| !u.fmu.description.can_handle_variable_step)
+            .map(|u| u.name.as_str())
+            .collect();
+        if !rigid.is_empty() {
+            bail!(
+                "the stop time {} s is not a whole number of steps from the start {} s ({step_is}), \
+                 and a shorter last step is not possible: component(s) {} do not declare \
+                 canHandleVariableCommunicationStepSize; stop at {} s or {} s, or give a step \
+                 that divides the run",
+                num(stop),
+                num(start),
+                rigid.join(", "),
+                num(start + full * step),
+                num(start + (full + 1.0) * step)
+            );
+        }
+        Ok((full as u64, Some(stop - (start + full * step))))
     }
 }
