@@ -53,6 +53,10 @@ enum Cmd {
         /// Print the evaluation order derived from the FMUs' feedthrough.
         #[arg(long)]
         show_order: bool,
+        /// Refuse inputs that are neither connected nor bound; by default they keep their
+        /// start values, listed in a note on stderr.
+        #[arg(long)]
+        strict: bool,
     },
     /// Generate training data on WheelDrive.fmu (Fig. 5) and train the inverse neural model
     /// (eqs. 23-24) by Levenberg-Marquardt: `train generate`, `train fit`, or both.
@@ -106,6 +110,7 @@ fn run(cli: Cli) -> Result<()> {
             every,
             out,
             show_order,
+            strict,
         } => {
             let options = diffdrive::master::Options {
                 stop_time: stop,
@@ -113,10 +118,17 @@ fn run(cli: Cli) -> Result<()> {
                 record,
                 record_every: every,
                 progress: true,
+                strict,
             };
             let loading = std::time::Instant::now();
             let mut sim = diffdrive::master::Simulation::load(&system, options)?;
             let loaded = loading.elapsed().as_secs_f64();
+            if !sim.unconnected.is_empty() {
+                eprintln!(
+                    "note: unconnected input(s) keep their start values: {} (--strict refuses them)",
+                    sim.unconnected.join(", ")
+                );
+            }
             if show_order {
                 for line in sim.plan_text() {
                     println!("{line}");

@@ -150,7 +150,6 @@ fn bad_system_files_get_clear_errors() {
             body(&format!("{ok_robot}\n<ssd:Connection startElement=\"wheel\" startConnector=\"u\" endElement=\"robot\" endConnector=\"u_L\"/>{ok_wheel}")),
             "a connection must start at an output, but 'wheel.u' is an input",
         ),
-        (body(ok_robot), "unconnected input(s) wheel.u"),
         (
             body(&format!("{ok_robot}{ok_wheel}")).replace("resources/WheelDrive.fmu", "resources/Missing.fmu"),
             "FMU 'resources/Missing.fmu' not found",

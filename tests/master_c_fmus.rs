@@ -410,3 +410,42 @@ fn the_stop_time_is_met_exactly() {
     let rec = run(&system(&body("1")), step(0.1));
     assert_eq!(rec.rows.len(), 11);
 }
+
+#[test]
+fn unconnected_inputs_keep_their_start_values_unless_strict() {
+    // b.u is neither connected nor bound: it keeps its start value 1.
+    let body = in_system(
+        &format!(
+            "{}\n{}",
+            component("a", &[("u", "2")]),
+            component("b", &[]).replace(
+                "<ssv:Parameter name=\"k\"><ssv:Integer value=\"0\"/></ssv:Parameter>",
+                ""
+            )
+        ),
+        "",
+        r#"<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+    );
+    let sys = system(&body);
+    let mut sim = Simulation::load(&sys.ssd, step(0.1)).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(sim.unconnected, vec!["b.u", "b.k"]);
+    let rec = sim.run_in_memory().unwrap();
+    assert!((last(&rec, "b.x") - 1.0).abs() < 1e-12);
+    let tmp = tempfile::tempdir().unwrap();
+    let out = sys.dir.path().join("out.csv");
+    let args = ["simulate", s(&sys.ssd), "--step", "0.1", "-o", s(&out)];
+    let ok = diffdrive(&args, tmp.path());
+    let stderr = String::from_utf8_lossy(&ok.stderr);
+    assert!(ok.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("note: unconnected input(s) keep their start values: b.u, b.k"),
+        "{stderr}"
+    );
+    let strict = diffdrive(&[&args[..], &["--strict"]].concat(), tmp.path());
+    let stderr = String::from_utf8_lossy(&strict.stderr);
+    assert_eq!(strict.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("unconnected input(s) b.u, b.k (--strict)"),
+        "{stderr}"
+    );
+}

@@ -41,6 +41,9 @@ pub struct Options {
     /// Record every n-th communication point (0 or 1: every point).
     pub record_every: usize,
     pub progress: bool,
+    /// Refuse inputs that are neither connected nor bound (by default they keep their
+    /// start values, listed in [`Simulation::unconnected`]).
+    pub strict: bool,
 }
 
 struct Component {
@@ -88,6 +91,9 @@ pub struct Simulation {
     /// (component, value references, slots).
     record_gets: Vec<(usize, Vec<u32>, Vec<usize>)>,
     pub record_names: Vec<String>,
+    /// The inputs (`component.variable`) neither connected nor bound: they keep their
+    /// start values.
+    pub unconnected: Vec<String>,
     /// One recorded row (time, then the recorded values), handed to the sink.
     row: Vec<f64>,
     pub step: f64,
@@ -358,7 +364,7 @@ impl Simulation {
                 outputs.push(from);
             }
         }
-        // Every input is connected or given a value.
+        // Inputs neither connected nor given a value keep their start values.
         let mut unconnected = Vec::new();
         for (u, c) in components.iter().zip(&desc.components) {
             let ui = component_index(&components, &u.name).unwrap();
@@ -375,9 +381,10 @@ impl Simulation {
                 }
             }
         }
-        if !unconnected.is_empty() {
+        if options.strict && !unconnected.is_empty() {
             bail!(
-                "{}: unconnected input(s) {}: connect them or bind a value in the component's ParameterBindings",
+                "{}: unconnected input(s) {} (--strict): connect them or bind a value in the \
+                 component's ParameterBindings",
                 desc.file.display(),
                 unconnected.join(", ")
             );
@@ -508,6 +515,7 @@ impl Simulation {
             record_slots,
             record_gets,
             record_names,
+            unconnected,
             row: Vec::with_capacity(width),
             step,
             full_steps,
