@@ -145,7 +145,11 @@ fn run(cli: Cli) -> Result<()> {
             let writing = std::time::Instant::now();
             let rows = csv.finish()?;
             let written = writing.elapsed().as_secs_f64();
-            let simulated = sim.stop_time - sim.start_time;
+            if let Some(stopped) = &sim.stopped {
+                eprintln!("note: {stopped}");
+            }
+            let end = sim.stopped.as_ref().map_or(sim.stop_time, |s| s.time);
+            let simulated = end - sim.start_time;
             println!(
                 "{}: {simulated} s at h = {} s in {wall:.5} s ({:.0} x real time); wrote {} ({rows} \
                  rows, streamed; {written:.3} s more to finish); loading the system ({} FMUs for \

@@ -66,6 +66,7 @@ fn model_description(d: &Declared) -> String {
     <ScalarVariable name="s" valueReference="9" causality="input" variability="discrete"><String start=""/></ScalarVariable>
     <ScalarVariable name="s_out" valueReference="10" causality="output" variability="discrete"><String/></ScalarVariable>
     <ScalarVariable name="t" valueReference="11" causality="output" variability="continuous"><Real/></ScalarVariable>
+    <ScalarVariable name="stop_status" valueReference="12" causality="parameter" variability="fixed"><Integer start="2"/></ScalarVariable>
     <ScalarVariable name="Ts" valueReference="3" causality="parameter" variability="tunable" description="an alias of gain: a parameter named Ts is no sample period to the master"><Real start="1"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
@@ -448,4 +449,48 @@ fn unconnected_inputs_keep_their_start_values_unless_strict() {
         stderr.contains("unconnected input(s) b.u, b.k (--strict)"),
         "{stderr}"
     );
+}
+
+#[test]
+fn an_fmu_that_asks_to_end_the_run_ends_it_cleanly() {
+    let body = |status: i32| {
+        let a = component("a", &[("u", "2"), ("stop_at", "0.5")]).replace(
+            "<ssv:Parameter name=\"k\">",
+            &format!("<ssv:Parameter name=\"stop_status\"><ssv:Integer value=\"{status}\"/></ssv:Parameter><ssv:Parameter name=\"k\">"),
+        );
+        in_system(
+            &format!("{a}\n{}", component("b", &[("u", "1")])),
+            "",
+            r#"<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+        )
+    };
+    for (status, name) in [(2, "Discard"), (3, "Error")] {
+        let sys = system(&body(status));
+        let mut sim = Simulation::load(&sys.ssd, step(0.1)).unwrap_or_else(|e| panic!("{e:#}"));
+        let rec = sim.run_in_memory().unwrap_or_else(|e| panic!("{e:#}"));
+        let stopped = sim.stopped.clone().expect("a stopped the run");
+        assert_eq!((stopped.component.as_str(), stopped.time), ("a", 0.5));
+        assert_eq!(format!("{:?}", stopped.status), name);
+        assert_eq!(rec.rows.len(), 6, "t = 0 .. 0.5");
+        assert_eq!(last(&rec, "time"), 0.5);
+        assert!((last(&rec, "a.x") - 1.0).abs() < 1e-12);
+        // The command writes what was recorded, says who stopped it and when, and succeeds.
+        let tmp = tempfile::tempdir().unwrap();
+        let out = sys.dir.path().join("out.csv");
+        let result = diffdrive(
+            &["simulate", s(&sys.ssd), "--step", "0.1", "-o", s(&out)],
+            tmp.path(),
+        );
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert!(result.status.success(), "{stderr}");
+        assert!(
+            stderr.contains(&format!(
+                "note: component 'a' asked to end the simulation in its step from t = 0.5 s (fmi2{name}, fmi2Terminated): the model ends at t = 0.5 s; the run ends at t = 0.5 s"
+            )),
+            "{stderr}"
+        );
+        let csv = std::fs::read_to_string(&out).unwrap();
+        assert_eq!(csv.lines().count(), 7, "{csv}");
+        assert!(csv.lines().last().unwrap().starts_with("0.5,"), "{csv}");
+    }
 }

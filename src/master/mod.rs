@@ -94,6 +94,8 @@ pub struct Simulation {
     /// The inputs (`component.variable`) neither connected nor bound: they keep their
     /// start values.
     pub unconnected: Vec<String>,
+    /// Set by [`Simulation::run`] when an FMU asked to end the run before the stop time.
+    pub stopped: Option<Stopped>,
     /// One recorded row (time, then the recorded values), handed to the sink.
     row: Vec<f64>,
     pub step: f64,
@@ -108,6 +110,34 @@ pub struct Simulation {
     /// A signal while the system is loaded sets the interrupt flag that [`Simulation::run`]
     /// polls, so the unpacked files are removed before the process ends.
     _polling: Polling,
+}
+
+/// An FMU that ended the run early: its DoStep from `time` returned fmi2Discard or
+/// fmi2Error and its fmi2Terminated status is true. The rows up to `time` are recorded.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stopped {
+    pub component: String,
+    pub time: f64,
+    pub status: Status,
+    /// What the FMU logged with its status.
+    pub messages: Vec<String>,
+}
+
+impl std::fmt::Display for Stopped {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "component '{}' asked to end the simulation in its step from t = {} s (fmi2{:?}, \
+             fmi2Terminated)",
+            self.component,
+            num(self.time),
+            self.status
+        )?;
+        if !self.messages.is_empty() {
+            write!(f, ": {}", self.messages.join("; "))?;
+        }
+        write!(f, "; the run ends at t = {} s", num(self.time))
+    }
 }
 
 /// Where [`Simulation::run`] puts each recorded row: time, then the recorded variables
@@ -516,6 +546,7 @@ impl Simulation {
             record_gets,
             record_names,
             unconnected,
+            stopped: None,
             row: Vec::with_capacity(width),
             step,
             full_steps,
@@ -727,6 +758,8 @@ impl Simulation {
         };
         let every = self.options.record_every.max(1) as u64;
         let full = self.full_steps;
+        self.stopped = None;
+        let mut stopped_index = None;
         for k in 0..=n {
             // The grid t0 + k h, then the stop time itself after a shorter last step.
             let t = if k <= full { t0 + k as f64 * h } else { stop };
@@ -738,10 +771,27 @@ impl Simulation {
                 break;
             }
             let h = if k < full { h } else { stop - t };
-            for u in &mut self.components {
-                u.instance
-                    .do_step(t, h)
-                    .with_context(|| format!("component '{}' at t = {t}", u.name))?;
+            for (i, u) in self.components.iter_mut().enumerate() {
+                if let Err(e) = u.instance.do_step(t, h) {
+                    // A Discard or Error with fmi2Terminated: the FMU asks to end the run.
+                    let asks_to_end = matches!(e.status, Status::Discard | Status::Error)
+                        && u.instance.terminated().unwrap_or(false);
+                    if !asks_to_end {
+                        return Err(anyhow!(e))
+                            .with_context(|| format!("component '{}' at t = {t}", u.name));
+                    }
+                    self.stopped = Some(Stopped {
+                        component: u.name.clone(),
+                        time: t,
+                        status: e.status,
+                        messages: e.messages,
+                    });
+                    stopped_index = Some(i);
+                    break;
+                }
+            }
+            if stopped_index.is_some() {
+                break;
             }
             if k % 1000 == 0 {
                 if interrupt::interrupted() {
@@ -756,7 +806,16 @@ impl Simulation {
         if let Some(bar) = bar {
             bar.finish_and_clear();
         }
-        for u in &mut self.components {
+        for (i, u) in self.components.iter_mut().enumerate() {
+            // An FMU that ended the run with fmi2Error takes no more calls but
+            // fmi2FreeInstance.
+            let failed = self
+                .stopped
+                .as_ref()
+                .is_some_and(|s| s.status == Status::Error);
+            if failed && stopped_index == Some(i) {
+                continue;
+            }
             u.instance
                 .terminate()
                 .with_context(|| format!("component '{}'", u.name))?;

@@ -16,6 +16,8 @@
  *   9 s      String input, start ""
  *  10 s_out  String output, s_out = s
  *  11 t      Real output, the FMU's time
+ *  12 stop_status Integer parameter, start 2: the status of the step that reaches stop_at
+ *            (2 fmi2Discard, 3 fmi2Error)
  */
 #include <stdio.h>
 #include <string.h>
@@ -28,7 +30,7 @@ typedef struct {
     char name[64];
     double time;
     double u, x, gain, stop_at;
-    int k, steps, b, terminated;
+    int k, steps, b, terminated, stop_status;
     char s[256];
 } Instance;
 
@@ -70,6 +72,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     inst->u = 1.0;
     inst->gain = 1.0;
     inst->stop_at = 1e300;
+    inst->stop_status = fmi2Discard;
     return inst;
 }
 
@@ -120,6 +123,7 @@ EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[],
     Instance *inst = c;
     for (size_t i = 0; i < n; i++) {
         if (vr[i] == 5) v[i] = inst->k;
+        else if (vr[i] == 12) v[i] = inst->stop_status;
         else if (vr[i] == 6) v[i] = inst->k + inst->steps;
         else { log_msg(inst, fmi2Error, "no such Integer"); return fmi2Error; }
     }
@@ -129,6 +133,7 @@ EXPORT fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[],
     Instance *inst = c;
     for (size_t i = 0; i < n; i++) {
         if (vr[i] == 5) inst->k = v[i];
+        else if (vr[i] == 12) inst->stop_status = v[i];
         else { log_msg(inst, fmi2Error, "cannot set this Integer"); return fmi2Error; }
     }
     return fmi2OK;
@@ -176,9 +181,9 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
     if (t + h > inst->stop_at + 1e-12) {
         char msg[128];
         snprintf(msg, sizeof msg, "the model ends at t = %g s", inst->stop_at);
-        log_msg(inst, fmi2Discard, msg);
+        log_msg(inst, (fmi2Status)inst->stop_status, msg);
         inst->terminated = 1;
-        return fmi2Discard;
+        return (fmi2Status)inst->stop_status;
     }
     inst->x += inst->u * h;
     inst->time = t + h;
