@@ -3,15 +3,75 @@
 use quick_xml::Reader;
 use quick_xml::events::Event;
 
+pub use crate::fmi2::model::{Causality, VarType, Variability};
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct ScalarVariable {
     pub name: String,
     pub value_reference: u32,
-    pub causality: String,
-    pub variability: String,
-    /// "Real", "Integer", "Boolean", "String" or "Enumeration".
-    pub type_name: String,
+    pub causality: Causality,
+    pub variability: Variability,
+    /// The type at the C API: an Enumeration is an Integer there (`enumeration` is set).
+    pub type_name: VarType,
+    /// Declared as an Enumeration (its values are Integers).
+    pub enumeration: bool,
+    /// The unit of a Real, as declared.
+    pub unit: Option<String>,
     pub start: Option<String>,
+}
+
+impl ScalarVariable {
+    /// The declared type's name: Real, Integer, Boolean, String or Enumeration.
+    pub fn type_label(&self) -> &'static str {
+        if self.enumeration {
+            "Enumeration"
+        } else {
+            self.type_name.as_str()
+        }
+    }
+}
+
+// Comparisons with the names of the XML, for readable filters (`v.causality == "input"`).
+impl PartialEq<&str> for Causality {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
+impl PartialEq<&str> for Variability {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
+impl PartialEq<&str> for VarType {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
+fn causality(s: &str) -> Result<Causality, String> {
+    Ok(match s {
+        "parameter" => Causality::Parameter,
+        "calculatedParameter" => Causality::CalculatedParameter,
+        "input" => Causality::Input,
+        "output" => Causality::Output,
+        "local" => Causality::Local,
+        // Independent (the time of Model Exchange) is nothing a co-simulation master touches.
+        "independent" => Causality::Local,
+        _ => return Err(format!("unknown causality '{s}'")),
+    })
+}
+
+fn variability(s: &str) -> Result<Variability, String> {
+    Ok(match s {
+        "constant" => Variability::Constant,
+        "fixed" => Variability::Fixed,
+        "tunable" => Variability::Tunable,
+        "discrete" => Variability::Discrete,
+        "continuous" => Variability::Continuous,
+        _ => return Err(format!("unknown variability '{s}'")),
+    })
 }
 
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -52,7 +112,7 @@ impl ModelDescription {
     pub fn depends_on(&self, var: usize, input: usize) -> bool {
         let declared = self.output_dependencies.iter().find(|(i, _)| *i == var);
         match declared {
-            Some((_, Some(deps))) if self.variables[var].causality == "output" => {
+            Some((_, Some(deps))) if self.variables[var].causality == Causality::Output => {
                 deps.contains(&input)
             }
             _ => true,
@@ -134,12 +194,20 @@ impl ModelDescription {
                         .ok_or_else(|| {
                             format!("variable {:?} has no valid valueReference", get("name"))
                         })?;
+                    let vname = get("name").unwrap_or_default();
+                    let bad = |e: String| format!("variable '{vname}': {e}");
                     current = Some(ScalarVariable {
-                        name: get("name").unwrap_or_default(),
+                        causality: causality(get("causality").as_deref().unwrap_or("local"))
+                            .map_err(bad)?,
+                        variability: variability(
+                            get("variability").as_deref().unwrap_or("continuous"),
+                        )
+                        .map_err(bad)?,
+                        name: vname.clone(),
                         value_reference,
-                        causality: get("causality").unwrap_or_else(|| "local".into()),
-                        variability: get("variability").unwrap_or_else(|| "continuous".into()),
-                        type_name: String::new(),
+                        type_name: VarType::Real,
+                        enumeration: false,
+                        unit: None,
                         start: None,
                     });
                     if is_empty {
@@ -148,7 +216,14 @@ impl ModelDescription {
                 }
                 "Real" | "Integer" | "Boolean" | "String" | "Enumeration" => {
                     if let Some(v) = current.as_mut() {
-                        v.type_name = name.clone();
+                        v.type_name = match name.as_str() {
+                            "Real" => VarType::Real,
+                            "Integer" | "Enumeration" => VarType::Integer,
+                            "Boolean" => VarType::Boolean,
+                            _ => VarType::String,
+                        };
+                        v.enumeration = name == "Enumeration";
+                        v.unit = get("unit");
                         v.start = get("start");
                     }
                 }

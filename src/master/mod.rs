@@ -266,7 +266,7 @@ impl Simulation {
                     )
                 })?;
                 let kind_ok = match con.kind.as_str() {
-                    "input" | "output" => con.kind == var.causality,
+                    "input" | "output" => var.causality == con.kind.as_str(),
                     "parameter" => matches!(var.causality.as_str(), "parameter" | "input"),
                     "calculatedParameter" => var.causality == "calculatedParameter",
                     _ => true,
@@ -278,18 +278,18 @@ impl Simulation {
                         c.name,
                         con.name,
                         con.kind,
-                        var.causality
+                        var.causality.as_str()
                     );
                 }
                 if let Some(t) = &con.type_name
-                    && *t != var.type_name
+                    && t != var.type_label()
                 {
                     bail!(
                         "{}: connector '{}.{}' is declared {t} but the FMU's variable is {}",
                         at(con.line),
                         c.name,
                         con.name,
-                        var.type_name
+                        var.type_label()
                     );
                 }
             }
@@ -319,7 +319,7 @@ impl Simulation {
                     )
                 })?;
                 let vr = [var.value_reference];
-                let result = match (value, var.type_name.as_str()) {
+                let result = match (value, var.type_label()) {
                     (ParamValue::Real(v), "Real") => instance.set_real(&vr, &[*v]),
                     (ParamValue::Integer(v), "Integer" | "Enumeration") => {
                         instance.set_integer(&vr, &[*v])
@@ -368,14 +368,14 @@ impl Simulation {
                     bail!(
                         "{}: a connection must {end} at an {want}, but '{element}.{connector}' is {}",
                         at(con.line),
-                        with_article(&var.causality)
+                        with_article(var.causality.as_str())
                     );
                 }
                 if var.type_name != "Real" {
                     bail!(
                         "{}: '{element}.{connector}' is {}; only Real connections are supported",
                         at(con.line),
-                        var.type_name
+                        var.type_label()
                     );
                 }
                 Ok((u, var.value_reference))
