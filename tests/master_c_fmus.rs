@@ -494,3 +494,139 @@ fn an_fmu_that_asks_to_end_the_run_ends_it_cleanly() {
         assert!(csv.lines().last().unwrap().starts_with("0.5,"), "{csv}");
     }
 }
+
+/// a.y (= 6) -> b.u through `connection_inner` (children of the Connection), with units
+/// on the two connectors and `units` as the system's ssd:Units.
+fn converted(
+    from_unit: &str,
+    to_unit: &str,
+    connection_inner: &str,
+    units: &str,
+) -> Result<f64, String> {
+    let connector = |name: &str, kind: &str, unit: &str| {
+        format!(
+            "<ssd:Connectors><ssd:Connector name=\"{name}\" kind=\"{kind}\"><ssc:Real unit=\"{unit}\"/></ssd:Connector></ssd:Connectors>"
+        )
+    };
+    let a = component("a", &[("u", "2"), ("gain", "3")]).replace(
+        "<ssd:ParameterBindings>",
+        &format!(
+            "{}<ssd:ParameterBindings>",
+            connector("y", "output", from_unit)
+        ),
+    );
+    let b = component("b", &[]).replace(
+        "<ssd:ParameterBindings>",
+        &format!(
+            "{}<ssd:ParameterBindings>",
+            connector("u", "input", to_unit)
+        ),
+    );
+    let body = format!(
+        "<ssd:System name=\"s\"><ssd:Elements>\n{a}\n{b}\n</ssd:Elements>\n<ssd:Connections><ssd:Connection startElement=\"a\" startConnector=\"y\" endElement=\"b\" endConnector=\"u\">{connection_inner}</ssd:Connection></ssd:Connections></ssd:System>\n<ssd:Units>{units}</ssd:Units>\n<ssd:DefaultExperiment startTime=\"0\" stopTime=\"1\"/>"
+    );
+    let sys = system(&body);
+    let mut sim = Simulation::load(&sys.ssd, step(0.1)).map_err(|e| format!("{e:#}"))?;
+    let rec = sim.run_in_memory().map_err(|e| format!("{e:#}"))?;
+    Ok(last(&rec, "b.x"))
+}
+
+#[test]
+fn connections_convert_units_and_apply_linear_transformations() {
+    let units = r#"<ssc:Unit name="m"><ssc:BaseUnit m="1"/></ssc:Unit>
+        <ssc:Unit name="mm"><ssc:BaseUnit m="1" factor="0.001"/></ssc:Unit>
+        <ssc:Unit name="s"><ssc:BaseUnit s="1"/></ssc:Unit>
+        <ssc:Unit name="K"><ssc:BaseUnit K="1"/></ssc:Unit>
+        <ssc:Unit name="degC"><ssc:BaseUnit K="1" offset="273.15"/></ssc:Unit>"#;
+    let close = |x: f64, y: f64| (x - y).abs() < 1e-9 * y.abs().max(1.0);
+    // b.x integrates b.u over 1 s, so it is b.u.
+    assert!(close(converted("m", "m", "", units).unwrap(), 6.0));
+    assert!(close(converted("m", "mm", "", units).unwrap(), 6000.0));
+    assert!(close(converted("mm", "m", "", units).unwrap(), 0.006));
+    assert!(close(converted("degC", "K", "", units).unwrap(), 279.15));
+    // The transformation is the conversion: factor * start + offset.
+    let linear = r#"<ssc:LinearTransformation factor="2" offset="1"/>"#;
+    assert!(close(converted("m", "m", linear, units).unwrap(), 13.0));
+    assert!(close(converted("m", "mm", linear, units).unwrap(), 13.0));
+    let e = converted("m", "s", "", units).unwrap_err();
+    assert!(
+        e.contains("the units 'm' and 's' are incompatible")
+            && e.contains("'a.y' [m] -> 'b.u' [s]"),
+        "{e}"
+    );
+    let e = converted("m", "ft", "", units).unwrap_err();
+    assert!(
+        e.contains("unit 'ft' is not defined in the system's ssd:Units"),
+        "{e}"
+    );
+    let e = converted("m", "m", r#"<ssc:BooleanMappingTransformation/>"#, units).unwrap_err();
+    assert!(
+        e.contains("ssc:BooleanMappingTransformation is not supported"),
+        "{e}"
+    );
+}
+
+#[test]
+fn integer_and_boolean_values_cross_connections_and_are_recorded() {
+    // a.n (Integer, = a.k + steps) -> b.k; a.nb (Boolean, = !a.b) -> b.b. b.n = b.k + steps.
+    let body = two_components(
+        r#"<ssd:Connection startElement="a" startConnector="n" endElement="b" endConnector="k"/>
+           <ssd:Connection startElement="a" startConnector="nb" endElement="b" endConnector="b"/>"#,
+        "",
+    )
+    .replacen(
+        "<ssv:Integer value=\"0\"/>",
+        "<ssv:Integer value=\"5\"/>",
+        1,
+    );
+    let sys = system(&body);
+    let options = Options {
+        step: Some(0.1),
+        record: Some(
+            ["a.n", "b.k", "b.n", "a.nb", "b.b", "b.nb", "a.y"]
+                .map(String::from)
+                .to_vec(),
+        ),
+        ..Options::default()
+    };
+    let mut sim = Simulation::load(&sys.ssd, options).unwrap_or_else(|e| panic!("{e:#}"));
+    let rec = sim.run_in_memory().unwrap_or_else(|e| panic!("{e:#}"));
+    // At t = 1: a took 10 steps, so a.n = 15 = b.k, and b.n = 15 + 10.
+    assert_eq!(last(&rec, "a.n"), 15.0);
+    assert_eq!(last(&rec, "b.k"), 15.0);
+    assert_eq!(last(&rec, "b.n"), 25.0);
+    // a.b = false, so a.nb = true = b.b, and b.nb = false.
+    assert_eq!(
+        (last(&rec, "a.nb"), last(&rec, "b.b"), last(&rec, "b.nb")),
+        (1.0, 1.0, 0.0)
+    );
+    assert_eq!(rec.column("b.k").unwrap()[0], 5.0, "without delay at t = 0");
+    // By default every output but Strings is recorded.
+    let sim = Simulation::load(&sys.ssd, step(0.1)).unwrap();
+    assert!(sim.record_names.contains(&"a.n".to_string()));
+    assert!(sim.record_names.contains(&"a.nb".to_string()));
+    assert!(!sim.record_names.contains(&"a.s_out".to_string()));
+    // Types must agree; Strings are refused with the reason.
+    let mixed = two_components(
+        r#"<ssd:Connection startElement="a" startConnector="n" endElement="b" endConnector="u"/>"#,
+        "",
+    );
+    let e = format!(
+        "{:#}",
+        Simulation::load(&system(&mixed).ssd, step(0.1))
+            .err()
+            .unwrap()
+    );
+    assert!(e.contains("'a.n' is an Integer but 'b.u' is a Real"), "{e}");
+    let strings = two_components(
+        r#"<ssd:Connection startElement="a" startConnector="s_out" endElement="b" endConnector="s"/>"#,
+        "",
+    );
+    let e = format!(
+        "{:#}",
+        Simulation::load(&system(&strings).ssd, step(0.1))
+            .err()
+            .unwrap()
+    );
+    assert!(e.contains("String connections are not supported"), "{e}");
+}

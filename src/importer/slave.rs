@@ -220,6 +220,44 @@ impl Slave {
         self.check("fmi2GetInteger", s).map(|_| out)
     }
 
+    /// fmi2GetInteger into a caller's buffer, for loops that must not allocate.
+    pub fn get_integer_into(&mut self, vrs: &[u32], out: &mut [i32]) -> Result<Status, CallError> {
+        assert_eq!(vrs.len(), out.len(), "one value per value reference");
+        // SAFETY: `self.component` is live (freed only in Drop); both arrays hold vrs.len() elements.
+        let s = unsafe {
+            (self.api.fmi2GetInteger)(self.component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
+        };
+        self.check("fmi2GetInteger", s)
+    }
+
+    /// fmi2GetBoolean into a caller's buffer of C booleans (0 false, else true).
+    pub fn get_boolean_into(
+        &mut self,
+        vrs: &[u32],
+        out: &mut [fmi2Boolean],
+    ) -> Result<Status, CallError> {
+        assert_eq!(vrs.len(), out.len(), "one value per value reference");
+        // SAFETY: `self.component` is live (freed only in Drop); both arrays hold vrs.len() elements.
+        let s = unsafe {
+            (self.api.fmi2GetBoolean)(self.component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
+        };
+        self.check("fmi2GetBoolean", s)
+    }
+
+    /// fmi2SetBoolean from C booleans (0 false, else true), without allocating.
+    pub fn set_boolean_raw(
+        &mut self,
+        vrs: &[u32],
+        values: &[fmi2Boolean],
+    ) -> Result<Status, CallError> {
+        assert_eq!(vrs.len(), values.len(), "one value per value reference");
+        // SAFETY: `self.component` is live (freed only in Drop); both arrays hold vrs.len() elements.
+        let s = unsafe {
+            (self.api.fmi2SetBoolean)(self.component, vrs.as_ptr(), vrs.len(), values.as_ptr())
+        };
+        self.check("fmi2SetBoolean", s)
+    }
+
     pub fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> Result<Status, CallError> {
         assert_eq!(vrs.len(), values.len(), "one value per value reference");
         let raw: Vec<fmi2Boolean> = values.iter().map(|&b| b as fmi2Boolean).collect();

@@ -17,6 +17,7 @@ use std::rc::Rc;
 use anyhow::{Context, Result, anyhow, bail};
 
 use crate::fmi2::types::{Status, fmi2Warning};
+use crate::importer::description::VarType;
 use crate::importer::{Fmu, Slave};
 use crate::output::number as num;
 use interrupt::Polling;
@@ -62,6 +63,7 @@ struct Component {
 enum Action {
     /// Read these outputs of a component into value slots.
     Get {
+        kind: VarType,
         component: usize,
         vrs: Vec<u32>,
         slots: Vec<usize>,
@@ -70,10 +72,13 @@ enum Action {
     /// time: a batch whose values did not change is not sent again (setting an input to
     /// its current value changes nothing in an FMU).
     Set {
+        kind: VarType,
         component: usize,
         vrs: Vec<u32>,
         slots: Vec<usize>,
         last: Vec<f64>,
+        /// (factor, offset) per value when any connection converts its value.
+        scale: Option<Vec<(f64, f64)>>,
     },
 }
 
@@ -87,9 +92,8 @@ pub struct Simulation {
     batch: Vec<f64>,
     /// The slot of each recorded column, in `record_names` order.
     record_slots: Vec<usize>,
-    /// Recorded variables no Get of the plan can carry, read before a row is taken:
-    /// (component, value references, slots).
-    record_gets: Vec<(usize, Vec<u32>, Vec<usize>)>,
+    /// Recorded variables no Get of the plan can carry, read before a row is taken.
+    record_gets: Vec<RecordGet>,
     pub record_names: Vec<String>,
     /// The inputs (`component.variable`) neither connected nor bound: they keep their
     /// start values.
@@ -167,16 +171,23 @@ impl Recording {
     }
 }
 
-/// One Get batch: the Real values `vrs` of `component` into the value slots `targets`, through
-/// the scratch space `batch`.
+/// A recorded batch read on its own: (component, type, value references, slots).
+type RecordGet = (usize, VarType, Vec<u32>, Vec<usize>);
+
+/// One Get batch: the values `vrs` of type `kind` of `component` into the value slots
+/// `targets` (Integers and Booleans as numbers), through the scratch spaces.
 #[inline]
 fn read_into_slots(
     component: &mut Component,
+    kind: VarType,
     vrs: &[u32],
     targets: &[usize],
     batch: &mut [f64],
     slots: &mut [f64],
 ) -> Result<()> {
+    if kind != VarType::Real {
+        return read_discrete(component, kind, vrs, targets, slots);
+    }
     let batch = &mut batch[..vrs.len()];
     component
         .instance
@@ -186,6 +197,122 @@ fn read_into_slots(
         slots[s] = v;
     }
     Ok(())
+}
+
+/// The Integer or Boolean case of [`read_into_slots`], off the Real path.
+#[cold]
+#[inline(never)]
+fn read_discrete(
+    component: &mut Component,
+    kind: VarType,
+    vrs: &[u32],
+    targets: &[usize],
+    slots: &mut [f64],
+) -> Result<()> {
+    let mut ints = vec![0; vrs.len()];
+    let got = match kind {
+        VarType::Integer => component.instance.get_integer_into(vrs, &mut ints),
+        _ => component.instance.get_boolean_into(vrs, &mut ints),
+    };
+    got.with_context(|| format!("component '{}'", component.name))?;
+    for (&s, &v) in targets.iter().zip(ints.iter()) {
+        slots[s] = if kind == VarType::Boolean {
+            f64::from(u8::from(v != 0))
+        } else {
+            f64::from(v)
+        };
+    }
+    Ok(())
+}
+
+/// The Integer or Boolean case of a Set, off the Real path.
+#[cold]
+#[inline(never)]
+fn write_discrete(
+    component: &mut Component,
+    kind: VarType,
+    vrs: &[u32],
+    values: &[f64],
+) -> Result<()> {
+    let ints: Vec<i32> = values.iter().map(|v| *v as i32).collect();
+    let set = if kind == VarType::Integer {
+        component.instance.set_integer(vrs, &ints)
+    } else {
+        component.instance.set_boolean_raw(vrs, &ints)
+    };
+    set.with_context(|| format!("component '{}'", component.name))?;
+    Ok(())
+}
+
+/// Splits variable indices (with their slots, and their scales for a Set) into batches of
+/// one type each, Real first: (type, value references, slots, scales).
+type Batch = (VarType, Vec<u32>, Vec<usize>, Vec<(f64, f64)>);
+
+fn by_type(component: &Component, indices: &[u32], slots: &[usize]) -> Vec<Batch> {
+    let vars = &component.fmu.description.variables;
+    [VarType::Real, VarType::Integer, VarType::Boolean]
+        .into_iter()
+        .filter_map(|kind| {
+            let (mut vrs, mut ss) = (Vec::new(), Vec::new());
+            for (&i, &s) in indices.iter().zip(slots) {
+                if vars[i as usize].type_name == kind {
+                    vrs.push(vars[i as usize].value_reference);
+                    ss.push(s);
+                }
+            }
+            (!vrs.is_empty()).then_some((kind, vrs, ss, Vec::new()))
+        })
+        .collect()
+}
+
+/// An action of the plan on variable indices as actions on value references, one per type.
+fn typed(components: &[Component], action: Action) -> Vec<Action> {
+    match action {
+        Action::Get {
+            component,
+            vrs,
+            slots,
+            ..
+        } => by_type(&components[component], &vrs, &slots)
+            .into_iter()
+            .map(|(kind, vrs, slots, _)| Action::Get {
+                kind,
+                component,
+                vrs,
+                slots,
+            })
+            .collect(),
+        Action::Set {
+            component,
+            vrs,
+            slots,
+            scale,
+            ..
+        } => {
+            let vars = &components[component].fmu.description.variables;
+            by_type(&components[component], &vrs, &slots)
+                .into_iter()
+                .map(|(kind, typed_vrs, slots, _)| {
+                    // Only Real connections convert; their scales in the batch's order.
+                    let scale = scale.as_ref().filter(|_| kind == VarType::Real).map(|sc| {
+                        vrs.iter()
+                            .zip(sc)
+                            .filter(|(i, _)| vars[**i as usize].type_name == VarType::Real)
+                            .map(|(_, s)| *s)
+                            .collect()
+                    });
+                    Action::Set {
+                        kind,
+                        component,
+                        last: vec![f64::NAN; typed_vrs.len()],
+                        vrs: typed_vrs,
+                        slots,
+                        scale,
+                    }
+                })
+                .collect()
+        }
+    }
 }
 
 fn component_index(components: &[Component], name: &str) -> Option<usize> {
@@ -342,8 +469,12 @@ impl Simulation {
             });
         }
 
-        // Nodes: connected outputs and inputs, by (component, value reference).
+        // Nodes: connected outputs and inputs, by (component, index of the variable in its
+        // FMU's ModelVariables): value references are unique only within a type.
         let mut source_of: HashMap<(usize, u32), (usize, u32)> = HashMap::new();
+        // The end of each connection whose value is not the start's: end = factor * start +
+        // offset (an ssc:LinearTransformation, or a conversion between units).
+        let mut scale_of: HashMap<(usize, u32), (f64, f64)> = HashMap::new();
         let mut outputs: Vec<(usize, u32)> = Vec::new();
         for con in &desc.connections {
             let find = |element: &str, connector: &str, want: &str| -> Result<(usize, u32)> {
@@ -371,17 +502,55 @@ impl Simulation {
                         with_article(var.causality.as_str())
                     );
                 }
-                if var.type_name != "Real" {
+                if var.type_name == VarType::String {
                     bail!(
-                        "{}: '{element}.{connector}' is {}; only Real connections are supported",
-                        at(con.line),
-                        var.type_label()
+                        "{}: '{element}.{connector}' is a String; String connections are not \
+                         supported (Real, Integer, Boolean and Enumeration are)",
+                        at(con.line)
                     );
                 }
-                Ok((u, var.value_reference))
+                let index = components[u]
+                    .fmu
+                    .description
+                    .variables
+                    .iter()
+                    .position(|v| std::ptr::eq(v, var))
+                    .unwrap();
+                Ok((u, index as u32))
             };
             let from = find(&con.start_element, &con.start_connector, "output")?;
             let to = find(&con.end_element, &con.end_connector, "input")?;
+            let var_of =
+                |(u, i): (usize, u32)| &components[u].fmu.description.variables[i as usize];
+            let (a, b) = (var_of(from), var_of(to));
+            if a.type_label() != b.type_label() {
+                bail!(
+                    "{}: '{}.{}' is {} but '{}.{}' is {}: a connection joins variables of one type",
+                    at(con.line),
+                    con.start_element,
+                    con.start_connector,
+                    with_article(a.type_label()),
+                    con.end_element,
+                    con.end_connector,
+                    with_article(b.type_label())
+                );
+            }
+            let scale = if a.type_name == VarType::Real {
+                Self::conversion(&desc, &components, con)?
+            } else if con.transformation.is_some() {
+                bail!(
+                    "{}: an ssc:LinearTransformation applies to Real connections; '{}.{}' is {}",
+                    at(con.line),
+                    con.start_element,
+                    con.start_connector,
+                    with_article(a.type_label())
+                );
+            } else {
+                (1.0, 0.0)
+            };
+            if scale != (1.0, 0.0) {
+                scale_of.insert(to, scale);
+            }
             if source_of.insert(to, from).is_some() {
                 bail!(
                     "{}: input '{}.{}' is connected twice",
@@ -398,15 +567,16 @@ impl Simulation {
         let mut unconnected = Vec::new();
         for (u, c) in components.iter().zip(&desc.components) {
             let ui = component_index(&components, &u.name).unwrap();
-            for v in u
+            for (i, v) in u
                 .fmu
                 .description
                 .variables
                 .iter()
-                .filter(|v| v.causality == "input")
+                .enumerate()
+                .filter(|(_, v)| v.causality == "input")
             {
                 let bound = c.parameters.iter().any(|(n, _, _)| *n == v.name);
-                if !bound && !source_of.contains_key(&(ui, v.value_reference)) {
+                if !bound && !source_of.contains_key(&(ui, i as u32)) {
                     unconnected.push(format!("{}.{}", u.name, v.name));
                 }
             }
@@ -425,25 +595,48 @@ impl Simulation {
         let mut plan: Vec<Action> = plan
             .into_iter()
             .map(|a| match a {
-                Action::Get { component, vrs, .. } => {
+                Action::Get {
+                    kind,
+                    component,
+                    vrs,
+                    ..
+                } => {
                     let slots = vrs.iter().map(|vr| slot_of[&(component, *vr)]).collect();
                     Action::Get {
+                        kind,
                         component,
                         vrs,
                         slots,
                     }
                 }
-                Action::Set { component, vrs, .. } => {
+                Action::Set {
+                    kind,
+                    component,
+                    vrs,
+                    ..
+                } => {
                     let slots = vrs
                         .iter()
                         .map(|vr| slot_of[&source_of[&(component, *vr)]])
                         .collect();
                     let last = vec![f64::NAN; vrs.len()];
+                    let scale: Vec<(f64, f64)> = vrs
+                        .iter()
+                        .map(|vr| {
+                            scale_of
+                                .get(&(component, *vr))
+                                .copied()
+                                .unwrap_or((1.0, 0.0))
+                        })
+                        .collect();
+                    let scale = scale.iter().any(|s| *s != (1.0, 0.0)).then_some(scale);
                     Action::Set {
+                        kind,
                         component,
                         vrs,
                         slots,
                         last,
+                        scale,
                     }
                 }
             })
@@ -459,26 +652,35 @@ impl Simulation {
                         .ok_or_else(|| anyhow!("record '{full}': write component.variable"))?;
                     let u = component_index(&components, c)
                         .ok_or_else(|| anyhow!("record '{full}': no component '{c}'"))?;
-                    let var = components[u].fmu.description.variable(v).ok_or_else(|| {
-                        anyhow!("record '{full}': component '{c}' has no variable '{v}'")
-                    })?;
-                    if var.type_name != "Real" {
-                        bail!("record '{full}': only Real variables are recorded");
+                    let md = &components[u].fmu.description;
+                    let index = md
+                        .variables
+                        .iter()
+                        .position(|x| x.name == v)
+                        .ok_or_else(|| {
+                            anyhow!("record '{full}': component '{c}' has no variable '{v}'")
+                        })?;
+                    if md.variables[index].type_name == VarType::String {
+                        bail!(
+                            "record '{full}': a String is not recorded (the recorded rows are \
+                             numbers: Real, Integer, Boolean as 0/1, Enumeration)"
+                        );
                     }
-                    record.push((u, var.value_reference));
+                    record.push((u, index as u32));
                     record_names.push(full.clone());
                 }
             }
             None => {
                 for (u, component) in components.iter().enumerate() {
-                    for v in component
+                    for (i, v) in component
                         .fmu
                         .description
                         .variables
                         .iter()
-                        .filter(|v| v.causality == "output" && v.type_name == "Real")
+                        .enumerate()
+                        .filter(|(_, v)| v.causality == "output" && v.type_name != VarType::String)
                     {
-                        record.push((u, v.value_reference));
+                        record.push((u, i as u32));
                         record_names.push(format!("{}.{}", component.name, v.name));
                     }
                 }
@@ -511,6 +713,19 @@ impl Simulation {
                 },
             }
         }
+        // From variable indices to batches of value references of one type each.
+        let plan: Vec<Action> = plan
+            .into_iter()
+            .flat_map(|a| typed(&components, a))
+            .collect();
+        let record_gets: Vec<RecordGet> = record_gets
+            .into_iter()
+            .flat_map(|(u, indices, slots)| {
+                by_type(&components[u], &indices, &slots)
+                    .into_iter()
+                    .map(move |(kind, vrs, slots, _)| (u, kind, vrs, slots))
+            })
+            .collect();
         let periods: Vec<f64> = components.iter().map(|u| u.period).collect();
         // The step and where it came from, for the errors.
         let (step, step_is) = if let Some(h) = options.step {
@@ -595,13 +810,13 @@ impl Simulation {
 
     /// The evaluation order as text, for users and tests: `get robot[x, y]`, `set nav[x]`, ...
     pub fn plan_text(&self) -> Vec<String> {
-        let names = |u: usize, vrs: &[u32]| {
+        let names = |u: usize, kind: VarType, vrs: &[u32]| {
             let md = &self.components[u].fmu.description;
             vrs.iter()
                 .map(|vr| {
                     md.variables
                         .iter()
-                        .find(|v| v.value_reference == *vr)
+                        .find(|v| v.value_reference == *vr && v.type_name == kind)
                         .map(|v| v.name.clone())
                         .unwrap_or_default()
                 })
@@ -610,21 +825,26 @@ impl Simulation {
         };
         self.plan
             .iter()
-            .map(|a| match a {
-                Action::Get { component, vrs, .. } => {
-                    format!(
-                        "get {}[{}]",
-                        self.components[*component].name,
-                        names(*component, vrs)
-                    )
-                }
-                Action::Set { component, vrs, .. } => {
-                    format!(
-                        "set {}[{}]",
-                        self.components[*component].name,
-                        names(*component, vrs)
-                    )
-                }
+            .map(|a| {
+                let (what, component, kind, vrs) = match a {
+                    Action::Get {
+                        component,
+                        kind,
+                        vrs,
+                        ..
+                    } => ("get", component, kind, vrs),
+                    Action::Set {
+                        component,
+                        kind,
+                        vrs,
+                        ..
+                    } => ("set", component, kind, vrs),
+                };
+                format!(
+                    "{what} {}[{}]",
+                    self.components[*component].name,
+                    names(*component, *kind, vrs)
+                )
             })
             .collect()
     }
@@ -633,32 +853,51 @@ impl Simulation {
         for action in &mut self.plan {
             match action {
                 Action::Get {
+                    kind,
                     component,
                     vrs,
                     slots,
                 } => read_into_slots(
                     &mut self.components[*component],
+                    *kind,
                     vrs,
                     slots,
                     &mut self.batch,
                     &mut self.slots,
                 )?,
                 Action::Set {
+                    kind,
                     component,
                     vrs,
                     slots,
                     last,
+                    scale,
                 } => {
                     let mut changed = false;
-                    for (l, s) in last.iter_mut().zip(slots.iter()) {
-                        let v = self.slots[*s];
-                        changed |= v.to_bits() != l.to_bits();
-                        *l = v;
+                    match scale {
+                        None => {
+                            for (l, s) in last.iter_mut().zip(slots.iter()) {
+                                let v = self.slots[*s];
+                                changed |= v.to_bits() != l.to_bits();
+                                *l = v;
+                            }
+                        }
+                        Some(scale) => {
+                            for ((l, s), (f, o)) in last.iter_mut().zip(slots.iter()).zip(scale) {
+                                let v = *f * self.slots[*s] + *o;
+                                changed |= v.to_bits() != l.to_bits();
+                                *l = v;
+                            }
+                        }
                     }
                     if !changed {
                         continue;
                     }
                     let u = &mut self.components[*component];
+                    if *kind != VarType::Real {
+                        write_discrete(u, *kind, vrs, last)?;
+                        continue;
+                    }
                     u.instance
                         .set_real(vrs, last)
                         .with_context(|| format!("component '{}'", u.name))?;
@@ -669,9 +908,10 @@ impl Simulation {
     }
 
     fn sample(&mut self, t: f64, sink: &mut dyn RowSink) -> Result<()> {
-        for (component, vrs, slots) in &self.record_gets {
+        for (component, kind, vrs, slots) in &self.record_gets {
             read_into_slots(
                 &mut self.components[*component],
+                *kind,
                 vrs,
                 slots,
                 &mut self.batch,
@@ -825,8 +1065,79 @@ impl Simulation {
     }
 }
 
+impl Simulation {
+    /// What a connection does to its value: (factor, offset) from its LinearTransformation,
+    /// else from the units of its two ends (the SSD connector's unit, else the FMU
+    /// variable's), converted through the system's `ssd:Units` unless suppressed. Units of
+    /// other base units are refused by name.
+    fn conversion(
+        desc: &SystemDesc,
+        components: &[Component],
+        con: &ssd::ConnectionDesc,
+    ) -> Result<(f64, f64)> {
+        if let Some(t) = con.transformation {
+            return Ok(t);
+        }
+        if con.suppress_unit_conversion {
+            return Ok((1.0, 0.0));
+        }
+        // The unit, and whether the system file declares it (else the FMU does).
+        let unit = |element: &str, connector: &str| -> Option<(String, bool)> {
+            let declared = desc
+                .components
+                .iter()
+                .find(|c| c.name == element)
+                .and_then(|c| c.connectors.iter().find(|k| k.name == connector))
+                .and_then(|k| k.unit.clone());
+            match declared {
+                Some(d) => Some((d, true)),
+                None => {
+                    let u = component_index(components, element)?;
+                    let var = components[u].fmu.description.variable(connector)?;
+                    var.unit.clone().map(|d| (d, false))
+                }
+            }
+        };
+        let (Some((from, from_ssd)), Some((to, to_ssd))) = (
+            unit(&con.start_element, &con.start_connector),
+            unit(&con.end_element, &con.end_connector),
+        ) else {
+            return Ok((1.0, 0.0));
+        };
+        if from == to {
+            return Ok((1.0, 0.0));
+        }
+        let known = |name: &str| desc.units.iter().any(|u| u.name == name);
+        // Units only the FMUs name, and the system does not define, are taken as they are.
+        if !(from_ssd || to_ssd || known(&from) && known(&to)) {
+            return Ok((1.0, 0.0));
+        }
+        let at = format!("{}:{}", desc.file.display(), con.line);
+        let ends = format!(
+            "'{}.{}' [{from}] -> '{}.{}' [{to}]",
+            con.start_element, con.start_connector, con.end_element, con.end_connector
+        );
+        let defined = |name: &str| {
+            desc.units.iter().find(|u| u.name == name).ok_or_else(|| {
+                anyhow!(
+                    "{at}: {ends}: unit '{name}' is not defined in the system's ssd:Units, so \
+                     it cannot be converted"
+                )
+            })
+        };
+        let (a, b) = (defined(&from)?, defined(&to)?);
+        if a.exponents != b.exponents {
+            bail!(
+                "{at}: {ends}: the units '{from}' and '{to}' are incompatible (other base units)"
+            );
+        }
+        // SI = f_a x + o_a = f_b y + o_b.
+        Ok((a.factor / b.factor, (a.offset - b.offset) / b.factor))
+    }
+}
+
 fn with_article(word: &str) -> String {
-    let article = if word.starts_with(['a', 'e', 'i', 'o', 'u']) {
+    let article = if word.starts_with(['a', 'e', 'i', 'o', 'u', 'A', 'E', 'I', 'O', 'U']) {
         "an"
     } else {
         "a"

@@ -1,4 +1,5 @@
-//! The evaluation order of a communication point: connected variables ordered by the
+//! The evaluation order of a communication point: connected variables (by their index in
+//! the FMU's ModelVariables, which is unique over all types) ordered by the
 //! FMUs' declared feedthrough (a cycle is an algebraic loop), batched into one Get and one
 //! Set per component where feedthrough allows, and the Gets that recorded variables ride on.
 
@@ -7,6 +8,7 @@ use std::collections::{HashMap, HashSet};
 use anyhow::{Result, bail};
 
 use super::{Action, Component, Simulation};
+use crate::importer::description::VarType;
 
 impl Simulation {
     /// The first Get of `component` in the plan after which no Set of `component` changes
@@ -19,12 +21,12 @@ impl Simulation {
         vr: u32,
     ) -> Option<&'p mut Action> {
         let md = &of.fmu.description;
-        let index = md.variables.iter().position(|v| v.value_reference == vr)?;
-        let depends_on = |input_vr: u32| {
+        let index = vr as usize;
+        let depends_on = |input: u32| {
+            let input = input as usize;
             md.variables
-                .iter()
-                .position(|v| v.value_reference == input_vr && v.causality == "input")
-                .is_none_or(|input| md.depends_on(index, input))
+                .get(input)
+                .is_none_or(|v| v.causality != "input" || md.depends_on(index, input))
         };
         let relevant_set = |a: &Action| match a {
             Action::Set {
@@ -72,26 +74,13 @@ impl Simulation {
         }
         for &(u, out_vr) in outputs {
             let md = &components[u].fmu.description;
-            let Some(out_index) = md
-                .variables
-                .iter()
-                .position(|v| v.value_reference == out_vr && v.causality == "output")
-            else {
+            let out_index = out_vr as usize;
+            if md.variables[out_index].causality != "output" {
                 continue;
-            };
-            for (i, var) in md
-                .variables
-                .iter()
-                .enumerate()
-                .filter(|(_, v)| v.causality == "input")
-            {
-                if md.depends_on(out_index, i) && source_of.contains_key(&(u, var.value_reference))
-                {
-                    add(
-                        Node::In(u, var.value_reference),
-                        Node::Out(u, out_vr),
-                        &mut indegree,
-                    );
+            }
+            for i in (0..md.variables.len()).filter(|&i| md.variables[i].causality == "input") {
+                if md.depends_on(out_index, i) && source_of.contains_key(&(u, i as u32)) {
+                    add(Node::In(u, i as u32), Node::Out(u, out_vr), &mut indegree);
                 }
             }
         }
@@ -151,8 +140,7 @@ impl Simulation {
                         .fmu
                         .description
                         .variables
-                        .iter()
-                        .find(|v| v.value_reference == vr)
+                        .get(vr as usize)
                         .map(|v| v.name.as_str())
                         .unwrap_or("?");
                     format!("{}.{v}", components[u].name)
@@ -178,15 +166,18 @@ impl Simulation {
                     vrs.push(vr)
                 }
                 (Node::Out(u, vr), _) => plan.push(Action::Get {
+                    kind: VarType::Real,
                     component: u,
                     vrs: vec![vr],
                     slots: vec![],
                 }),
                 (Node::In(u, vr), _) => plan.push(Action::Set {
+                    kind: VarType::Real,
                     component: u,
                     vrs: vec![vr],
                     slots: vec![],
                     last: vec![],
+                    scale: None,
                 }),
             }
         }

@@ -31,6 +31,8 @@ pub struct ConnectorDesc {
     pub name: String,
     pub kind: String,
     pub type_name: Option<String>,
+    /// The unit of a Real connector (`ssc:Real unit=`).
+    pub unit: Option<String>,
     pub line: usize,
 }
 
@@ -49,8 +51,27 @@ pub struct ConnectionDesc {
     pub start_connector: String,
     pub end_element: String,
     pub end_connector: String,
+    /// `ssc:LinearTransformation`: the end gets factor * start + offset (no unit conversion
+    /// then: the transformation is the conversion).
+    pub transformation: Option<(f64, f64)>,
+    /// `suppressUnitConversion="true"`.
+    pub suppress_unit_conversion: bool,
     pub line: usize,
 }
+
+/// A unit of `ssd:Units`: the exponents of its SI base units (kg, m, s, A, K, mol, cd,
+/// rad) and its factor and offset: value in SI = factor * value + offset.
+#[derive(Clone, Debug, PartialEq)]
+pub struct UnitDesc {
+    pub name: String,
+    pub exponents: [i32; 8],
+    pub factor: f64,
+    pub offset: f64,
+    pub line: usize,
+}
+
+/// The base units of `ssc:BaseUnit`, in `UnitDesc::exponents` order.
+pub const BASE_UNITS: [&str; 8] = ["kg", "m", "s", "A", "K", "mol", "cd", "rad"];
 
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SystemDesc {
@@ -58,6 +79,8 @@ pub struct SystemDesc {
     pub file: PathBuf,
     pub components: Vec<ComponentDesc>,
     pub connections: Vec<ConnectionDesc>,
+    /// The units the system defines (`ssd:Units`).
+    pub units: Vec<UnitDesc>,
     pub start_time: f64,
     pub stop_time: Option<f64>,
     /// A fixed step from an annotation (OSP `FixedStepAlgorithm baseStepSize`, OMSimulator
@@ -316,6 +339,25 @@ fn namespace_of(ns: Ns) -> &'static [u8] {
         .map_or(b"", |(uri, _)| uri)
 }
 
+/// A finite Real attribute, `default` when absent.
+fn real_attr(
+    node: &Node,
+    key: &str,
+    default: f64,
+    at: &dyn Fn(usize) -> String,
+) -> Result<f64, String> {
+    match node.attr(key) {
+        None => Ok(default),
+        Some(v) => match v.trim().parse::<f64>() {
+            Ok(x) if x.is_finite() => Ok(x),
+            _ => Err(format!(
+                "{}: {key}=\"{v}\" is not a finite number",
+                at(node.line)
+            )),
+        },
+    }
+}
+
 /// A time or step attribute: a finite number, not negative.
 fn time_attr(node: &Node, key: &str, at: &dyn Fn(usize) -> String) -> Result<Option<f64>, String> {
     node.attr(key)
@@ -428,21 +470,18 @@ fn component(c: &Node, at: &dyn Fn(usize) -> String) -> Result<ComponentDesc, St
         line: c.line,
     };
     for con in c.children_in("Connectors", Ns::Ssd, "Connector") {
-        let type_name = con
-            .children
-            .iter()
-            .find(|t| {
-                t.ns == Ns::Ssc
-                    && matches!(
-                        t.name.as_str(),
-                        "Real" | "Integer" | "Boolean" | "String" | "Enumeration" | "Binary"
-                    )
-            })
-            .map(|t| t.name.clone());
+        let type_node = con.children.iter().find(|t| {
+            t.ns == Ns::Ssc
+                && matches!(
+                    t.name.as_str(),
+                    "Real" | "Integer" | "Boolean" | "String" | "Enumeration" | "Binary"
+                )
+        });
         desc.connectors.push(ConnectorDesc {
             name: need(con, "name", at)?.to_string(),
             kind: need(con, "kind", at)?.to_string(),
-            type_name,
+            type_name: type_node.map(|t| t.name.clone()),
+            unit: type_node.and_then(|t| t.attr("unit")).map(str::to_string),
             line: con.line,
         });
     }
@@ -512,13 +551,70 @@ impl SystemDesc {
             sys.components.push(component(c, &at)?);
         }
         for con in system.children_in("Connections", Ns::Ssd, "Connection") {
+            let mut transformation = None;
+            for t in con.children.iter().filter(|t| t.ns == Ns::Ssc) {
+                match t.name.as_str() {
+                    "LinearTransformation" => {
+                        let factor = real_attr(t, "factor", 1.0, &at)?;
+                        let offset = real_attr(t, "offset", 0.0, &at)?;
+                        transformation = Some((factor, offset));
+                    }
+                    "BooleanMappingTransformation"
+                    | "IntegerMappingTransformation"
+                    | "EnumerationMappingTransformation" => {
+                        return Err(format!(
+                            "{}: ssc:{} is not supported (only ssc:LinearTransformation)",
+                            at(t.line),
+                            t.name
+                        ));
+                    }
+                    _ => {}
+                }
+            }
             sys.connections.push(ConnectionDesc {
                 start_element: need(con, "startElement", &at)?.to_string(),
                 start_connector: need(con, "startConnector", &at)?.to_string(),
                 end_element: need(con, "endElement", &at)?.to_string(),
                 end_connector: need(con, "endConnector", &at)?.to_string(),
+                transformation,
+                suppress_unit_conversion: con.attr("suppressUnitConversion") == Some("true"),
                 line: con.line,
             });
+        }
+        for unit in root.children_in("Units", Ns::Ssc, "Unit") {
+            let name = need(unit, "name", &at)?.to_string();
+            let mut desc = UnitDesc {
+                name,
+                exponents: [0; 8],
+                factor: 1.0,
+                offset: 0.0,
+                line: unit.line,
+            };
+            if let Some(base) = unit.children.iter().find(|b| b.is(Ns::Ssc, "BaseUnit")) {
+                for (e, key) in desc.exponents.iter_mut().zip(BASE_UNITS) {
+                    if let Some(v) = base.attr(key) {
+                        *e = v.trim().parse().map_err(|_| {
+                            format!(
+                                "{}: {key}=\"{v}\" is not an integer exponent",
+                                at(base.line)
+                            )
+                        })?;
+                    }
+                }
+                desc.factor = real_attr(base, "factor", 1.0, &at)?;
+                desc.offset = real_attr(base, "offset", 0.0, &at)?;
+                if desc.factor == 0.0 {
+                    return Err(format!("{}: a unit's factor cannot be 0", at(base.line)));
+                }
+            }
+            if sys.units.iter().any(|u| u.name == desc.name) {
+                return Err(format!(
+                    "{}: unit '{}' is defined twice",
+                    at(unit.line),
+                    desc.name
+                ));
+            }
+            sys.units.push(desc);
         }
         let mut steps = Vec::new();
         step_annotations(&root, &at, &mut steps)?;
