@@ -57,7 +57,7 @@ fn model_description(d: &Declared) -> String {
     <ScalarVariable name="u" valueReference="0" causality="input" variability="continuous"><Real start="1"/></ScalarVariable>
     <ScalarVariable name="y" valueReference="1" causality="output" variability="continuous"><Real/></ScalarVariable>
     <ScalarVariable name="x" valueReference="2" causality="output" variability="continuous"><Real/></ScalarVariable>
-    <ScalarVariable name="gain" valueReference="3" causality="parameter" variability="tunable"><Real start="1"/></ScalarVariable>
+    <ScalarVariable name="gain" valueReference="3" causality="parameter" variability="tunable"><Real start="1" min="0" max="10"/></ScalarVariable>
     <ScalarVariable name="stop_at" valueReference="4" causality="parameter" variability="fixed"><Real start="1e300"/></ScalarVariable>
     <ScalarVariable name="k" valueReference="5" causality="input" variability="discrete"><Integer start="0"/></ScalarVariable>
     <ScalarVariable name="n" valueReference="6" causality="output" variability="discrete"><Integer/></ScalarVariable>
@@ -629,4 +629,66 @@ fn integer_and_boolean_values_cross_connections_and_are_recorded() {
             .unwrap()
     );
     assert!(e.contains("String connections are not supported"), "{e}");
+}
+
+#[test]
+fn parameter_files_percent_encoded_sources_and_clear_parameter_errors() {
+    let ssv = r#"<?xml version="1.0" encoding="UTF-8"?>
+<ssv:ParameterSet version="1.0" name="from_file"
+  xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">
+  <ssv:Parameters>
+    <ssv:Parameter name="u"><ssv:Real value="2"/></ssv:Parameter>
+    <ssv:Parameter name="gain"><ssv:Real value="3"/></ssv:Parameter>
+  </ssv:Parameters>
+</ssv:ParameterSet>
+"#;
+    let a = r#"<ssd:Component name="a" source="resources/test%20copy.fmu">
+  <ssd:ParameterBindings><ssd:ParameterBinding source="resources/a%20params.ssv"/></ssd:ParameterBindings>
+</ssd:Component>"#;
+    let sys = system(&in_system(
+        a,
+        "",
+        r#"<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+    ));
+    let res = sys.dir.path().join("resources");
+    std::fs::copy(res.join("test.fmu"), res.join("test copy.fmu")).unwrap();
+    std::fs::write(res.join("a params.ssv"), ssv).unwrap();
+    let rec = run(&sys, step(0.1));
+    assert_eq!(last(&rec, "a.y"), 6.0, "u and gain from the file");
+    // A broken parameter file: its own name and line.
+    std::fs::write(
+        res.join("a params.ssv"),
+        ssv.replace("value=\"3\"", "value=\"x\""),
+    )
+    .unwrap();
+    let e = format!("{:#}", Simulation::load(&sys.ssd, step(0.1)).err().unwrap());
+    assert!(
+        e.contains("a params.ssv:6: parameter 'gain': 'x' is not a valid Real"),
+        "{e}"
+    );
+    // Out of the declared range, or of the wrong type: component, variable and value.
+    let refused = |params: &[(&str, &str)], needle: &str| {
+        let sys = system(&in_system(
+            &component("a", params),
+            "",
+            r#"<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+        ));
+        let e = format!("{:#}", Simulation::load(&sys.ssd, step(0.1)).err().unwrap());
+        assert!(
+            e.contains(needle) && e.contains("SystemStructure.ssd:"),
+            "{needle}: {e}"
+        );
+    };
+    refused(
+        &[("gain", "20")],
+        "parameter 'a.gain' = 20 is outside its declared range [0, 10]",
+    );
+    refused(
+        &[("gain", "-1")],
+        "parameter 'a.gain' = -1 is outside its declared range [0, 10]",
+    );
+    refused(
+        &[("stop_status", "1.5")],
+        "parameter 'a.stop_status' is an Integer, but the binding gives a Real 1.5",
+    );
 }

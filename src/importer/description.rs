@@ -18,6 +18,9 @@ pub struct ScalarVariable {
     /// The unit of a Real, as declared.
     pub unit: Option<String>,
     pub start: Option<String>,
+    /// The declared range of a Real or Integer.
+    pub min: Option<f64>,
+    pub max: Option<f64>,
 }
 
 impl ScalarVariable {
@@ -209,6 +212,8 @@ impl ModelDescription {
                         enumeration: false,
                         unit: None,
                         start: None,
+                        min: None,
+                        max: None,
                     });
                     if is_empty {
                         md.variables.extend(current.take());
@@ -225,6 +230,8 @@ impl ModelDescription {
                         v.enumeration = name == "Enumeration";
                         v.unit = get("unit");
                         v.start = get("start");
+                        v.min = num("min");
+                        v.max = num("max");
                     }
                 }
                 "Outputs" | "InitialUnknowns" | "Derivatives" if !is_empty => {

@@ -344,8 +344,8 @@ impl Simulation {
         } else {
             ssd_path.clone()
         };
-        let desc = SystemDesc::parse(&xml, &display).map_err(|e| anyhow!(e))?;
         let base = ssd_path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let desc = SystemDesc::parse_in(&xml, &display, &base).map_err(|e| anyhow!(e))?;
         let mut sim = Self::build(desc, &base, options)?;
         sim._unpacked = unpacked;
         Ok(sim)
@@ -359,7 +359,7 @@ impl Simulation {
             if components.iter().any(|u: &Component| u.name == c.name) {
                 bail!("{}: component name '{}' is used twice", at(c.line), c.name);
             }
-            let source: PathBuf = base.join(&c.source);
+            let source: PathBuf = base.join(ssd::decode_uri(&c.source));
             if !source.is_file() {
                 bail!(
                     "{}: component '{}': FMU '{}' not found",
@@ -446,6 +446,24 @@ impl Simulation {
                     )
                 })?;
                 let vr = [var.value_reference];
+                let number = match value {
+                    ParamValue::Real(v) => Some(*v),
+                    ParamValue::Integer(v) => Some(f64::from(*v)),
+                    _ => None,
+                };
+                if let Some(x) = number
+                    && (var.min.is_some_and(|m| x < m) || var.max.is_some_and(|m| x > m))
+                {
+                    let bound = |b: Option<f64>, none: &str| b.map_or(none.to_string(), num);
+                    bail!(
+                        "{}: parameter '{}.{name}' = {} is outside its declared range [{}, {}]",
+                        at(*line),
+                        c.name,
+                        num(x),
+                        bound(var.min, "-inf"),
+                        bound(var.max, "inf")
+                    );
+                }
                 let result = match (value, var.type_label()) {
                     (ParamValue::Real(v), "Real") => instance.set_real(&vr, &[*v]),
                     (ParamValue::Integer(v), "Integer" | "Enumeration") => {
@@ -453,11 +471,21 @@ impl Simulation {
                     }
                     (ParamValue::Boolean(v), "Boolean") => instance.set_boolean(&vr, &[*v]),
                     (ParamValue::String(v), "String") => instance.set_string(&vr, &[v.as_str()]),
-                    (v, t) => bail!(
-                        "{}: parameter '{}.{name}' is a {t}, but the binding gives {v:?}",
-                        at(*line),
-                        c.name
-                    ),
+                    (v, t) => {
+                        let (given, text) = match v {
+                            ParamValue::Real(x) => ("Real", num(*x)),
+                            ParamValue::Integer(x) => ("Integer", x.to_string()),
+                            ParamValue::Boolean(x) => ("Boolean", x.to_string()),
+                            ParamValue::String(x) => ("String", format!("{x:?}")),
+                        };
+                        bail!(
+                            "{}: parameter '{}.{name}' is {}, but the binding gives {} {text}",
+                            at(*line),
+                            c.name,
+                            with_article(t),
+                            with_article(given)
+                        )
+                    }
                 };
                 result.map_err(|e| anyhow!("{}: parameter '{}.{name}': {e}", at(*line), c.name))?;
             }

@@ -461,7 +461,50 @@ fn parameter_value(
     })
 }
 
-fn component(c: &Node, at: &dyn Fn(usize) -> String) -> Result<ComponentDesc, String> {
+/// A relative URI reference as a path: `%XX` escapes decoded (`file:` URIs are not
+/// relative and are refused by the caller's lookup).
+pub fn decode_uri(uri: &str) -> String {
+    let bytes = uri.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        if bytes[i] == b'%'
+            && i + 2 < bytes.len()
+            && bytes[i + 1].is_ascii_hexdigit()
+            && bytes[i + 2].is_ascii_hexdigit()
+            && let Ok(b) = u8::from_str_radix(&uri[i + 1..i + 3], 16)
+        {
+            out.push(b);
+            i += 3;
+            continue;
+        }
+        out.push(bytes[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// The parameters of an `ssv:ParameterSet` node, in order.
+fn parameter_set(
+    set: &Node,
+    at: &dyn Fn(usize) -> String,
+    out: &mut Vec<(String, ParamValue, usize)>,
+) -> Result<(), String> {
+    let params = set
+        .children
+        .iter()
+        .filter(|w| w.is(Ns::Ssv, "Parameters"))
+        .flat_map(|w| w.children.iter())
+        .filter(|p| p.is(Ns::Ssv, "Parameter"));
+    for p in params {
+        let pname = need(p, "name", at)?.to_string();
+        let value = parameter_value(p, &pname, at)?;
+        out.push((pname, value, p.line));
+    }
+    Ok(())
+}
+
+fn component(c: &Node, at: &dyn Fn(usize) -> String, dir: &Path) -> Result<ComponentDesc, String> {
     let mut desc = ComponentDesc {
         name: need(c, "name", at)?.to_string(),
         source: need(c, "source", at)?.to_string(),
@@ -486,11 +529,41 @@ fn component(c: &Node, at: &dyn Fn(usize) -> String) -> Result<ComponentDesc, St
         });
     }
     for binding in c.children_in("ParameterBindings", Ns::Ssd, "ParameterBinding") {
-        if let Some(source) = binding.attr("source") {
+        if let Some(p) = binding.attr("prefix") {
             return Err(format!(
-                "{}: parameter files (source=\"{source}\") are not supported; put the values inline",
+                "{}: ParameterBinding prefix=\"{p}\" is not supported",
                 at(binding.line)
             ));
+        }
+        if let Some(m) = binding
+            .children
+            .iter()
+            .find(|m| m.is(Ns::Ssd, "ParameterMapping"))
+        {
+            return Err(format!(
+                "{}: ssd:ParameterMapping is not supported",
+                at(m.line)
+            ));
+        }
+        if let Some(source) = binding.attr("source") {
+            // A parameter file beside the system file: its errors name it and its lines,
+            // and the values bind as if they were inline.
+            let path = dir.join(decode_uri(source));
+            let xml = std::fs::read_to_string(&path).map_err(|e| {
+                format!(
+                    "{}: parameter file source=\"{source}\": {}: {e}",
+                    at(binding.line),
+                    path.display()
+                )
+            })?;
+            let set = read_tree(&xml, &path, "ParameterSet", Ns::Ssv)?;
+            let file_at = |line: usize| format!("{}:{line}", path.display());
+            let mut values = Vec::new();
+            parameter_set(&set, &file_at, &mut values)?;
+            // The line of a value from a file is the binding's: errors later name the SSD.
+            desc.parameters
+                .extend(values.into_iter().map(|(n, v, _)| (n, v, binding.line)));
+            continue;
         }
         let sets = binding
             .children
@@ -499,17 +572,7 @@ fn component(c: &Node, at: &dyn Fn(usize) -> String) -> Result<ComponentDesc, St
             .flat_map(|v| v.children.iter())
             .filter(|s| s.is(Ns::Ssv, "ParameterSet"));
         for set in sets {
-            let params = set
-                .children
-                .iter()
-                .filter(|w| w.is(Ns::Ssv, "Parameters"))
-                .flat_map(|w| w.children.iter())
-                .filter(|p| p.is(Ns::Ssv, "Parameter"));
-            for p in params {
-                let pname = need(p, "name", at)?.to_string();
-                let value = parameter_value(p, &pname, at)?;
-                desc.parameters.push((pname, value, p.line));
-            }
+            parameter_set(set, at, &mut desc.parameters)?;
         }
     }
     Ok(desc)
@@ -517,6 +580,12 @@ fn component(c: &Node, at: &dyn Fn(usize) -> String) -> Result<ComponentDesc, St
 
 impl SystemDesc {
     pub fn parse(xml: &str, file: &Path) -> Result<SystemDesc, String> {
+        Self::parse_in(xml, file, file.parent().unwrap_or(Path::new(".")))
+    }
+
+    /// Reads a system whose relative references (parameter files) resolve in `dir`; `file`
+    /// is the name its errors give.
+    pub fn parse_in(xml: &str, file: &Path, dir: &Path) -> Result<SystemDesc, String> {
         let root = read_tree(xml, file, "SystemStructureDescription", Ns::Ssd)?;
         let at = |line: usize| format!("{}:{line}", file.display());
         let mut sys = SystemDesc {
@@ -548,7 +617,7 @@ impl SystemDesc {
             ));
         }
         for c in system.children_in("Elements", Ns::Ssd, "Component") {
-            sys.components.push(component(c, &at)?);
+            sys.components.push(component(c, &at, dir)?);
         }
         for con in system.children_in("Connections", Ns::Ssd, "Connection") {
             let mut transformation = None;
