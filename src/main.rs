@@ -57,6 +57,12 @@ enum Cmd {
         /// start values, listed in a note on stderr.
         #[arg(long)]
         strict: bool,
+        /// What to do with an algebraic loop (outputs that depend on each other without
+        /// delay through the connections): `refuse` (the default) names the variables on
+        /// it; `delay` breaks it, every connection inside the loop taking the value of the
+        /// previous communication point (as FMPy and libcosim do).
+        #[arg(long, value_enum, default_value = "refuse")]
+        loops: Loops,
     },
     /// Generate training data on WheelDrive.fmu (Fig. 5) and train the inverse neural model
     /// (eqs. 23-24) by Levenberg-Marquardt: `train generate`, `train fit`, or both.
@@ -71,6 +77,13 @@ enum Cmd {
         #[arg(long, default_value = "results")]
         out: PathBuf,
     },
+}
+
+/// `simulate --loops`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Loops {
+    Refuse,
+    Delay,
 }
 
 fn main() {
@@ -111,6 +124,7 @@ fn run(cli: Cli) -> Result<()> {
             out,
             show_order,
             strict,
+            loops,
         } => {
             let options = diffdrive::master::Options {
                 stop_time: stop,
@@ -119,6 +133,7 @@ fn run(cli: Cli) -> Result<()> {
                 record_every: every,
                 progress: true,
                 strict,
+                delay_loops: loops == Loops::Delay,
             };
             let loading = std::time::Instant::now();
             let mut sim = diffdrive::master::Simulation::load(&system, options)?;
@@ -145,6 +160,13 @@ fn run(cli: Cli) -> Result<()> {
             let writing = std::time::Instant::now();
             let rows = csv.finish()?;
             let written = writing.elapsed().as_secs_f64();
+            if !sim.delayed.is_empty() {
+                eprintln!(
+                    "note: --loops delay: the connections from {} take the previous communication \
+                     point's value",
+                    sim.delayed.join(", ")
+                );
+            }
             if let Some(stopped) = &sim.stopped {
                 eprintln!("note: {stopped}");
             }

@@ -692,3 +692,78 @@ fn parameter_files_percent_encoded_sources_and_clear_parameter_errors() {
         "parameter 'a.stop_status' is an Integer, but the binding gives a Real 1.5",
     );
 }
+
+#[test]
+fn algebraic_loops_are_refused_naming_their_variables_or_delayed_on_request() {
+    // a.y = 3 a.u -> b.u, b.y = b.u -> a.u: a loop without delay; c.u <- a.y hangs off it.
+    let elements = format!(
+        "{}\n{}\n{}",
+        component("a", &[("gain", "0.5")]),
+        component("b", &[]),
+        component("c", &[]),
+    );
+    let body = in_system(
+        &elements,
+        r#"<ssd:Connection startElement="a" startConnector="y" endElement="b" endConnector="u"/>
+           <ssd:Connection startElement="b" startConnector="y" endElement="a" endConnector="u"/>
+           <ssd:Connection startElement="a" startConnector="y" endElement="c" endConnector="u"/>"#,
+        r#"<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+    );
+    let sys = system(&body);
+    let e = format!("{:#}", Simulation::load(&sys.ssd, step(0.1)).err().unwrap());
+    assert!(e.contains("algebraic loop"), "{e}");
+    for on in ["a.y", "a.u", "b.y", "b.u", "--loops delay"] {
+        assert!(e.contains(on), "{on}: {e}");
+    }
+    assert!(!e.contains("c.u"), "c.u is not on the loop: {e}");
+    let options = Options {
+        step: Some(0.1),
+        delay_loops: true,
+        record: Some(
+            ["a.u", "a.y", "b.u", "b.y", "c.u"]
+                .map(String::from)
+                .to_vec(),
+        ),
+        ..Options::default()
+    };
+    let mut sim = Simulation::load(&sys.ssd, options).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(sim.delayed, vec!["a.y", "b.y"]);
+    let rec = sim.run_in_memory().unwrap_or_else(|e| panic!("{e:#}"));
+    let col = |n: &str| rec.column(n).unwrap();
+    let (au, ay, bu, by, cu) = (col("a.u"), col("a.y"), col("b.u"), col("b.y"), col("c.u"));
+    for k in 1..rec.rows.len() {
+        assert_eq!(
+            bu[k],
+            ay[k - 1],
+            "b.u at point {k} is a.y of the point before"
+        );
+        assert_eq!(
+            au[k],
+            by[k - 1],
+            "a.u at point {k} is b.y of the point before"
+        );
+        assert_eq!(cu[k], ay[k], "c.u is not on the loop: no delay");
+        assert_eq!(ay[k], 0.5 * au[k]);
+    }
+    // The first point starts from the initial outputs (u = 1: a.y = 0.5, b.y = 1).
+    assert_eq!((au[0], bu[0]), (0.5, 0.5));
+    let tmp = tempfile::tempdir().unwrap();
+    let out = sys.dir.path().join("out.csv");
+    let args = [
+        "simulate",
+        s(&sys.ssd),
+        "--step",
+        "0.1",
+        "--loops",
+        "delay",
+        "-o",
+        s(&out),
+    ];
+    let result = diffdrive(&args, tmp.path());
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(result.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("note: --loops delay: the connections from a.y, b.y take"),
+        "{stderr}"
+    );
+}

@@ -10,7 +10,7 @@ mod plan;
 pub mod ssd;
 mod time;
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
 
@@ -45,6 +45,9 @@ pub struct Options {
     /// Refuse inputs that are neither connected nor bound (by default they keep their
     /// start values, listed in [`Simulation::unconnected`]).
     pub strict: bool,
+    /// Break algebraic loops: every connection inside a loop takes the value of the
+    /// previous communication point (by default a loop is refused).
+    pub delay_loops: bool,
 }
 
 struct Component {
@@ -98,6 +101,12 @@ pub struct Simulation {
     /// The inputs (`component.variable`) neither connected nor bound: they keep their
     /// start values.
     pub unconnected: Vec<String>,
+    /// The outputs whose connections take the previous point's value (`delay_loops`).
+    pub delayed: Vec<String>,
+    /// Reads of those outputs in Initialization Mode, before the first evaluation.
+    seed_gets: Vec<RecordGet>,
+    /// (output slot, delayed slot) copied at the end of each evaluation.
+    delay_copies: Vec<(usize, usize)>,
     /// Set by [`Simulation::run`] when an FMU asked to end the run before the stop time.
     pub stopped: Option<Stopped>,
     /// One recorded row (time, then the recorded values), handed to the sink.
@@ -617,9 +626,27 @@ impl Simulation {
                 unconnected.join(", ")
             );
         }
-        let plan = Self::plan(&components, &source_of, &outputs)?;
+        let (plan, delayed) = Self::plan(&components, &source_of, &outputs, options.delay_loops)?;
         let slot_of: HashMap<(usize, u32), usize> =
             outputs.iter().enumerate().map(|(i, o)| (*o, i)).collect();
+        // A delayed connection reads a slot of its own, a copy of its output's slot taken
+        // at the end of each evaluation.
+        let mut delayed_outputs: Vec<(usize, u32)> = Vec::new();
+        for (from, _) in &delayed {
+            if !delayed_outputs.contains(from) {
+                delayed_outputs.push(*from);
+            }
+        }
+        let delayed_slot: HashMap<(usize, u32), usize> = delayed_outputs
+            .iter()
+            .enumerate()
+            .map(|(i, o)| (*o, outputs.len() + i))
+            .collect();
+        let delayed_inputs: HashSet<(usize, u32)> = delayed.iter().map(|(_, to)| *to).collect();
+        let delay_copies: Vec<(usize, usize)> = delayed_outputs
+            .iter()
+            .map(|o| (slot_of[o], delayed_slot[o]))
+            .collect();
         let mut plan: Vec<Action> = plan
             .into_iter()
             .map(|a| match a {
@@ -645,7 +672,14 @@ impl Simulation {
                 } => {
                     let slots = vrs
                         .iter()
-                        .map(|vr| slot_of[&source_of[&(component, *vr)]])
+                        .map(|vr| {
+                            let from = source_of[&(component, *vr)];
+                            if delayed_inputs.contains(&(component, *vr)) {
+                                delayed_slot[&from]
+                            } else {
+                                slot_of[&from]
+                            }
+                        })
                         .collect();
                     let last = vec![f64::NAN; vrs.len()];
                     let scale: Vec<(f64, f64)> = vrs
@@ -716,7 +750,7 @@ impl Simulation {
         }
         // A recorded variable rides on a Get of the plan where one reads its component after
         // every input it depends on is set: no FMI call of its own at each point.
-        let mut slot_count = outputs.len();
+        let mut slot_count = outputs.len() + delayed_outputs.len();
         let mut record_slots = Vec::with_capacity(record.len());
         let mut record_gets: Vec<(usize, Vec<u32>, Vec<usize>)> = Vec::new();
         for (u, vr) in record {
@@ -754,6 +788,18 @@ impl Simulation {
                     .map(move |(kind, vrs, slots, _)| (u, kind, vrs, slots))
             })
             .collect();
+        // The outputs of delayed connections are read once in Initialization Mode, so their
+        // inputs start from the FMUs' initial outputs.
+        let mut delayed_names = Vec::new();
+        let mut seed_gets: Vec<RecordGet> = Vec::new();
+        for &(u, index) in &delayed_outputs {
+            let var = &components[u].fmu.description.variables[index as usize];
+            delayed_names.push(format!("{}.{}", components[u].name, var.name));
+            let slot = delayed_slot[&(u, index)];
+            for (kind, vrs, slots, _) in by_type(&components[u], &[index], &[slot]) {
+                seed_gets.push((u, kind, vrs, slots));
+            }
+        }
         let periods: Vec<f64> = components.iter().map(|u| u.period).collect();
         // The step and where it came from, for the errors.
         let (step, step_is) = if let Some(h) = options.step {
@@ -789,6 +835,9 @@ impl Simulation {
             record_gets,
             record_names,
             unconnected,
+            delayed: delayed_names,
+            seed_gets,
+            delay_copies,
             stopped: None,
             row: Vec::with_capacity(width),
             step,
@@ -932,6 +981,9 @@ impl Simulation {
                 }
             }
         }
+        for &(from, to) in &self.delay_copies {
+            self.slots[to] = self.slots[from];
+        }
         Ok(())
     }
 
@@ -1005,6 +1057,16 @@ impl Simulation {
             u.instance
                 .enter_initialization_mode()
                 .with_context(|| format!("component '{}'", u.name))?;
+        }
+        for (component, kind, vrs, slots) in &self.seed_gets {
+            read_into_slots(
+                &mut self.components[*component],
+                *kind,
+                vrs,
+                slots,
+                &mut self.batch,
+                &mut self.slots,
+            )?;
         }
         self.evaluate()?;
         for u in &mut self.components {
