@@ -767,3 +767,62 @@ fn algebraic_loops_are_refused_naming_their_variables_or_delayed_on_request() {
         "{stderr}"
     );
 }
+
+#[test]
+fn nested_systems_and_system_connectors_are_flattened() {
+    // a.y (= 6) -> sub.u_in -> sub.b.u (doubled on the way in); a.x -> the root's own
+    // output connector; the root's input connector ext -> sub.c.u with nothing feeding it.
+    let (b, c) = (component("b", &[]), component("c", &[]));
+    let body = format!(
+        r#"<ssd:System name="root">
+  <ssd:Connectors>
+    <ssd:Connector name="out" kind="output"><ssc:Real/></ssd:Connector>
+    <ssd:Connector name="ext" kind="input"><ssc:Real/></ssd:Connector>
+  </ssd:Connectors>
+  <ssd:Elements>
+{a}
+    <ssd:System name="sub">
+      <ssd:Connectors>
+        <ssd:Connector name="u_in" kind="input"><ssc:Real/></ssd:Connector>
+        <ssd:Connector name="ext_in" kind="input"><ssc:Real/></ssd:Connector>
+      </ssd:Connectors>
+      <ssd:Elements>
+{b}
+{c}
+      </ssd:Elements>
+      <ssd:Connections>
+        <ssd:Connection startConnector="u_in" endElement="b" endConnector="u"><ssc:LinearTransformation factor="2"/></ssd:Connection>
+        <ssd:Connection startConnector="ext_in" endElement="c" endConnector="u"/>
+      </ssd:Connections>
+    </ssd:System>
+  </ssd:Elements>
+  <ssd:Connections>
+    <ssd:Connection startElement="a" startConnector="y" endElement="sub" endConnector="u_in"/>
+    <ssd:Connection startElement="a" startConnector="x" endConnector="out"/>
+    <ssd:Connection startConnector="ext" endElement="sub" endConnector="ext_in"/>
+  </ssd:Connections>
+</ssd:System>
+<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+        a = component("a", &[("u", "2"), ("gain", "3")]),
+    );
+    let sys = system(&body);
+    let options = Options {
+        step: Some(0.1),
+        record: Some(
+            ["sub.b.u", "sub.b.x", "sub.c.u", "a.y"]
+                .map(String::from)
+                .to_vec(),
+        ),
+        ..Options::default()
+    };
+    let mut sim = Simulation::load(&sys.ssd, options).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(sim.unconnected, vec!["sub.c.u"]);
+    let rec = sim.run_in_memory().unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(last(&rec, "sub.b.u"), 12.0, "a.y = 6, doubled");
+    assert!((last(&rec, "sub.b.x") - 12.0).abs() < 1e-12);
+    assert_eq!(
+        last(&rec, "sub.c.u"),
+        1.0,
+        "ext is fed by nothing: the start value"
+    );
+}

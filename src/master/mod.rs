@@ -709,10 +709,21 @@ impl Simulation {
         match &options.record {
             Some(names) => {
                 for full in names {
-                    let (c, v) = full
+                    // The longest component name before a dot: components of nested systems
+                    // have dotted names, and so may variables.
+                    let (c, _) = full
                         .split_once('.')
                         .ok_or_else(|| anyhow!("record '{full}': write component.variable"))?;
-                    let u = component_index(&components, c)
+                    let (u, c, v) = components
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, k)| {
+                            full.len() > k.name.len() + 1
+                                && full.starts_with(&k.name)
+                                && full.as_bytes()[k.name.len()] == b'.'
+                        })
+                        .max_by_key(|(_, k)| k.name.len())
+                        .map(|(u, k)| (u, k.name.as_str(), &full[k.name.len() + 1..]))
                         .ok_or_else(|| anyhow!("record '{full}': no component '{c}'"))?;
                     let md = &components[u].fmu.description;
                     let index = md

@@ -578,6 +578,162 @@ fn component(c: &Node, at: &dyn Fn(usize) -> String, dir: &Path) -> Result<Compo
     Ok(desc)
 }
 
+/// An end of a connection: a component's connector, or a system's own connector (the
+/// system by its qualified prefix: "" for the root, "sub." for a nested system `sub`).
+#[derive(Clone, Debug, PartialEq, Eq)]
+enum End {
+    Component(String, String),
+    System(String, String),
+}
+
+/// A connection as written in one system, its ends qualified.
+struct RawConnection {
+    from: End,
+    to: End,
+    transformation: Option<(f64, f64)>,
+    suppress: bool,
+    line: usize,
+}
+
+/// The components and connections of `system` and of the systems nested in it, named with
+/// their systems' names as prefixes (`sub.b` for component `b` of nested system `sub`).
+fn collect(
+    system: &Node,
+    prefix: &str,
+    at: &dyn Fn(usize) -> String,
+    dir: &Path,
+    components: &mut Vec<ComponentDesc>,
+    raw: &mut Vec<RawConnection>,
+) -> Result<(), String> {
+    if let Some(b) = system
+        .children_in("ParameterBindings", Ns::Ssd, "ParameterBinding")
+        .next()
+    {
+        return Err(format!(
+            "{}: parameter bindings on a system are not supported (bind them on its components)",
+            at(b.line)
+        ));
+    }
+    let mut nested = Vec::new();
+    for e in system
+        .children
+        .iter()
+        .filter(|w| w.is(Ns::Ssd, "Elements"))
+        .flat_map(|w| w.children.iter())
+    {
+        if e.is(Ns::Ssd, "Component") {
+            let mut c = component(e, at, dir)?;
+            c.name = format!("{prefix}{}", c.name);
+            components.push(c);
+        } else if e.is(Ns::Ssd, "System") {
+            let name = need(e, "name", at)?;
+            nested.push(name.to_string());
+            collect(e, &format!("{prefix}{name}."), at, dir, components, raw)?;
+        }
+    }
+    let end = |element: Option<&str>, connector: &str| match element {
+        None | Some("") => End::System(prefix.to_string(), connector.to_string()),
+        Some(e) if nested.iter().any(|n| n == e) => {
+            End::System(format!("{prefix}{e}."), connector.to_string())
+        }
+        Some(e) => End::Component(format!("{prefix}{e}"), connector.to_string()),
+    };
+    for con in system.children_in("Connections", Ns::Ssd, "Connection") {
+        let mut transformation = None;
+        for t in con.children.iter().filter(|t| t.ns == Ns::Ssc) {
+            match t.name.as_str() {
+                "LinearTransformation" => {
+                    let factor = real_attr(t, "factor", 1.0, at)?;
+                    let offset = real_attr(t, "offset", 0.0, at)?;
+                    transformation = Some((factor, offset));
+                }
+                "BooleanMappingTransformation"
+                | "IntegerMappingTransformation"
+                | "EnumerationMappingTransformation" => {
+                    return Err(format!(
+                        "{}: ssc:{} is not supported (only ssc:LinearTransformation)",
+                        at(t.line),
+                        t.name
+                    ));
+                }
+                _ => {}
+            }
+        }
+        raw.push(RawConnection {
+            from: end(con.attr("startElement"), need(con, "startConnector", at)?),
+            to: end(con.attr("endElement"), need(con, "endConnector", at)?),
+            transformation,
+            suppress: con.attr("suppressUnitConversion") == Some("true"),
+            line: con.line,
+        });
+    }
+    Ok(())
+}
+
+/// The connections between components, each traced back through the systems' own
+/// connectors to the component output it starts at (transformations composed along the
+/// way). A chain that starts at a system connector nothing feeds is left out: its input
+/// keeps its start value.
+fn flatten(
+    raw: &[RawConnection],
+    at: &dyn Fn(usize) -> String,
+) -> Result<Vec<ConnectionDesc>, String> {
+    let mut out = Vec::new();
+    for c in raw {
+        let End::Component(end_element, end_connector) = &c.to else {
+            continue;
+        };
+        let mut from = c.from.clone();
+        let mut transformation = c.transformation;
+        let mut suppress = c.suppress;
+        let mut hops = 0;
+        let start = loop {
+            match &from {
+                End::Component(e, k) => break Some((e.clone(), k.clone())),
+                End::System(..) => {
+                    let mut feeding = raw.iter().filter(|r| r.to == from);
+                    let Some(f) = feeding.next() else {
+                        break None;
+                    };
+                    if let Some(g) = feeding.next() {
+                        return Err(format!(
+                            "{}: a system connector is connected twice (also at line {})",
+                            at(g.line),
+                            f.line
+                        ));
+                    }
+                    hops += 1;
+                    if hops > raw.len() {
+                        return Err(format!(
+                            "{}: the connections through system connectors form a cycle",
+                            at(c.line)
+                        ));
+                    }
+                    // This connection follows f: value = t_c(t_f(x)).
+                    transformation = match (f.transformation, transformation) {
+                        (None, t) | (t, None) => t,
+                        (Some((f1, o1)), Some((f2, o2))) => Some((f2 * f1, f2 * o1 + o2)),
+                    };
+                    suppress |= f.suppress;
+                    from = f.from.clone();
+                }
+            }
+        };
+        if let Some((start_element, start_connector)) = start {
+            out.push(ConnectionDesc {
+                start_element,
+                start_connector,
+                end_element: end_element.clone(),
+                end_connector: end_connector.clone(),
+                transformation,
+                suppress_unit_conversion: suppress,
+                line: c.line,
+            });
+        }
+    }
+    Ok(out)
+}
+
 impl SystemDesc {
     pub fn parse(xml: &str, file: &Path) -> Result<SystemDesc, String> {
         Self::parse_in(xml, file, file.parent().unwrap_or(Path::new(".")))
@@ -600,56 +756,9 @@ impl SystemDesc {
         if let Some(s) = systems.next() {
             return Err(format!("{}: a second <ssd:System>", at(s.line)));
         }
-        if let Some(con) = system
-            .children_in("Connectors", Ns::Ssd, "Connector")
-            .next()
-        {
-            return Err(format!(
-                "{}: connector '{}' on the system itself: only component connectors are supported",
-                at(con.line),
-                con.attr("name").unwrap_or_default()
-            ));
-        }
-        if let Some(nested) = system.children_in("Elements", Ns::Ssd, "System").next() {
-            return Err(format!(
-                "{}: nested systems are not supported",
-                at(nested.line)
-            ));
-        }
-        for c in system.children_in("Elements", Ns::Ssd, "Component") {
-            sys.components.push(component(c, &at, dir)?);
-        }
-        for con in system.children_in("Connections", Ns::Ssd, "Connection") {
-            let mut transformation = None;
-            for t in con.children.iter().filter(|t| t.ns == Ns::Ssc) {
-                match t.name.as_str() {
-                    "LinearTransformation" => {
-                        let factor = real_attr(t, "factor", 1.0, &at)?;
-                        let offset = real_attr(t, "offset", 0.0, &at)?;
-                        transformation = Some((factor, offset));
-                    }
-                    "BooleanMappingTransformation"
-                    | "IntegerMappingTransformation"
-                    | "EnumerationMappingTransformation" => {
-                        return Err(format!(
-                            "{}: ssc:{} is not supported (only ssc:LinearTransformation)",
-                            at(t.line),
-                            t.name
-                        ));
-                    }
-                    _ => {}
-                }
-            }
-            sys.connections.push(ConnectionDesc {
-                start_element: need(con, "startElement", &at)?.to_string(),
-                start_connector: need(con, "startConnector", &at)?.to_string(),
-                end_element: need(con, "endElement", &at)?.to_string(),
-                end_connector: need(con, "endConnector", &at)?.to_string(),
-                transformation,
-                suppress_unit_conversion: con.attr("suppressUnitConversion") == Some("true"),
-                line: con.line,
-            });
-        }
+        let mut raw = Vec::new();
+        collect(system, "", &at, dir, &mut sys.components, &mut raw)?;
+        sys.connections = flatten(&raw, &at)?;
         for unit in root.children_in("Units", Ns::Ssc, "Unit") {
             let name = need(unit, "name", &at)?.to_string();
             let mut desc = UnitDesc {
