@@ -826,3 +826,39 @@ fn nested_systems_and_system_connectors_are_flattened() {
         "ext is fed by nothing: the start value"
     );
 }
+
+#[test]
+fn parameter_mappings_rename_and_transform_bound_values() {
+    let ssm = r#"<?xml version="1.0" encoding="UTF-8"?>
+<ssm:ParameterMapping version="1.0"
+  xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping"
+  xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon">
+  <ssm:MappingEntry source="k_u" target="u"/>
+  <ssm:MappingEntry source="k_gain" target="gain"><ssc:LinearTransformation factor="2"/></ssm:MappingEntry>
+</ssm:ParameterMapping>
+"#;
+    let values = r#"<ssd:ParameterValues><ssv:ParameterSet version="1.0" name="p"><ssv:Parameters>
+      <ssv:Parameter name="k_u"><ssv:Real value="2"/></ssv:Parameter>
+      <ssv:Parameter name="k_gain"><ssv:Real value="1.5"/></ssv:Parameter>
+    </ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues>"#;
+    // The same mapping inline (its root declares its namespaces).
+    let inline_map = ssm.split_once("?>\n").unwrap().1;
+    for mapping in [
+        format!("<ssd:ParameterMapping>{inline_map}</ssd:ParameterMapping>"),
+        "<ssd:ParameterMapping source=\"resources/map.ssm\"/>".to_string(),
+    ] {
+        let a = format!(
+            r#"<ssd:Component name="a" source="resources/test.fmu">
+  <ssd:ParameterBindings><ssd:ParameterBinding>{values}{mapping}</ssd:ParameterBinding></ssd:ParameterBindings>
+</ssd:Component>"#
+        );
+        let sys = system(&in_system(
+            &a,
+            "",
+            r#"<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+        ));
+        std::fs::write(sys.dir.path().join("resources/map.ssm"), ssm).unwrap();
+        let rec = run(&sys, step(0.1));
+        assert_eq!(last(&rec, "a.y"), 6.0, "u = 2, gain = 2 * 1.5: {mapping}");
+    }
+}

@@ -504,6 +504,84 @@ fn parameter_set(
     Ok(())
 }
 
+/// Reads a file that a `source=` attribute of `node` names, relative to `dir`, as a tree
+/// whose root is `root` in `ns`; also how its errors name its lines.
+fn read_file(
+    dir: &Path,
+    source: &str,
+    root: &str,
+    ns: Ns,
+    node: &Node,
+    at: &dyn Fn(usize) -> String,
+) -> Result<(Node, impl Fn(usize) -> String + 'static), String> {
+    let path = dir.join(decode_uri(source));
+    let xml = std::fs::read_to_string(&path).map_err(|e| {
+        format!(
+            "{}: source=\"{source}\": {}: {e}",
+            at(node.line),
+            path.display()
+        )
+    })?;
+    let tree = read_tree(&xml, &path, root, ns)?;
+    Ok((tree, move |line: usize| {
+        format!("{}:{line}", path.display())
+    }))
+}
+
+/// Renames (and for Reals, transforms) bound values by an `ssm:ParameterMapping`: an entry
+/// maps a name of the parameter source to a parameter of the component, optionally through
+/// an ssc:LinearTransformation; unmapped values keep their names.
+fn apply_mapping(
+    mapping: &Node,
+    at: &dyn Fn(usize) -> String,
+    values: &mut [(String, ParamValue, usize)],
+) -> Result<(), String> {
+    for entry in mapping
+        .children
+        .iter()
+        .filter(|e| e.is(Ns::Ssm, "MappingEntry"))
+    {
+        let source = need(entry, "source", at)?;
+        let target = need(entry, "target", at)?;
+        let mut transformation = None;
+        for t in entry.children.iter().filter(|t| t.ns == Ns::Ssc) {
+            match t.name.as_str() {
+                "LinearTransformation" => {
+                    transformation = Some((
+                        real_attr(t, "factor", 1.0, at)?,
+                        real_attr(t, "offset", 0.0, at)?,
+                    ))
+                }
+                "BooleanMappingTransformation"
+                | "IntegerMappingTransformation"
+                | "EnumerationMappingTransformation" => {
+                    return Err(format!(
+                        "{}: ssc:{} is not supported (only ssc:LinearTransformation)",
+                        at(t.line),
+                        t.name
+                    ));
+                }
+                _ => {}
+            }
+        }
+        for (name, value, _) in values.iter_mut().filter(|(n, _, _)| n == source) {
+            *name = target.to_string();
+            if let Some((f, o)) = transformation {
+                match value {
+                    ParamValue::Real(x) => *x = f * *x + o,
+                    other => {
+                        return Err(format!(
+                            "{}: a LinearTransformation maps Real values, but '{source}' is {other:?}",
+                            at(entry.line)
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 fn component(c: &Node, at: &dyn Fn(usize) -> String, dir: &Path) -> Result<ComponentDesc, String> {
     let mut desc = ComponentDesc {
         name: need(c, "name", at)?.to_string(),
@@ -535,35 +613,15 @@ fn component(c: &Node, at: &dyn Fn(usize) -> String, dir: &Path) -> Result<Compo
                 at(binding.line)
             ));
         }
-        if let Some(m) = binding
-            .children
-            .iter()
-            .find(|m| m.is(Ns::Ssd, "ParameterMapping"))
-        {
-            return Err(format!(
-                "{}: ssd:ParameterMapping is not supported",
-                at(m.line)
-            ));
-        }
+        let mut values = Vec::new();
         if let Some(source) = binding.attr("source") {
-            // A parameter file beside the system file: its errors name it and its lines,
-            // and the values bind as if they were inline.
-            let path = dir.join(decode_uri(source));
-            let xml = std::fs::read_to_string(&path).map_err(|e| {
-                format!(
-                    "{}: parameter file source=\"{source}\": {}: {e}",
-                    at(binding.line),
-                    path.display()
-                )
-            })?;
-            let set = read_tree(&xml, &path, "ParameterSet", Ns::Ssv)?;
-            let file_at = |line: usize| format!("{}:{line}", path.display());
-            let mut values = Vec::new();
+            // A parameter file beside the system file: its errors name it and its lines;
+            // later errors name the binding's line.
+            let (set, file_at) = read_file(dir, source, "ParameterSet", Ns::Ssv, binding, at)?;
             parameter_set(&set, &file_at, &mut values)?;
-            // The line of a value from a file is the binding's: errors later name the SSD.
-            desc.parameters
-                .extend(values.into_iter().map(|(n, v, _)| (n, v, binding.line)));
-            continue;
+            for v in &mut values {
+                v.2 = binding.line;
+            }
         }
         let sets = binding
             .children
@@ -572,8 +630,37 @@ fn component(c: &Node, at: &dyn Fn(usize) -> String, dir: &Path) -> Result<Compo
             .flat_map(|v| v.children.iter())
             .filter(|s| s.is(Ns::Ssv, "ParameterSet"));
         for set in sets {
-            parameter_set(set, at, &mut desc.parameters)?;
+            parameter_set(set, at, &mut values)?;
         }
+        if let Some(m) = binding
+            .children
+            .iter()
+            .find(|m| m.is(Ns::Ssd, "ParameterMapping"))
+        {
+            let file;
+            let (mapping, map_at): (&Node, Box<dyn Fn(usize) -> String>) = if let Some(source) =
+                m.attr("source")
+            {
+                let (node, file_at) = read_file(dir, source, "ParameterMapping", Ns::Ssm, m, at)?;
+                file = node;
+                (&file, Box::new(file_at))
+            } else {
+                let inline = m
+                    .children
+                    .iter()
+                    .find(|n| n.is(Ns::Ssm, "ParameterMapping"))
+                    .ok_or_else(|| {
+                        format!(
+                            "{}: ssd:ParameterMapping has neither source= nor an \
+                                 ssm:ParameterMapping",
+                            at(m.line)
+                        )
+                    })?;
+                (inline, Box::new(at))
+            };
+            apply_mapping(mapping, &*map_at, &mut values)?;
+        }
+        desc.parameters.extend(values);
     }
     Ok(desc)
 }
