@@ -37,7 +37,7 @@ enum Cmd {
     /// namespaces are ignored. Inputs left unconnected keep their start values (a note;
     /// --strict refuses them). An FMU that asks to stop ends the run there (status 0, a
     /// note). Refused, not implemented: String connections, mapping transformations,
-    /// ParameterBinding prefix, ssv:Enumeration values, parameter
+    /// ParameterBinding prefix, parameter
     /// bindings on a system. Refused by nature: algebraic loops (unless --loops
     /// delay), units of different base units, a stop off the step grid for FMUs that
     /// cannot take a shorter step, values outside a variable's declared range.

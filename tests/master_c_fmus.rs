@@ -42,9 +42,26 @@ struct Declared {
     /// DefaultExperiment stepSize.
     step_size: Option<f64>,
     can_handle_variable_step: bool,
+    /// Also `mode` and `mode_out`, Enumerations of type Mode, aliases of `k` and `n`.
+    enumerations: bool,
 }
 
 fn model_description(d: &Declared) -> String {
+    let (types, enum_vars, enum_outputs) = if d.enumerations {
+        (
+            r#"  <TypeDefinitions><SimpleType name="Mode"><Enumeration>
+    <Item name="low" value="1"/><Item name="high" value="7"/>
+  </Enumeration></SimpleType></TypeDefinitions>
+"#,
+            r#"    <ScalarVariable name="mode" valueReference="5" causality="input" variability="discrete"><Enumeration declaredType="Mode" start="1"/></ScalarVariable>
+    <ScalarVariable name="mode_out" valueReference="6" causality="output" variability="discrete"><Enumeration declaredType="Mode"/></ScalarVariable>
+"#,
+            r#"      <Unknown index="16" dependencies="15"/>
+"#,
+        )
+    } else {
+        ("", "", "")
+    };
     let experiment = d
         .step_size
         .map(|h| format!("  <DefaultExperiment stepSize=\"{h}\"/>\n"))
@@ -53,7 +70,7 @@ fn model_description(d: &Declared) -> String {
         r#"<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="TestFmu" guid="{{test-fmu}}" variableNamingConvention="flat">
   <CoSimulation modelIdentifier="test_fmu" canHandleVariableCommunicationStepSize="{var}"/>
-{experiment}  <ModelVariables>
+{types}{experiment}  <ModelVariables>
     <ScalarVariable name="u" valueReference="0" causality="input" variability="continuous"><Real start="1"/></ScalarVariable>
     <ScalarVariable name="y" valueReference="1" causality="output" variability="continuous"><Real/></ScalarVariable>
     <ScalarVariable name="x" valueReference="2" causality="output" variability="continuous"><Real/></ScalarVariable>
@@ -68,7 +85,7 @@ fn model_description(d: &Declared) -> String {
     <ScalarVariable name="t" valueReference="11" causality="output" variability="continuous"><Real/></ScalarVariable>
     <ScalarVariable name="stop_status" valueReference="12" causality="parameter" variability="fixed"><Integer start="2"/></ScalarVariable>
     <ScalarVariable name="Ts" valueReference="3" causality="parameter" variability="tunable" description="an alias of gain: a parameter named Ts is no sample period to the master"><Real start="1"/></ScalarVariable>
-  </ModelVariables>
+{enum_vars}  </ModelVariables>
   <ModelStructure>
     <Outputs>
       <Unknown index="2" dependencies="1"/>
@@ -77,7 +94,7 @@ fn model_description(d: &Declared) -> String {
       <Unknown index="9" dependencies="8"/>
       <Unknown index="11" dependencies="10"/>
       <Unknown index="12" dependencies=""/>
-    </Outputs>
+{enum_outputs}    </Outputs>
   </ModelStructure>
 </fmiModelDescription>
 "#,
@@ -861,4 +878,59 @@ fn parameter_mappings_rename_and_transform_bound_values() {
         let rec = run(&sys, step(0.1));
         assert_eq!(last(&rec, "a.y"), 6.0, "u = 2, gain = 2 * 1.5: {mapping}");
     }
+}
+
+#[test]
+fn enumerations_bind_by_item_name_and_cross_connections() {
+    let with_enums = Declared {
+        enumerations: true,
+        ..Declared::default()
+    };
+    // a.mode = "high" (7), so a.mode_out = 7 + steps; it feeds b.mode (an Enumeration too).
+    let a = component("a", &[]).replace(
+        "<ssv:Parameter name=\"k\"><ssv:Integer value=\"0\"/></ssv:Parameter>",
+        "<ssv:Parameter name=\"mode\"><ssv:Enumeration value=\"high\"/></ssv:Parameter>",
+    );
+    let b = component("b", &[]).replace(
+        "<ssv:Parameter name=\"k\"><ssv:Integer value=\"0\"/></ssv:Parameter>",
+        "",
+    );
+    let body = in_system(
+        &format!("{a}\n{b}"),
+        r#"<ssd:Connection startElement="a" startConnector="mode_out" endElement="b" endConnector="mode"/>"#,
+        r#"<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+    );
+    let sys = system_with("", &body, &with_enums);
+    let rec = run(&sys, step(0.1));
+    assert_eq!(rec.column("a.mode_out").unwrap()[0], 7.0);
+    assert_eq!(last(&rec, "a.mode_out"), 17.0);
+    assert_eq!(
+        last(&rec, "b.mode_out"),
+        27.0,
+        "b.mode = a.mode_out = 17, plus 10 steps"
+    );
+    // An item the type does not have, and an Enumeration joined to an Integer.
+    let bad = system_with(
+        "",
+        &body.replace("value=\"high\"", "value=\"max\""),
+        &with_enums,
+    );
+    let e = format!("{:#}", Simulation::load(&bad.ssd, step(0.1)).err().unwrap());
+    assert!(
+        e.contains("parameter 'a.mode': 'max' is no item of its Enumeration type Mode"),
+        "{e}"
+    );
+    let mixed = system_with(
+        "",
+        &body.replace("endConnector=\"mode\"", "endConnector=\"k\""),
+        &with_enums,
+    );
+    let e = format!(
+        "{:#}",
+        Simulation::load(&mixed.ssd, step(0.1)).err().unwrap()
+    );
+    assert!(
+        e.contains("'a.mode_out' is an Enumeration but 'b.k' is an Integer"),
+        "{e}"
+    );
 }

@@ -21,6 +21,8 @@ pub struct ScalarVariable {
     /// The declared range of a Real or Integer.
     pub min: Option<f64>,
     pub max: Option<f64>,
+    /// The declared type (`declaredType`), the name of an Enumeration's type.
+    pub declared_type: Option<String>,
 }
 
 impl ScalarVariable {
@@ -97,6 +99,8 @@ pub struct ModelDescription {
     /// A second instance needs a second copy of the binary in the process.
     pub can_be_instantiated_only_once_per_process: bool,
     pub log_categories: Vec<String>,
+    /// The Enumeration types of TypeDefinitions: name, then its items (name, value).
+    pub enumerations: Vec<(String, Vec<(String, i32)>)>,
     pub default_experiment: DeclaredExperiment,
     pub variables: Vec<ScalarVariable>,
     /// For each output (by index into `variables`), the inputs it depends on, or None when
@@ -105,6 +109,13 @@ pub struct ModelDescription {
 }
 
 impl ModelDescription {
+    /// The value of item `item` of the Enumeration type of `var`.
+    pub fn enumeration_value(&self, var: &ScalarVariable, item: &str) -> Option<i32> {
+        let t = var.declared_type.as_deref()?;
+        let (_, items) = self.enumerations.iter().find(|(n, _)| n == t)?;
+        items.iter().find(|(n, _)| n == item).map(|(_, v)| *v)
+    }
+
     pub fn variable(&self, name: &str) -> Option<&ScalarVariable> {
         self.variables.iter().find(|v| v.name == name)
     }
@@ -214,6 +225,7 @@ impl ModelDescription {
                         start: None,
                         min: None,
                         max: None,
+                        declared_type: None,
                     });
                     if is_empty {
                         md.variables.extend(current.take());
@@ -232,6 +244,18 @@ impl ModelDescription {
                         v.start = get("start");
                         v.min = num("min");
                         v.max = num("max");
+                        v.declared_type = get("declaredType");
+                    }
+                }
+                "SimpleType" => md
+                    .enumerations
+                    .push((get("name").unwrap_or_default(), Vec::new())),
+                "Item" => {
+                    let value = get("value").and_then(|v| v.trim().parse::<i32>().ok());
+                    if let (Some((_, items)), Some(name), Some(value)) =
+                        (md.enumerations.last_mut(), get("name"), value)
+                    {
+                        items.push((name, value));
                     }
                 }
                 "Outputs" | "InitialUnknowns" | "Derivatives" if !is_empty => {

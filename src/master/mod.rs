@@ -479,6 +479,21 @@ impl Simulation {
                         instance.set_integer(&vr, &[*v])
                     }
                     (ParamValue::Boolean(v), "Boolean") => instance.set_boolean(&vr, &[*v]),
+                    (ParamValue::String(item), "Enumeration") => {
+                        let v = fmu
+                            .description
+                            .enumeration_value(var, item)
+                            .ok_or_else(|| {
+                                anyhow!(
+                                    "{}: parameter '{}.{name}': '{item}' is no item of its \
+                                 Enumeration type {}",
+                                    at(*line),
+                                    c.name,
+                                    var.declared_type.as_deref().unwrap_or("(undeclared)")
+                                )
+                            })?;
+                        instance.set_integer(&vr, &[v])
+                    }
                     (ParamValue::String(v), "String") => instance.set_string(&vr, &[v.as_str()]),
                     (v, t) => {
                         let (given, text) = match v {

@@ -425,10 +425,15 @@ fn parameter_value(
     at: &dyn Fn(usize) -> String,
 ) -> Result<ParamValue, String> {
     let Some(v) = p.children.iter().find(|c| {
-        c.ns == Ns::Ssv && matches!(c.name.as_str(), "Real" | "Integer" | "Boolean" | "String")
+        c.ns == Ns::Ssv
+            && matches!(
+                c.name.as_str(),
+                "Real" | "Integer" | "Boolean" | "String" | "Enumeration"
+            )
     }) else {
         return Err(format!(
-            "{}: parameter '{pname}' has no ssv:Real, ssv:Integer, ssv:Boolean or ssv:String value",
+            "{}: parameter '{pname}' has no ssv:Real, ssv:Integer, ssv:Boolean, ssv:String or \
+             ssv:Enumeration value",
             at(p.line)
         ));
     };
@@ -457,6 +462,8 @@ fn parameter_value(
             "false" | "0" => false,
             _ => return Err(bad()),
         }),
+        // An Enumeration's value is the name of its item: the master looks it up in the
+        // FMU's type of the variable.
         _ => ParamValue::String(raw.to_string()),
     })
 }
