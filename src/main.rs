@@ -54,7 +54,8 @@ enum Cmd {
         /// is refused otherwise. A run has at most 1e9 communication points.
         #[arg(long, allow_negative_numbers = true, value_parser = values::positive)]
         step: Option<f64>,
-        /// Variables to record, as component.variable, comma-separated; default: every output.
+        /// Variables to record, as component.variable, comma-separated; default: every output
+        /// but Strings (Integers, Booleans as 0/1 and Enumerations are recorded as numbers).
         #[arg(long, value_delimiter = ',')]
         record: Option<Vec<String>>,
         /// Record every n-th communication point (n >= 1; the last point is always recorded).
