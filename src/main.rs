@@ -30,14 +30,14 @@ enum Cmd {
     ///
     /// Supported: connections of Real, Integer, Boolean and Enumeration variables, with
     /// ssc:LinearTransformation and unit conversion through the system's ssd:Units on Real
-    /// ones; inline ssv values (an Enumeration by its item's name), .ssv parameter files
+    /// ones, mapping transformations on the others; inline ssv values (an Enumeration by
+    /// its item's name), .ssv parameter files
     /// and parameter mappings (inline or .ssm); step annotations of OSP and OMSimulator;
     /// percent-encoded sources; nested systems and system connectors (flattened:
     /// components named sub.comp). Vendor annotations and elements of other XML namespaces
     /// are ignored. Inputs left unconnected keep their start values (a note; --strict
     /// refuses them). An FMU that asks to stop ends the run there (status 0, a note).
-    /// Refused, not implemented: String connections, mapping transformations,
-    /// ParameterBinding prefix, parameter bindings on a system. Refused by nature:
+    /// Refused, not implemented: String connections, ParameterBinding prefix, parameter bindings on a system. Refused by nature:
     /// algebraic loops (unless --loops delay), units of different base units, a stop off
     /// the step grid for FMUs that cannot take a shorter step, values outside a variable's
     /// declared range.

@@ -578,7 +578,7 @@ fn connections_convert_units_and_apply_linear_transformations() {
     );
     let e = converted("m", "m", r#"<ssc:BooleanMappingTransformation/>"#, units).unwrap_err();
     assert!(
-        e.contains("ssc:BooleanMappingTransformation is not supported"),
+        e.contains("ssc:BooleanMappingTransformation on a connection of Real variables"),
         "{e}"
     );
 }
@@ -931,6 +931,86 @@ fn enumerations_bind_by_item_name_and_cross_connections() {
     );
     assert!(
         e.contains("'a.mode_out' is an Enumeration but 'b.k' is an Integer"),
+        "{e}"
+    );
+}
+
+#[test]
+fn mapping_transformations_map_integer_boolean_and_enumeration_values() {
+    let with_enums = Declared {
+        enumerations: true,
+        ..Declared::default()
+    };
+    let a = component("a", &[]).replace(
+        "<ssv:Parameter name=\"k\"><ssv:Integer value=\"0\"/></ssv:Parameter>",
+        "<ssv:Parameter name=\"mode\"><ssv:Enumeration value=\"high\"/></ssv:Parameter>",
+    );
+    let strip = |c: String| {
+        c.replace(
+            "<ssv:Parameter name=\"k\"><ssv:Integer value=\"0\"/></ssv:Parameter>",
+            "",
+        )
+        .replace(
+            "<ssv:Parameter name=\"b\"><ssv:Boolean value=\"false\"/></ssv:Parameter>",
+            "",
+        )
+    };
+    let (b, c) = (strip(component("b", &[])), strip(component("c", &[])));
+    let body = in_system(
+        &format!("{a}\n{b}\n{c}"),
+        r#"<ssd:Connection startElement="a" startConnector="n" endElement="b" endConnector="k">
+             <ssc:IntegerMappingTransformation><ssc:MapEntry source="7" target="100"/></ssc:IntegerMappingTransformation></ssd:Connection>
+           <ssd:Connection startElement="a" startConnector="nb" endElement="b" endConnector="b">
+             <ssc:BooleanMappingTransformation><ssc:MapEntry source="true" target="false"/></ssc:BooleanMappingTransformation></ssd:Connection>
+           <ssd:Connection startElement="a" startConnector="mode_out" endElement="c" endConnector="mode">
+             <ssc:EnumerationMappingTransformation><ssc:MapEntry source="high" target="low"/></ssc:EnumerationMappingTransformation></ssd:Connection>"#,
+        r#"<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+    );
+    let sys = system_with("", &body, &with_enums);
+    let options = Options {
+        step: Some(0.1),
+        record: Some(
+            ["a.n", "b.k", "a.nb", "b.b", "c.mode"]
+                .map(String::from)
+                .to_vec(),
+        ),
+        ..Options::default()
+    };
+    let mut sim = Simulation::load(&sys.ssd, options).unwrap_or_else(|e| panic!("{e:#}"));
+    let rec = sim.run_in_memory().unwrap_or_else(|e| panic!("{e:#}"));
+    let col = |n: &str| rec.column(n).unwrap();
+    // a.n = 7 at t = 0 is mapped to 100; 8, 9, ... pass unchanged.
+    assert_eq!((col("a.n")[0], col("b.k")[0]), (7.0, 100.0));
+    assert_eq!((col("a.n")[1], col("b.k")[1]), (8.0, 8.0));
+    // a.nb = true is mapped to false.
+    assert_eq!((col("a.nb")[0], col("b.b")[0]), (1.0, 0.0));
+    // a.mode_out = high (7) is mapped to low (1).
+    assert_eq!(col("c.mode")[0], 1.0);
+    // A mapping of the wrong kind, and an entry that is no item.
+    let wrong = body.replacen(
+        "IntegerMappingTransformation",
+        "BooleanMappingTransformation",
+        2,
+    );
+    let e = format!(
+        "{:#}",
+        Simulation::load(&system_with("", &wrong, &with_enums).ssd, step(0.1))
+            .err()
+            .unwrap()
+    );
+    assert!(
+        e.contains("ssc:BooleanMappingTransformation on a connection of Integer variables"),
+        "{e}"
+    );
+    let no_item = body.replace("target=\"low\"", "target=\"medium\"");
+    let e = format!(
+        "{:#}",
+        Simulation::load(&system_with("", &no_item, &with_enums).ssd, step(0.1))
+            .err()
+            .unwrap()
+    );
+    assert!(
+        e.contains("map entry value 'medium' is not an item of the type of 'c.mode'"),
         "{e}"
     );
 }

@@ -82,6 +82,9 @@ enum Action {
         last: Vec<f64>,
         /// (factor, offset) per value when any connection converts its value.
         scale: Option<Vec<(f64, f64)>>,
+        /// An Integer, Boolean or Enumeration batch: per value, its connection's mapping
+        /// (source, target) entries (empty: unchanged).
+        maps: Vec<Vec<(f64, f64)>>,
     },
 }
 
@@ -234,7 +237,11 @@ fn read_discrete(
     Ok(())
 }
 
-/// The Integer or Boolean case of a Set, off the Real path.
+/// The mapping entries of the non-Real connections, by their end (component, index).
+type MapOf = HashMap<(usize, u32), Vec<(f64, f64)>>;
+
+/// The Integer or Boolean case of a Set, off the Real path: each value through its
+/// connection's mapping first.
 #[cold]
 #[inline(never)]
 fn write_discrete(
@@ -242,8 +249,19 @@ fn write_discrete(
     kind: VarType,
     vrs: &[u32],
     values: &[f64],
+    maps: &[Vec<(f64, f64)>],
 ) -> Result<()> {
-    let ints: Vec<i32> = values.iter().map(|v| *v as i32).collect();
+    let ints: Vec<i32> = values
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let mapped = maps
+                .get(i)
+                .and_then(|m| m.iter().find(|(from, _)| from == v))
+                .map_or(*v, |(_, to)| *to);
+            mapped as i32
+        })
+        .collect();
     let set = if kind == VarType::Integer {
         component.instance.set_integer(vrs, &ints)
     } else {
@@ -275,7 +293,7 @@ fn by_type(component: &Component, indices: &[u32], slots: &[usize]) -> Vec<Batch
 }
 
 /// An action of the plan on variable indices as actions on value references, one per type.
-fn typed(components: &[Component], action: Action) -> Vec<Action> {
+fn typed(components: &[Component], action: Action, map_of: &MapOf) -> Vec<Action> {
     match action {
         Action::Get {
             component,
@@ -310,6 +328,14 @@ fn typed(components: &[Component], action: Action) -> Vec<Action> {
                             .map(|(_, s)| *s)
                             .collect()
                     });
+                    let maps = if kind == VarType::Real {
+                        Vec::new()
+                    } else {
+                        vrs.iter()
+                            .filter(|i| vars[**i as usize].type_name == kind)
+                            .map(|i| map_of.get(&(component, *i)).cloned().unwrap_or_default())
+                            .collect()
+                    };
                     Action::Set {
                         kind,
                         component,
@@ -317,6 +343,7 @@ fn typed(components: &[Component], action: Action) -> Vec<Action> {
                         vrs: typed_vrs,
                         slots,
                         scale,
+                        maps,
                     }
                 })
                 .collect()
@@ -527,6 +554,7 @@ impl Simulation {
         // The end of each connection whose value is not the start's: end = factor * start +
         // offset (an ssc:LinearTransformation, or a conversion between units).
         let mut scale_of: HashMap<(usize, u32), (f64, f64)> = HashMap::new();
+        let mut map_of: MapOf = HashMap::new();
         let mut outputs: Vec<(usize, u32)> = Vec::new();
         for con in &desc.connections {
             let find = |element: &str, connector: &str, want: &str| -> Result<(usize, u32)> {
@@ -586,6 +614,10 @@ impl Simulation {
                     con.end_connector,
                     with_article(b.type_label())
                 );
+            }
+            if let Some(m) = &con.mapping {
+                let entries = Self::mapping(&desc, &components, con, m, a, b)?;
+                map_of.insert(to, entries);
             }
             let scale = if a.type_name == VarType::Real {
                 Self::conversion(&desc, &components, con)?
@@ -714,6 +746,7 @@ impl Simulation {
                         slots,
                         last,
                         scale,
+                        maps: Vec::new(),
                     }
                 }
             })
@@ -804,7 +837,7 @@ impl Simulation {
         // From variable indices to batches of value references of one type each.
         let plan: Vec<Action> = plan
             .into_iter()
-            .flat_map(|a| typed(&components, a))
+            .flat_map(|a| typed(&components, a, &map_of))
             .collect();
         let record_gets: Vec<RecordGet> = record_gets
             .into_iter()
@@ -975,6 +1008,7 @@ impl Simulation {
                     slots,
                     last,
                     scale,
+                    maps,
                 } => {
                     let mut changed = false;
                     match scale {
@@ -998,7 +1032,7 @@ impl Simulation {
                     }
                     let u = &mut self.components[*component];
                     if *kind != VarType::Real {
-                        write_discrete(u, *kind, vrs, last)?;
+                        write_discrete(u, *kind, vrs, last, maps)?;
                         continue;
                     }
                     u.instance
@@ -1182,6 +1216,63 @@ impl Simulation {
 }
 
 impl Simulation {
+    /// The (source, target) values of a connection's mapping transformation, checked
+    /// against the type of its ends; Enumeration items by name in each end's type.
+    fn mapping(
+        desc: &SystemDesc,
+        components: &[Component],
+        con: &ssd::ConnectionDesc,
+        m: &ssd::MappingDesc,
+        from: &crate::importer::description::ScalarVariable,
+        to: &crate::importer::description::ScalarVariable,
+    ) -> Result<Vec<(f64, f64)>> {
+        let at = format!("{}:{}", desc.file.display(), m.line);
+        if m.kind != from.type_label() {
+            bail!(
+                "{at}: ssc:{}MappingTransformation on a connection of {} variables",
+                m.kind,
+                from.type_label()
+            );
+        }
+        let md = |element: &str| {
+            component_index(components, element).map(|u| &components[u].fmu.description)
+        };
+        let value = |text: &str,
+                     var: &crate::importer::description::ScalarVariable,
+                     element: &str|
+         -> Result<f64> {
+            let v = match m.kind.as_str() {
+                "Integer" => text.trim().parse::<i32>().ok(),
+                "Boolean" => match text.trim() {
+                    "true" | "1" => Some(1),
+                    "false" | "0" => Some(0),
+                    _ => None,
+                },
+                _ => md(element).and_then(|d| d.enumeration_value(var, text.trim())),
+            };
+            v.map(f64::from).ok_or_else(|| {
+                anyhow!(
+                    "{at}: map entry value '{text}' is not {} of '{element}.{}'",
+                    if m.kind == "Enumeration" {
+                        "an item of the type"
+                    } else {
+                        "a valid value"
+                    },
+                    var.name
+                )
+            })
+        };
+        m.entries
+            .iter()
+            .map(|(s, t)| {
+                Ok((
+                    value(s, from, &con.start_element)?,
+                    value(t, to, &con.end_element)?,
+                ))
+            })
+            .collect()
+    }
+
     /// What a connection does to its value: (factor, offset) from its LinearTransformation,
     /// else from the units of its two ends (the SSD connector's unit, else the FMU
     /// variable's), converted through the system's `ssd:Units` unless suppressed. Units of

@@ -205,6 +205,7 @@ impl Simulation {
                     slots: vec![],
                     last: vec![],
                     scale: None,
+                    maps: vec![],
                 }),
             }
         }

@@ -56,6 +56,19 @@ pub struct ConnectionDesc {
     pub transformation: Option<(f64, f64)>,
     /// `suppressUnitConversion="true"`.
     pub suppress_unit_conversion: bool,
+    /// An Integer, Boolean or Enumeration mapping transformation.
+    pub mapping: Option<MappingDesc>,
+    pub line: usize,
+}
+
+/// `ssc:IntegerMappingTransformation`, `ssc:BooleanMappingTransformation` or
+/// `ssc:EnumerationMappingTransformation`: its kind ("Integer", "Boolean", "Enumeration")
+/// and its `ssc:MapEntry` source and target values, as written; values without an entry
+/// pass unchanged.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MappingDesc {
+    pub kind: String,
+    pub entries: Vec<(String, String)>,
     pub line: usize,
 }
 
@@ -685,6 +698,7 @@ struct RawConnection {
     from: End,
     to: End,
     transformation: Option<(f64, f64)>,
+    mapping: Option<MappingDesc>,
     suppress: bool,
     line: usize,
 }
@@ -734,6 +748,7 @@ fn collect(
     };
     for con in system.children_in("Connections", Ns::Ssd, "Connection") {
         let mut transformation = None;
+        let mut mapping = None;
         for t in con.children.iter().filter(|t| t.ns == Ns::Ssc) {
             match t.name.as_str() {
                 "LinearTransformation" => {
@@ -744,11 +759,18 @@ fn collect(
                 "BooleanMappingTransformation"
                 | "IntegerMappingTransformation"
                 | "EnumerationMappingTransformation" => {
-                    return Err(format!(
-                        "{}: ssc:{} is not supported (only ssc:LinearTransformation)",
-                        at(t.line),
-                        t.name
-                    ));
+                    let mut entries = Vec::new();
+                    for e in t.children.iter().filter(|e| e.is(Ns::Ssc, "MapEntry")) {
+                        entries.push((
+                            need(e, "source", at)?.to_string(),
+                            need(e, "target", at)?.to_string(),
+                        ));
+                    }
+                    mapping = Some(MappingDesc {
+                        kind: t.name.trim_end_matches("MappingTransformation").to_string(),
+                        entries,
+                        line: t.line,
+                    });
                 }
                 _ => {}
             }
@@ -757,6 +779,7 @@ fn collect(
             from: end(con.attr("startElement"), need(con, "startConnector", at)?),
             to: end(con.attr("endElement"), need(con, "endConnector", at)?),
             transformation,
+            mapping,
             suppress: con.attr("suppressUnitConversion") == Some("true"),
             line: con.line,
         });
@@ -779,6 +802,7 @@ fn flatten(
         };
         let mut from = c.from.clone();
         let mut transformation = c.transformation;
+        let mut mapping = c.mapping.clone();
         let mut suppress = c.suppress;
         let mut hops = 0;
         let start = loop {
@@ -809,6 +833,17 @@ fn flatten(
                         (Some((f1, o1)), Some((f2, o2))) => Some((f2 * f1, f2 * o1 + o2)),
                     };
                     suppress |= f.suppress;
+                    if let Some(m) = &f.mapping {
+                        if mapping.is_some() {
+                            return Err(format!(
+                                "{}: two mapping transformations on one path through system \
+                                 connectors are not supported (the other at line {})",
+                                at(c.line),
+                                m.line
+                            ));
+                        }
+                        mapping = Some(m.clone());
+                    }
                     from = f.from.clone();
                 }
             }
@@ -821,6 +856,7 @@ fn flatten(
                 end_connector: end_connector.clone(),
                 transformation,
                 suppress_unit_conversion: suppress,
+                mapping,
                 line: c.line,
             });
         }
