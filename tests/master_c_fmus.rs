@@ -16,6 +16,8 @@ fn test_fmu_binary() -> &'static Path {
     BINARY.get_or_init(|| {
         let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("master_c_fmus");
         std::fs::create_dir_all(&dir).unwrap();
+        // Built under a name of this process, then renamed into place: test processes
+        // running side by side each see a whole file.
         let out = dir.join(format!("test_fmu.{}.so", std::process::id()));
         let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/c/test_fmu.c");
         let status = Command::new("cc")
@@ -32,7 +34,9 @@ fn test_fmu_binary() -> &'static Path {
             .status()
             .expect("a C compiler (cc) is needed for these tests");
         assert!(status.success(), "cc failed on {}", src.display());
-        out
+        let binary = dir.join("test_fmu.so");
+        std::fs::rename(&out, &binary).unwrap();
+        binary
     })
 }
 
