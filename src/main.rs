@@ -31,17 +31,35 @@ enum Cmd {
         platforms: Option<Vec<diffdrive::package::Platform>>,
     },
     /// Run an SSP 1.0 system of FMI 2.0 co-simulation FMUs and write the recorded variables to CSV.
+    ///
+    /// Supported: connections of Real, Integer, Boolean and Enumeration variables, with
+    /// ssc:LinearTransformation and unit conversion through the system's ssd:Units on Real
+    /// ones, mapping transformations on the others; inline ssv values (an Enumeration by
+    /// its item's name), .ssv parameter files
+    /// and parameter mappings (inline or .ssm); step annotations of OSP and OMSimulator;
+    /// percent-encoded sources; nested systems and system connectors (flattened:
+    /// components named sub.comp). Vendor annotations and elements of other XML namespaces
+    /// are ignored. Inputs left unconnected keep their start values (a note; --strict
+    /// refuses them). An FMU that asks to stop ends the run there (status 0, a note).
+    /// Refused, not implemented: String connections, ParameterBinding prefix, parameter bindings on a system. Refused by nature:
+    /// algebraic loops (unless --loops delay), units of different base units, a stop off
+    /// the step grid for FMUs that cannot take a shorter step, values outside a variable's
+    /// declared range.
     Simulate {
         /// The system: an .ssp archive (or a SystemStructure.ssd beside its resources/).
         system: PathBuf,
         /// Stop time [s], after the start; default: the system's DefaultExperiment.
         #[arg(long, allow_negative_numbers = true, value_parser = values::finite)]
         stop: Option<f64>,
-        /// Communication step [s], positive; default: the largest step dividing every
-        /// component's period. A run has at most 1e9 communication points.
+        /// Communication step [s], positive; default: the system's step annotation (OSP
+        /// FixedStepAlgorithm baseStepSize, OMSimulator FixedStepMaster stepSize), else the
+        /// largest step dividing every FMU's DefaultExperiment stepSize. A stop time off the
+        /// step grid gets a shorter last step when every FMU can handle a variable step, and
+        /// is refused otherwise. A run has at most 1e9 communication points.
         #[arg(long, allow_negative_numbers = true, value_parser = values::positive)]
         step: Option<f64>,
-        /// Variables to record, as component.variable, comma-separated; default: every output.
+        /// Variables to record, as component.variable, comma-separated; default: every output
+        /// but Strings (Integers, Booleans as 0/1 and Enumerations are recorded as numbers).
         #[arg(long, value_delimiter = ',')]
         record: Option<Vec<String>>,
         /// Record every n-th communication point (n >= 1; the last point is always recorded).
@@ -54,6 +72,16 @@ enum Cmd {
         /// Print the evaluation order derived from the FMUs' feedthrough.
         #[arg(long)]
         show_order: bool,
+        /// Refuse inputs that are neither connected nor bound; by default they keep their
+        /// start values, listed in a note on stderr.
+        #[arg(long)]
+        strict: bool,
+        /// What to do with an algebraic loop (outputs that depend on each other without
+        /// delay through the connections): `refuse` (the default) names the variables on
+        /// it; `delay` breaks it, every connection inside the loop taking the value of the
+        /// previous communication point (as FMPy and libcosim do).
+        #[arg(long, value_enum, default_value = "refuse")]
+        loops: Loops,
     },
     /// Generate training data on WheelDrive.fmu (Fig. 5) and train the inverse neural model
     /// (eqs. 23-24) by Levenberg-Marquardt: `train generate`, `train fit`, or both.
@@ -68,6 +96,13 @@ enum Cmd {
         #[arg(long, default_value = "results")]
         out: PathBuf,
     },
+}
+
+/// `simulate --loops`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Loops {
+    Refuse,
+    Delay,
 }
 
 fn main() {
@@ -111,6 +146,8 @@ fn run(cli: Cli) -> Result<()> {
             every,
             out,
             show_order,
+            strict,
+            loops,
         } => {
             let options = diffdrive::master::Options {
                 stop_time: stop,
@@ -118,10 +155,18 @@ fn run(cli: Cli) -> Result<()> {
                 record,
                 record_every: every,
                 progress: true,
+                strict,
+                delay_loops: loops == Loops::Delay,
             };
             let loading = std::time::Instant::now();
             let mut sim = diffdrive::master::Simulation::load(&system, options)?;
             let loaded = loading.elapsed().as_secs_f64();
+            if !sim.unconnected.is_empty() {
+                eprintln!(
+                    "note: unconnected input(s) keep their start values: {} (--strict refuses them)",
+                    sim.unconnected.join(", ")
+                );
+            }
             if show_order {
                 for line in sim.plan_text() {
                     println!("{line}");
@@ -138,7 +183,18 @@ fn run(cli: Cli) -> Result<()> {
             let writing = std::time::Instant::now();
             let rows = csv.finish()?;
             let written = writing.elapsed().as_secs_f64();
-            let simulated = sim.stop_time - sim.start_time;
+            if !sim.delayed.is_empty() {
+                eprintln!(
+                    "note: --loops delay: the connections from {} take the previous communication \
+                     point's value",
+                    sim.delayed.join(", ")
+                );
+            }
+            if let Some(stopped) = &sim.stopped {
+                eprintln!("note: {stopped}");
+            }
+            let end = sim.stopped.as_ref().map_or(sim.stop_time, |s| s.time);
+            let simulated = end - sim.start_time;
             println!(
                 "{}: {simulated} s at h = {} s in {wall:.5} s ({:.0} x real time); wrote {} ({rows} \
                  rows, streamed; {written:.3} s more to finish); loading the system ({} FMUs for \

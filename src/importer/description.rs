@@ -3,15 +3,80 @@
 use quick_xml::Reader;
 use quick_xml::events::Event;
 
+pub use crate::fmi2::model::{Causality, VarType, Variability};
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct ScalarVariable {
     pub name: String,
     pub value_reference: u32,
-    pub causality: String,
-    pub variability: String,
-    /// "Real", "Integer", "Boolean", "String" or "Enumeration".
-    pub type_name: String,
+    pub causality: Causality,
+    pub variability: Variability,
+    /// The type at the C API: an Enumeration is an Integer there (`enumeration` is set).
+    pub type_name: VarType,
+    /// Declared as an Enumeration (its values are Integers).
+    pub enumeration: bool,
+    /// The unit of a Real, as declared.
+    pub unit: Option<String>,
     pub start: Option<String>,
+    /// The declared range of a Real or Integer.
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+    /// The declared type (`declaredType`), the name of an Enumeration's type.
+    pub declared_type: Option<String>,
+}
+
+impl ScalarVariable {
+    /// The declared type's name: Real, Integer, Boolean, String or Enumeration.
+    pub fn type_label(&self) -> &'static str {
+        if self.enumeration {
+            "Enumeration"
+        } else {
+            self.type_name.as_str()
+        }
+    }
+}
+
+// Comparisons with the names of the XML, for readable filters (`v.causality == "input"`).
+impl PartialEq<&str> for Causality {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
+impl PartialEq<&str> for Variability {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
+impl PartialEq<&str> for VarType {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
+fn causality(s: &str) -> Result<Causality, String> {
+    Ok(match s {
+        "parameter" => Causality::Parameter,
+        "calculatedParameter" => Causality::CalculatedParameter,
+        "input" => Causality::Input,
+        "output" => Causality::Output,
+        "local" => Causality::Local,
+        // Independent (the time of Model Exchange) is nothing a co-simulation master touches.
+        "independent" => Causality::Local,
+        _ => return Err(format!("unknown causality '{s}'")),
+    })
+}
+
+fn variability(s: &str) -> Result<Variability, String> {
+    Ok(match s {
+        "constant" => Variability::Constant,
+        "fixed" => Variability::Fixed,
+        "tunable" => Variability::Tunable,
+        "discrete" => Variability::Discrete,
+        "continuous" => Variability::Continuous,
+        _ => return Err(format!("unknown variability '{s}'")),
+    })
 }
 
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -29,9 +94,13 @@ pub struct ModelDescription {
     /// The co-simulation model identifier; None when the FMU has no CoSimulation element.
     pub model_identifier: Option<String>,
     pub can_get_and_set_fmu_state: bool,
+    /// The FMU accepts a DoStep of another size than the one before.
+    pub can_handle_variable_step: bool,
     /// A second instance needs a second copy of the binary in the process.
     pub can_be_instantiated_only_once_per_process: bool,
     pub log_categories: Vec<String>,
+    /// The Enumeration types of TypeDefinitions: name, then its items (name, value).
+    pub enumerations: Vec<(String, Vec<(String, i32)>)>,
     pub default_experiment: DeclaredExperiment,
     pub variables: Vec<ScalarVariable>,
     /// For each output (by index into `variables`), the inputs it depends on, or None when
@@ -40,6 +109,13 @@ pub struct ModelDescription {
 }
 
 impl ModelDescription {
+    /// The value of item `item` of the Enumeration type of `var`.
+    pub fn enumeration_value(&self, var: &ScalarVariable, item: &str) -> Option<i32> {
+        let t = var.declared_type.as_deref()?;
+        let (_, items) = self.enumerations.iter().find(|(n, _)| n == t)?;
+        items.iter().find(|(n, _)| n == item).map(|(_, v)| *v)
+    }
+
     pub fn variable(&self, name: &str) -> Option<&ScalarVariable> {
         self.variables.iter().find(|v| v.name == name)
     }
@@ -50,7 +126,7 @@ impl ModelDescription {
     pub fn depends_on(&self, var: usize, input: usize) -> bool {
         let declared = self.output_dependencies.iter().find(|(i, _)| *i == var);
         match declared {
-            Some((_, Some(deps))) if self.variables[var].causality == "output" => {
+            Some((_, Some(deps))) if self.variables[var].causality == Causality::Output => {
                 deps.contains(&input)
             }
             _ => true,
@@ -113,11 +189,13 @@ impl ModelDescription {
                     md.model_identifier = get("modelIdentifier");
                     md.can_get_and_set_fmu_state =
                         get("canGetAndSetFMUstate").as_deref() == Some("true");
+                    md.can_handle_variable_step =
+                        get("canHandleVariableCommunicationStepSize").as_deref() == Some("true");
                     md.can_be_instantiated_only_once_per_process =
                         get("canBeInstantiatedOnlyOncePerProcess").as_deref() == Some("true");
                 }
                 "Category" => md.log_categories.extend(get("name")),
-                "DeclaredExperiment" => {
+                "DefaultExperiment" => {
                     md.default_experiment = DeclaredExperiment {
                         start_time: num("startTime"),
                         stop_time: num("stopTime"),
@@ -130,13 +208,24 @@ impl ModelDescription {
                         .ok_or_else(|| {
                             format!("variable {:?} has no valid valueReference", get("name"))
                         })?;
+                    let vname = get("name").unwrap_or_default();
+                    let bad = |e: String| format!("variable '{vname}': {e}");
                     current = Some(ScalarVariable {
-                        name: get("name").unwrap_or_default(),
+                        causality: causality(get("causality").as_deref().unwrap_or("local"))
+                            .map_err(bad)?,
+                        variability: variability(
+                            get("variability").as_deref().unwrap_or("continuous"),
+                        )
+                        .map_err(bad)?,
+                        name: vname.clone(),
                         value_reference,
-                        causality: get("causality").unwrap_or_else(|| "local".into()),
-                        variability: get("variability").unwrap_or_else(|| "continuous".into()),
-                        type_name: String::new(),
+                        type_name: VarType::Real,
+                        enumeration: false,
+                        unit: None,
                         start: None,
+                        min: None,
+                        max: None,
+                        declared_type: None,
                     });
                     if is_empty {
                         md.variables.extend(current.take());
@@ -144,8 +233,29 @@ impl ModelDescription {
                 }
                 "Real" | "Integer" | "Boolean" | "String" | "Enumeration" => {
                     if let Some(v) = current.as_mut() {
-                        v.type_name = name.clone();
+                        v.type_name = match name.as_str() {
+                            "Real" => VarType::Real,
+                            "Integer" | "Enumeration" => VarType::Integer,
+                            "Boolean" => VarType::Boolean,
+                            _ => VarType::String,
+                        };
+                        v.enumeration = name == "Enumeration";
+                        v.unit = get("unit");
                         v.start = get("start");
+                        v.min = num("min");
+                        v.max = num("max");
+                        v.declared_type = get("declaredType");
+                    }
+                }
+                "SimpleType" => md
+                    .enumerations
+                    .push((get("name").unwrap_or_default(), Vec::new())),
+                "Item" => {
+                    let value = get("value").and_then(|v| v.trim().parse::<i32>().ok());
+                    if let (Some((_, items)), Some(name), Some(value)) =
+                        (md.enumerations.last_mut(), get("name"), value)
+                    {
+                        items.push((name, value));
                     }
                 }
                 "Outputs" | "InitialUnknowns" | "Derivatives" if !is_empty => {
