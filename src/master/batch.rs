@@ -1,0 +1,169 @@
+//! The Get and Set batches of a communication point: values of each FMI type into and
+//! out of the value slots, one call per component and type.
+
+use super::*;
+
+/// One Get batch: the values `vrs` of type `kind` of `component` into the value slots
+/// `targets` (Integers and Booleans as numbers), through the scratch spaces.
+#[inline]
+pub(super) fn read_into_slots(
+    component: &mut Component,
+    kind: VarType,
+    vrs: &[u32],
+    targets: &[usize],
+    batch: &mut [f64],
+    slots: &mut [f64],
+) -> Result<()> {
+    if kind != VarType::Real {
+        return read_discrete(component, kind, vrs, targets, slots);
+    }
+    let batch = &mut batch[..vrs.len()];
+    component
+        .instance
+        .get_real_into(vrs, batch)
+        .with_context(|| format!("component '{}'", component.name))?;
+    for (&s, &v) in targets.iter().zip(batch.iter()) {
+        slots[s] = v;
+    }
+    Ok(())
+}
+
+/// The Integer or Boolean case of [`read_into_slots`], off the Real path.
+#[cold]
+#[inline(never)]
+pub(super) fn read_discrete(
+    component: &mut Component,
+    kind: VarType,
+    vrs: &[u32],
+    targets: &[usize],
+    slots: &mut [f64],
+) -> Result<()> {
+    let mut ints = vec![0; vrs.len()];
+    let got = match kind {
+        VarType::Integer => component.instance.get_integer_into(vrs, &mut ints),
+        _ => component.instance.get_boolean_into(vrs, &mut ints),
+    };
+    got.with_context(|| format!("component '{}'", component.name))?;
+    for (&s, &v) in targets.iter().zip(ints.iter()) {
+        slots[s] = if kind == VarType::Boolean {
+            f64::from(u8::from(v != 0))
+        } else {
+            f64::from(v)
+        };
+    }
+    Ok(())
+}
+
+/// The mapping entries of the non-Real connections, by their end (component, index).
+pub(super) type MapOf = HashMap<(usize, u32), Vec<(f64, f64)>>;
+
+/// The Integer or Boolean case of a Set, off the Real path: each value through its
+/// connection's mapping first.
+#[cold]
+#[inline(never)]
+pub(super) fn write_discrete(
+    component: &mut Component,
+    kind: VarType,
+    vrs: &[u32],
+    values: &[f64],
+    maps: &[Vec<(f64, f64)>],
+) -> Result<()> {
+    let ints: Vec<i32> = values
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let mapped = maps
+                .get(i)
+                .and_then(|m| m.iter().find(|(from, _)| from == v))
+                .map_or(*v, |(_, to)| *to);
+            mapped as i32
+        })
+        .collect();
+    let set = if kind == VarType::Integer {
+        component.instance.set_integer(vrs, &ints)
+    } else {
+        component.instance.set_boolean_raw(vrs, &ints)
+    };
+    set.with_context(|| format!("component '{}'", component.name))?;
+    Ok(())
+}
+
+/// Splits variable indices (with their slots, and their scales for a Set) into batches of
+/// one type each, Real first: (type, value references, slots, scales).
+pub(super) type Batch = (VarType, Vec<u32>, Vec<usize>, Vec<(f64, f64)>);
+
+pub(super) fn by_type(component: &Component, indices: &[u32], slots: &[usize]) -> Vec<Batch> {
+    let vars = &component.fmu.description.variables;
+    [VarType::Real, VarType::Integer, VarType::Boolean]
+        .into_iter()
+        .filter_map(|kind| {
+            let (mut vrs, mut ss) = (Vec::new(), Vec::new());
+            for (&i, &s) in indices.iter().zip(slots) {
+                if vars[i as usize].type_name == kind {
+                    vrs.push(vars[i as usize].value_reference);
+                    ss.push(s);
+                }
+            }
+            (!vrs.is_empty()).then_some((kind, vrs, ss, Vec::new()))
+        })
+        .collect()
+}
+
+/// An action of the plan on variable indices as actions on value references, one per type.
+pub(super) fn typed(components: &[Component], action: Action, map_of: &MapOf) -> Vec<Action> {
+    match action {
+        Action::Get {
+            component,
+            vrs,
+            slots,
+            ..
+        } => by_type(&components[component], &vrs, &slots)
+            .into_iter()
+            .map(|(kind, vrs, slots, _)| Action::Get {
+                kind,
+                component,
+                vrs,
+                slots,
+            })
+            .collect(),
+        Action::Set {
+            component,
+            vrs,
+            slots,
+            scale,
+            ..
+        } => {
+            let vars = &components[component].fmu.description.variables;
+            by_type(&components[component], &vrs, &slots)
+                .into_iter()
+                .map(|(kind, typed_vrs, slots, _)| {
+                    // Only Real connections convert; their scales in the batch's order.
+                    let scale = scale.as_ref().filter(|_| kind == VarType::Real).map(|sc| {
+                        vrs.iter()
+                            .zip(sc)
+                            .filter(|(i, _)| vars[**i as usize].type_name == VarType::Real)
+                            .map(|(_, s)| *s)
+                            .collect()
+                    });
+                    let maps = if kind == VarType::Real {
+                        Vec::new()
+                    } else {
+                        vrs.iter()
+                            .filter(|i| vars[**i as usize].type_name == kind)
+                            .map(|i| map_of.get(&(component, *i)).cloned().unwrap_or_default())
+                            .collect()
+                    };
+                    Action::Set {
+                        kind,
+                        component,
+                        last: vec![f64::NAN; typed_vrs.len()],
+                        vrs: typed_vrs,
+                        slots,
+                        scale,
+                        maps,
+                    }
+                })
+                .collect()
+        }
+    }
+}

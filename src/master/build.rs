@@ -1,0 +1,530 @@
+//! Building a simulation from a system description: load each source once, bind the
+//! parameters, wire the connections, plan the evaluation, choose what is recorded and the
+//! times.
+
+use super::*;
+
+impl Simulation {
+    pub(super) fn build(desc: SystemDesc, base: &Path, options: Options) -> Result<Simulation> {
+        let at = |line: usize| format!("{}:{line}", desc.file.display());
+        let mut components = Vec::new();
+        let mut loaded: HashMap<PathBuf, Rc<Fmu>> = HashMap::new();
+        for c in &desc.components {
+            if components.iter().any(|u: &Component| u.name == c.name) {
+                bail!("{}: component name '{}' is used twice", at(c.line), c.name);
+            }
+            let source: PathBuf = base.join(ssd::decode_uri(&c.source));
+            if !source.is_file() {
+                bail!(
+                    "{}: component '{}': FMU '{}' not found",
+                    at(c.line),
+                    c.name,
+                    c.source
+                );
+            }
+            let fmu = match loaded.get(&source) {
+                Some(fmu) if !fmu.description.can_be_instantiated_only_once_per_process => {
+                    Rc::clone(fmu)
+                }
+                _ => {
+                    let fmu = Rc::new(
+                        Fmu::open(&source)
+                            .map_err(|e| anyhow!("{}: component '{}': {e}", at(c.line), c.name))?,
+                    );
+                    loaded.insert(source.clone(), Rc::clone(&fmu));
+                    interrupt::check()?;
+                    fmu
+                }
+            };
+            for con in &c.connectors {
+                let var = fmu.description.variable(&con.name).ok_or_else(|| {
+                    anyhow!(
+                        "{}: component '{}' has no variable '{}' (its FMU is {})",
+                        at(con.line),
+                        c.name,
+                        con.name,
+                        c.source
+                    )
+                })?;
+                let kind_ok = match con.kind.as_str() {
+                    "input" | "output" => var.causality == con.kind.as_str(),
+                    "parameter" => matches!(var.causality.as_str(), "parameter" | "input"),
+                    "calculatedParameter" => var.causality == "calculatedParameter",
+                    _ => true,
+                };
+                if !kind_ok {
+                    bail!(
+                        "{}: connector '{}.{}' is declared {} but the FMU's variable is a {}",
+                        at(con.line),
+                        c.name,
+                        con.name,
+                        con.kind,
+                        var.causality.as_str()
+                    );
+                }
+                if let Some(t) = &con.type_name
+                    && t != var.type_label()
+                {
+                    bail!(
+                        "{}: connector '{}.{}' is declared {t} but the FMU's variable is {}",
+                        at(con.line),
+                        c.name,
+                        con.name,
+                        var.type_label()
+                    );
+                }
+            }
+            let mut instance = fmu
+                .instantiate(&c.name, false)
+                .map_err(|e| anyhow!("{}: component '{}': {e}", at(c.line), c.name))?;
+            if fmu
+                .description
+                .log_categories
+                .iter()
+                .any(|n| n == "logStatusWarning")
+            {
+                instance.set_debug_logging(true, &["logStatusWarning"])?;
+            }
+            // The FMU's own hint of its period; the master reads no parameter for it.
+            let period = fmu
+                .description
+                .default_experiment
+                .step_size
+                .unwrap_or(f64::NAN);
+            for (name, value, line) in &c.parameters {
+                let var = fmu.description.variable(name).ok_or_else(|| {
+                    anyhow!(
+                        "{}: component '{}' has no parameter '{name}'",
+                        at(*line),
+                        c.name
+                    )
+                })?;
+                let vr = [var.value_reference];
+                let number = match value {
+                    ParamValue::Real(v) => Some(*v),
+                    ParamValue::Integer(v) => Some(f64::from(*v)),
+                    _ => None,
+                };
+                if let Some(x) = number
+                    && (var.min.is_some_and(|m| x < m) || var.max.is_some_and(|m| x > m))
+                {
+                    let bound = |b: Option<f64>, none: &str| b.map_or(none.to_string(), num);
+                    bail!(
+                        "{}: parameter '{}.{name}' = {} is outside its declared range [{}, {}]",
+                        at(*line),
+                        c.name,
+                        num(x),
+                        bound(var.min, "-inf"),
+                        bound(var.max, "inf")
+                    );
+                }
+                let result = match (value, var.type_label()) {
+                    (ParamValue::Real(v), "Real") => instance.set_real(&vr, &[*v]),
+                    (ParamValue::Integer(v), "Integer" | "Enumeration") => {
+                        instance.set_integer(&vr, &[*v])
+                    }
+                    (ParamValue::Boolean(v), "Boolean") => instance.set_boolean(&vr, &[*v]),
+                    (ParamValue::String(item), "Enumeration") => {
+                        let v = fmu
+                            .description
+                            .enumeration_value(var, item)
+                            .ok_or_else(|| {
+                                anyhow!(
+                                    "{}: parameter '{}.{name}': '{item}' is no item of its \
+                                 Enumeration type {}",
+                                    at(*line),
+                                    c.name,
+                                    var.declared_type.as_deref().unwrap_or("(undeclared)")
+                                )
+                            })?;
+                        instance.set_integer(&vr, &[v])
+                    }
+                    (ParamValue::String(v), "String") => instance.set_string(&vr, &[v.as_str()]),
+                    (v, t) => {
+                        let (given, text) = match v {
+                            ParamValue::Real(x) => ("Real", num(*x)),
+                            ParamValue::Integer(x) => ("Integer", x.to_string()),
+                            ParamValue::Boolean(x) => ("Boolean", x.to_string()),
+                            ParamValue::String(x) => ("String", format!("{x:?}")),
+                        };
+                        bail!(
+                            "{}: parameter '{}.{name}' is {}, but the binding gives {} {text}",
+                            at(*line),
+                            c.name,
+                            with_article(t),
+                            with_article(given)
+                        )
+                    }
+                };
+                result.map_err(|e| anyhow!("{}: parameter '{}.{name}': {e}", at(*line), c.name))?;
+            }
+            components.push(Component {
+                name: c.name.clone(),
+                fmu,
+                instance,
+                period,
+            });
+        }
+
+        // Nodes: connected outputs and inputs, by (component, index of the variable in its
+        // FMU's ModelVariables): value references are unique only within a type.
+        let mut source_of: HashMap<(usize, u32), (usize, u32)> = HashMap::new();
+        // The end of each connection whose value is not the start's: end = factor * start +
+        // offset (an ssc:LinearTransformation, or a conversion between units).
+        let mut scale_of: HashMap<(usize, u32), (f64, f64)> = HashMap::new();
+        let mut map_of: MapOf = HashMap::new();
+        let mut outputs: Vec<(usize, u32)> = Vec::new();
+        for con in &desc.connections {
+            let find = |element: &str, connector: &str, want: &str| -> Result<(usize, u32)> {
+                let u = component_index(&components, element).ok_or_else(|| {
+                    anyhow!(
+                        "{}: connection names unknown component '{element}'",
+                        at(con.line)
+                    )
+                })?;
+                let var = components[u]
+                    .fmu
+                    .description
+                    .variable(connector)
+                    .ok_or_else(|| {
+                        anyhow!(
+                            "{}: component '{element}' has no connector '{connector}'",
+                            at(con.line)
+                        )
+                    })?;
+                if var.causality != want {
+                    let end = if want == "output" { "start" } else { "end" };
+                    bail!(
+                        "{}: a connection must {end} at an {want}, but '{element}.{connector}' is {}",
+                        at(con.line),
+                        with_article(var.causality.as_str())
+                    );
+                }
+                if var.type_name == VarType::String {
+                    bail!(
+                        "{}: '{element}.{connector}' is a String; String connections are not \
+                         supported (Real, Integer, Boolean and Enumeration are)",
+                        at(con.line)
+                    );
+                }
+                let index = components[u]
+                    .fmu
+                    .description
+                    .variables
+                    .iter()
+                    .position(|v| std::ptr::eq(v, var))
+                    .unwrap();
+                Ok((u, index as u32))
+            };
+            let from = find(&con.start_element, &con.start_connector, "output")?;
+            let to = find(&con.end_element, &con.end_connector, "input")?;
+            let var_of =
+                |(u, i): (usize, u32)| &components[u].fmu.description.variables[i as usize];
+            let (a, b) = (var_of(from), var_of(to));
+            if a.type_label() != b.type_label() {
+                bail!(
+                    "{}: '{}.{}' is {} but '{}.{}' is {}: a connection joins variables of one type",
+                    at(con.line),
+                    con.start_element,
+                    con.start_connector,
+                    with_article(a.type_label()),
+                    con.end_element,
+                    con.end_connector,
+                    with_article(b.type_label())
+                );
+            }
+            if let Some(m) = &con.mapping {
+                let entries = Self::mapping(&desc, &components, con, m, a, b)?;
+                map_of.insert(to, entries);
+            }
+            let scale = if a.type_name == VarType::Real {
+                Self::conversion(&desc, &components, con)?
+            } else if con.transformation.is_some() {
+                bail!(
+                    "{}: an ssc:LinearTransformation applies to Real connections; '{}.{}' is {}",
+                    at(con.line),
+                    con.start_element,
+                    con.start_connector,
+                    with_article(a.type_label())
+                );
+            } else {
+                (1.0, 0.0)
+            };
+            if scale != (1.0, 0.0) {
+                scale_of.insert(to, scale);
+            }
+            if source_of.insert(to, from).is_some() {
+                bail!(
+                    "{}: input '{}.{}' is connected twice",
+                    at(con.line),
+                    con.end_element,
+                    con.end_connector
+                );
+            }
+            if !outputs.contains(&from) {
+                outputs.push(from);
+            }
+        }
+        // Inputs neither connected nor given a value keep their start values.
+        let mut unconnected = Vec::new();
+        for (u, c) in components.iter().zip(&desc.components) {
+            let ui = component_index(&components, &u.name).unwrap();
+            for (i, v) in u
+                .fmu
+                .description
+                .variables
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| v.causality == "input")
+            {
+                let bound = c.parameters.iter().any(|(n, _, _)| *n == v.name);
+                if !bound && !source_of.contains_key(&(ui, i as u32)) {
+                    unconnected.push(format!("{}.{}", u.name, v.name));
+                }
+            }
+        }
+        if options.strict && !unconnected.is_empty() {
+            bail!(
+                "{}: unconnected input(s) {} (--strict): connect them or bind a value in the \
+                 component's ParameterBindings",
+                desc.file.display(),
+                unconnected.join(", ")
+            );
+        }
+        let (plan, delayed) = Self::plan(&components, &source_of, &outputs, options.delay_loops)?;
+        let slot_of: HashMap<(usize, u32), usize> =
+            outputs.iter().enumerate().map(|(i, o)| (*o, i)).collect();
+        // A delayed connection reads a slot of its own, a copy of its output's slot taken
+        // at the end of each evaluation.
+        let mut delayed_outputs: Vec<(usize, u32)> = Vec::new();
+        for (from, _) in &delayed {
+            if !delayed_outputs.contains(from) {
+                delayed_outputs.push(*from);
+            }
+        }
+        let delayed_slot: HashMap<(usize, u32), usize> = delayed_outputs
+            .iter()
+            .enumerate()
+            .map(|(i, o)| (*o, outputs.len() + i))
+            .collect();
+        let delayed_inputs: HashSet<(usize, u32)> = delayed.iter().map(|(_, to)| *to).collect();
+        let delay_copies: Vec<(usize, usize)> = delayed_outputs
+            .iter()
+            .map(|o| (slot_of[o], delayed_slot[o]))
+            .collect();
+        let mut plan: Vec<Action> = plan
+            .into_iter()
+            .map(|a| match a {
+                Action::Get {
+                    kind,
+                    component,
+                    vrs,
+                    ..
+                } => {
+                    let slots = vrs.iter().map(|vr| slot_of[&(component, *vr)]).collect();
+                    Action::Get {
+                        kind,
+                        component,
+                        vrs,
+                        slots,
+                    }
+                }
+                Action::Set {
+                    kind,
+                    component,
+                    vrs,
+                    ..
+                } => {
+                    let slots = vrs
+                        .iter()
+                        .map(|vr| {
+                            let from = source_of[&(component, *vr)];
+                            if delayed_inputs.contains(&(component, *vr)) {
+                                delayed_slot[&from]
+                            } else {
+                                slot_of[&from]
+                            }
+                        })
+                        .collect();
+                    let last = vec![f64::NAN; vrs.len()];
+                    let scale: Vec<(f64, f64)> = vrs
+                        .iter()
+                        .map(|vr| {
+                            scale_of
+                                .get(&(component, *vr))
+                                .copied()
+                                .unwrap_or((1.0, 0.0))
+                        })
+                        .collect();
+                    let scale = scale.iter().any(|s| *s != (1.0, 0.0)).then_some(scale);
+                    Action::Set {
+                        kind,
+                        component,
+                        vrs,
+                        slots,
+                        last,
+                        scale,
+                        maps: Vec::new(),
+                    }
+                }
+            })
+            .collect();
+
+        let mut record = Vec::new();
+        let mut record_names = Vec::new();
+        match &options.record {
+            Some(names) => {
+                for full in names {
+                    // The longest component name before a dot: components of nested systems
+                    // have dotted names, and so may variables.
+                    let (c, _) = full
+                        .split_once('.')
+                        .ok_or_else(|| anyhow!("record '{full}': write component.variable"))?;
+                    let (u, c, v) = components
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, k)| {
+                            full.len() > k.name.len() + 1
+                                && full.starts_with(&k.name)
+                                && full.as_bytes()[k.name.len()] == b'.'
+                        })
+                        .max_by_key(|(_, k)| k.name.len())
+                        .map(|(u, k)| (u, k.name.as_str(), &full[k.name.len() + 1..]))
+                        .ok_or_else(|| anyhow!("record '{full}': no component '{c}'"))?;
+                    let md = &components[u].fmu.description;
+                    let index = md
+                        .variables
+                        .iter()
+                        .position(|x| x.name == v)
+                        .ok_or_else(|| {
+                            anyhow!("record '{full}': component '{c}' has no variable '{v}'")
+                        })?;
+                    if md.variables[index].type_name == VarType::String {
+                        bail!(
+                            "record '{full}': a String is not recorded (the recorded rows are \
+                             numbers: Real, Integer, Boolean as 0/1, Enumeration)"
+                        );
+                    }
+                    record.push((u, index as u32));
+                    record_names.push(full.clone());
+                }
+            }
+            None => {
+                for (u, component) in components.iter().enumerate() {
+                    for (i, v) in component
+                        .fmu
+                        .description
+                        .variables
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, v)| v.causality == "output" && v.type_name != VarType::String)
+                    {
+                        record.push((u, i as u32));
+                        record_names.push(format!("{}.{}", component.name, v.name));
+                    }
+                }
+            }
+        }
+        // A recorded variable rides on a Get of the plan where one reads its component after
+        // every input it depends on is set: no FMI call of its own at each point.
+        let mut slot_count = outputs.len() + delayed_outputs.len();
+        let mut record_slots = Vec::with_capacity(record.len());
+        let mut record_gets: Vec<(usize, Vec<u32>, Vec<usize>)> = Vec::new();
+        for (u, vr) in record {
+            if let Some(&s) = slot_of.get(&(u, vr)) {
+                record_slots.push(s);
+                continue;
+            }
+            let s = slot_count;
+            slot_count += 1;
+            record_slots.push(s);
+            match Self::settled_get(&mut plan, &components[u], u, vr) {
+                Some(Action::Get { vrs, slots, .. }) => {
+                    vrs.push(vr);
+                    slots.push(s);
+                }
+                _ => match record_gets.last_mut() {
+                    Some((last, vrs, slots)) if *last == u => {
+                        vrs.push(vr);
+                        slots.push(s);
+                    }
+                    _ => record_gets.push((u, vec![vr], vec![s])),
+                },
+            }
+        }
+        // From variable indices to batches of value references of one type each.
+        let plan: Vec<Action> = plan
+            .into_iter()
+            .flat_map(|a| typed(&components, a, &map_of))
+            .collect();
+        let record_gets: Vec<RecordGet> = record_gets
+            .into_iter()
+            .flat_map(|(u, indices, slots)| {
+                by_type(&components[u], &indices, &slots)
+                    .into_iter()
+                    .map(move |(kind, vrs, slots, _)| (u, kind, vrs, slots))
+            })
+            .collect();
+        // The outputs of delayed connections are read once in Initialization Mode, so their
+        // inputs start from the FMUs' initial outputs.
+        let mut delayed_names = Vec::new();
+        let mut seed_gets: Vec<RecordGet> = Vec::new();
+        for &(u, index) in &delayed_outputs {
+            let var = &components[u].fmu.description.variables[index as usize];
+            delayed_names.push(format!("{}.{}", components[u].name, var.name));
+            let slot = delayed_slot[&(u, index)];
+            for (kind, vrs, slots, _) in by_type(&components[u], &[index], &[slot]) {
+                seed_gets.push((u, kind, vrs, slots));
+            }
+        }
+        let periods: Vec<f64> = components.iter().map(|u| u.period).collect();
+        // The step and where it came from, for the errors.
+        let (step, step_is) = if let Some(h) = options.step {
+            (h, format!("--step {}", num(h)))
+        } else if let Some(h) = desc.step_size {
+            let at = format!("{}:{}", desc.file.display(), desc.step_line);
+            (h, format!("{at}: {} {}", desc.step_from, num(h)))
+        } else if let Some(h) = common_step(&periods) {
+            (
+                h,
+                format!(
+                    "the components' common step {} s (from their DefaultExperiment stepSize)",
+                    num(h)
+                ),
+            )
+        } else {
+            bail!(
+                "no communication step: give --step, a step annotation in the system file, or \
+                 FMUs with a DefaultExperiment stepSize"
+            );
+        };
+        let (start_time, stop_time) = Self::check_times(&desc, &options, step, &step_is)?;
+        let (full_steps, last_step) =
+            Self::last_step(&components, start_time, stop_time, step, &step_is)?;
+        let width = record_slots.len() + 1;
+        Ok(Simulation {
+            slots: vec![0.0; slot_count],
+            batch: vec![0.0; slot_count + source_of.len()],
+            desc,
+            components,
+            plan,
+            record_slots,
+            record_gets,
+            record_names,
+            unconnected,
+            delayed: delayed_names,
+            seed_gets,
+            delay_copies,
+            stopped: None,
+            row: Vec::with_capacity(width),
+            step,
+            full_steps,
+            last_step,
+            start_time,
+            stop_time,
+            options,
+            _unpacked: None,
+            _polling: Polling::new(),
+        })
+    }
+}
