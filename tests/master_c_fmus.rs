@@ -383,11 +383,15 @@ fn the_shipped_systems_step_at_one_millisecond_with_or_without_their_annotation(
     let with = Simulation::load(&ssd, Options::default()).unwrap();
     assert_eq!(with.step, 1e-3);
     drop(with);
-    let text = std::fs::read_to_string(&ssd).unwrap();
-    let start = text.find("<ssd:Annotations>").unwrap();
-    let end = text.find("</ssd:Annotations>").unwrap() + "</ssd:Annotations>".len();
-    let stripped = format!("{}{}", &text[..start], &text[end..]);
-    assert!(!stripped.contains("baseStepSize"));
+    // Every annotation block: OSP's and OpenModelica's each carry the step.
+    let mut stripped = std::fs::read_to_string(&ssd).unwrap();
+    while let Some(start) = stripped.find("<ssd:Annotations>") {
+        let end = stripped[start..].find("</ssd:Annotations>").unwrap()
+            + start
+            + "</ssd:Annotations>".len();
+        stripped.replace_range(start..end, "");
+    }
+    assert!(!stripped.contains("baseStepSize") && !stripped.contains("stepSize=\"0.001\""));
     std::fs::write(&ssd, stripped).unwrap();
     // The robot's 1 ms, the PIs' 2 ms and the navigator's 10 ms.
     let without = Simulation::load(&ssd, Options::default()).unwrap();
