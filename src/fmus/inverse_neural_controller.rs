@@ -96,18 +96,6 @@ fn weights_path(value: &str) -> Result<PathBuf, String> {
 }
 
 impl InverseNeuralController {
-    /// Whether the state is one the FMU could have reached (for a restored FMU state): the
-    /// sample-and-hold consistent ([`SampleHold::check`]), the held voltage finite.
-    fn validate_state(&self) -> Result<(), String> {
-        self.hold.check()?;
-        let u = self.hold.held();
-        if u.is_finite() {
-            Ok(())
-        } else {
-            Err(format!("held voltage u = {u} V is not finite"))
-        }
-    }
-
     fn use_weights(&mut self, path: &Path) -> Result<(), String> {
         let (file, net) = WeightsFile::load(path)?;
         let trained = file
@@ -191,7 +179,7 @@ impl Model for InverseNeuralController {
     /// The held output and the sample grid, and the network as a weights file would be
     /// checked (sizes, scaling, finite numbers, dt).
     fn check_state(&self) -> Result<(), String> {
-        self.validate_state()?;
+        self.hold.check_with(|u: &f64| u.is_finite())?;
         WeightsFile::from_mlp(&self.net, self.net_dt, serde_json::Value::Null)
             .to_mlp()
             .map(|_| ())

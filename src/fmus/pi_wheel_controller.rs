@@ -166,20 +166,6 @@ about 8.5 years, for Ts = 2 ms) are refused with fmi2Error naming t and Ts, a st
 there when Initialization Mode is left, a step ending there in fmi2DoStep.</p>
 "#;
 
-impl PiWheelController {
-    /// Whether the state is one the FMU could have reached (for a restored FMU state): the
-    /// sample-and-hold consistent ([`SampleHold::check`]), the held voltage finite.
-    fn validate_state(&self) -> Result<(), String> {
-        self.hold.check()?;
-        let u = self.hold.held();
-        if u.is_finite() {
-            Ok(())
-        } else {
-            Err(format!("held voltage u = {u} V is not finite"))
-        }
-    }
-}
-
 impl super::HasDrive for PiWheelController {
     fn drive(&mut self) -> &mut DriveParams {
         &mut self.params.drive
@@ -339,7 +325,7 @@ impl Model for PiWheelController {
     }
 
     fn check_state(&self) -> Result<(), String> {
-        self.validate_state()
+        self.hold.check_with(|u: &f64| u.is_finite())
     }
 
     fn check_parameters(&self) -> Result<(), String> {

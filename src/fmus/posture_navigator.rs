@@ -112,27 +112,6 @@ impl PostureNavigator {
     fn evaluate(&self) -> NavOutputs {
         navigate(&self.params, &self.robot, &self.reference)
     }
-
-    /// Whether the state is one the FMU could have reached (for a restored FMU state): the
-    /// sample-and-hold consistent ([`SampleHold::check`]), the held outputs finite.
-    fn validate_state(&self) -> Result<(), String> {
-        self.hold.check()?;
-        let o = self.hold.held();
-        let held = [
-            o.v_ref,
-            o.omega_ref,
-            o.omega_r_ref,
-            o.omega_l_ref,
-            o.rho,
-            o.alpha,
-            o.beta,
-        ];
-        if held.iter().all(|v| v.is_finite()) {
-            Ok(())
-        } else {
-            Err(format!("held outputs are not finite: {o:?}"))
-        }
-    }
 }
 
 impl Model for PostureNavigator {
@@ -307,7 +286,7 @@ impl Model for PostureNavigator {
     }
 
     fn check_state(&self) -> Result<(), String> {
-        self.validate_state()
+        self.hold.check_with(NavOutputs::is_finite)
     }
 
     fn check_parameters(&self) -> Result<(), String> {

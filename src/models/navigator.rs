@@ -86,6 +86,23 @@ pub struct NavOutputs {
     pub beta: f64,
 }
 
+impl NavOutputs {
+    /// Whether every output is a finite number.
+    pub fn is_finite(&self) -> bool {
+        [
+            self.v_ref,
+            self.omega_ref,
+            self.omega_r_ref,
+            self.omega_l_ref,
+            self.rho,
+            self.alpha,
+            self.beta,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
+    }
+}
+
 /// `a` wrapped into (-pi, pi].
 pub fn wrap_angle(a: f64) -> f64 {
     let r = a.rem_euclid(2.0 * PI);

@@ -328,6 +328,20 @@ impl<T: Copy> SampleHold<T> {
         Ok(())
     }
 
+    /// [`Self::check`], and the held output one a controller could have computed (`finite`):
+    /// the check of a state restored from outside.
+    pub fn check_with(&self, finite: impl Fn(&T) -> bool) -> Result<(), String>
+    where
+        T: std::fmt::Debug,
+    {
+        self.check()?;
+        if finite(&self.held) {
+            Ok(())
+        } else {
+            Err(format!("held output {:?} is not finite", self.held))
+        }
+    }
+
     /// The first step of a hold not known to be valid: [`Self::check`], then the limit
     /// remembered; afterwards a step only compares its end with the limit.
     #[cold]
