@@ -3,6 +3,27 @@
 
 use super::*;
 
+/// The Get batches of `gets` (a run's initial reads or its recorded reads), in order.
+#[inline]
+pub(super) fn read_gets(
+    gets: &[RecordGet],
+    components: &mut [Component],
+    batch: &mut [f64],
+    slots: &mut [f64],
+) -> Result<()> {
+    for (component, kind, vrs, targets) in gets {
+        read_into_slots(
+            &mut components[*component],
+            *kind,
+            vrs,
+            targets,
+            batch,
+            slots,
+        )?;
+    }
+    Ok(())
+}
+
 /// One Get batch: the values `vrs` of type `kind` of `component` into the value slots
 /// `targets` (Integers and Booleans as numbers), through the scratch spaces.
 #[inline]

@@ -365,16 +365,12 @@ impl Simulation {
     }
 
     fn sample(&mut self, t: f64, sink: &mut dyn RowSink) -> Result<()> {
-        for (component, kind, vrs, slots) in &self.record_gets {
-            read_into_slots(
-                &mut self.components[*component],
-                *kind,
-                vrs,
-                slots,
-                &mut self.batch,
-                &mut self.slots,
-            )?;
-        }
+        read_gets(
+            &self.record_gets,
+            &mut self.components,
+            &mut self.batch,
+            &mut self.slots,
+        )?;
         self.row.clear();
         self.row.push(t);
         self.row
@@ -435,16 +431,12 @@ impl Simulation {
                 .enter_initialization_mode()
                 .with_context(|| format!("component '{}'", u.name))?;
         }
-        for (component, kind, vrs, slots) in &self.seed_gets {
-            read_into_slots(
-                &mut self.components[*component],
-                *kind,
-                vrs,
-                slots,
-                &mut self.batch,
-                &mut self.slots,
-            )?;
-        }
+        read_gets(
+            &self.seed_gets,
+            &mut self.components,
+            &mut self.batch,
+            &mut self.slots,
+        )?;
         self.evaluate()?;
         for u in &mut self.components {
             u.instance
