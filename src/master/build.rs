@@ -92,71 +92,8 @@ impl Simulation {
                 .step_size
                 .unwrap_or(f64::NAN);
             for (name, value, line) in &c.parameters {
-                let var = fmu.description.variable(name).ok_or_else(|| {
-                    anyhow!(
-                        "{}: component '{}' has no parameter '{name}'",
-                        at(*line),
-                        c.name
-                    )
-                })?;
-                let vr = [var.value_reference];
-                let number = match value {
-                    ParamValue::Real(v) => Some(*v),
-                    ParamValue::Integer(v) => Some(f64::from(*v)),
-                    _ => None,
-                };
-                if let Some(x) = number
-                    && (var.min.is_some_and(|m| x < m) || var.max.is_some_and(|m| x > m))
-                {
-                    let bound = |b: Option<f64>, none: &str| b.map_or(none.to_string(), num);
-                    bail!(
-                        "{}: parameter '{}.{name}' = {} is outside its declared range [{}, {}]",
-                        at(*line),
-                        c.name,
-                        num(x),
-                        bound(var.min, "-inf"),
-                        bound(var.max, "inf")
-                    );
-                }
-                let result = match (value, var.type_label()) {
-                    (ParamValue::Real(v), "Real") => instance.set_real(&vr, &[*v]),
-                    (ParamValue::Integer(v), "Integer" | "Enumeration") => {
-                        instance.set_integer(&vr, &[*v])
-                    }
-                    (ParamValue::Boolean(v), "Boolean") => instance.set_boolean(&vr, &[*v]),
-                    (ParamValue::String(item), "Enumeration") => {
-                        let v = fmu
-                            .description
-                            .enumeration_value(var, item)
-                            .ok_or_else(|| {
-                                anyhow!(
-                                    "{}: parameter '{}.{name}': '{item}' is no item of its \
-                                 Enumeration type {}",
-                                    at(*line),
-                                    c.name,
-                                    var.declared_type.as_deref().unwrap_or("(undeclared)")
-                                )
-                            })?;
-                        instance.set_integer(&vr, &[v])
-                    }
-                    (ParamValue::String(v), "String") => instance.set_string(&vr, &[v.as_str()]),
-                    (v, t) => {
-                        let (given, text) = match v {
-                            ParamValue::Real(x) => ("Real", num(*x)),
-                            ParamValue::Integer(x) => ("Integer", x.to_string()),
-                            ParamValue::Boolean(x) => ("Boolean", x.to_string()),
-                            ParamValue::String(x) => ("String", format!("{x:?}")),
-                        };
-                        bail!(
-                            "{}: parameter '{}.{name}' is {}, but the binding gives {} {text}",
-                            at(*line),
-                            c.name,
-                            with_article(t),
-                            with_article(given)
-                        )
-                    }
-                };
-                result.map_err(|e| anyhow!("{}: parameter '{}.{name}': {e}", at(*line), c.name))?;
+                bind_value(&mut instance, &fmu, &c.name, name, value)
+                    .map_err(|e| anyhow!("{}: {e}", at(*line)))?;
             }
             components.push(Component {
                 name: c.name.clone(),
@@ -283,6 +220,17 @@ impl Simulation {
                 }
             }
         }
+        let mut connected_inputs: Vec<String> = source_of
+            .keys()
+            .map(|&(u, i)| {
+                let c = &components[u];
+                format!(
+                    "{}.{}",
+                    c.name, c.fmu.description.variables[i as usize].name
+                )
+            })
+            .collect();
+        connected_inputs.sort();
         if options.strict && !unconnected.is_empty() {
             bail!(
                 "{}: unconnected input(s) {} (--strict): connect them or bind a value in the \
@@ -380,17 +328,9 @@ impl Simulation {
                     let (c, _) = full
                         .split_once('.')
                         .ok_or_else(|| anyhow!("record '{full}': write component.variable"))?;
-                    let (u, c, v) = components
-                        .iter()
-                        .enumerate()
-                        .filter(|(_, k)| {
-                            full.len() > k.name.len() + 1
-                                && full.starts_with(&k.name)
-                                && full.as_bytes()[k.name.len()] == b'.'
-                        })
-                        .max_by_key(|(_, k)| k.name.len())
-                        .map(|(u, k)| (u, k.name.as_str(), &full[k.name.len() + 1..]))
+                    let (u, v) = reset::split_name(&components, full)
                         .ok_or_else(|| anyhow!("record '{full}': no component '{c}'"))?;
+                    let c = components[u].name.as_str();
                     let md = &components[u].fmu.description;
                     let index = md
                         .variables
@@ -512,6 +452,7 @@ impl Simulation {
             record_gets,
             record_names,
             unconnected,
+            connected_inputs,
             delayed: delayed_names,
             seed_gets,
             delay_copies,
@@ -526,5 +467,99 @@ impl Simulation {
             _unpacked: None,
             _polling: Polling::new(),
         })
+    }
+}
+
+/// Sets one parameter or start value of an instantiated component, checked against its
+/// FMU's description: the variable exists, the value has its type (an Enumeration item by
+/// name) and lies in its declared range. The bind stage of [`Simulation::build`], and of
+/// every [`Simulation::reset`].
+pub(super) fn bind_value(
+    instance: &mut Slave,
+    fmu: &Fmu,
+    component: &str,
+    name: &str,
+    value: &ParamValue,
+) -> Result<()> {
+    let var = fmu
+        .description
+        .variable(name)
+        .ok_or_else(|| anyhow!("component '{component}' has no parameter '{name}'"))?;
+    check_value(fmu, component, name, value)?;
+    let vr = [var.value_reference];
+    let result = match (value, var.type_label()) {
+        (ParamValue::Real(v), "Real") => instance.set_real(&vr, &[*v]),
+        (ParamValue::Integer(v), "Integer" | "Enumeration") => instance.set_integer(&vr, &[*v]),
+        (ParamValue::Boolean(v), "Boolean") => instance.set_boolean(&vr, &[*v]),
+        (ParamValue::String(item), "Enumeration") => {
+            // check_value found the item.
+            let v = fmu
+                .description
+                .enumeration_value(var, item)
+                .unwrap_or_default();
+            instance.set_integer(&vr, &[v])
+        }
+        (ParamValue::String(v), "String") => instance.set_string(&vr, &[v.as_str()]),
+        _ => unreachable!("check_value refuses a value of another type"),
+    };
+    result.map_err(|e| anyhow!("parameter '{component}.{name}': {e}"))?;
+    Ok(())
+}
+
+/// Whether `value` can be given to the variable `name` of `fmu` (see [`bind_value`]),
+/// without calling the FMU.
+pub(super) fn check_value(
+    fmu: &Fmu,
+    component: &str,
+    name: &str,
+    value: &ParamValue,
+) -> Result<()> {
+    let var = fmu
+        .description
+        .variable(name)
+        .ok_or_else(|| anyhow!("component '{component}' has no parameter '{name}'"))?;
+    let number = match value {
+        ParamValue::Real(v) => Some(*v),
+        ParamValue::Integer(v) => Some(f64::from(*v)),
+        _ => None,
+    };
+    if let Some(x) = number
+        && (var.min.is_some_and(|m| x < m) || var.max.is_some_and(|m| x > m))
+    {
+        let bound = |b: Option<f64>, none: &str| b.map_or(none.to_string(), num);
+        bail!(
+            "parameter '{component}.{name}' = {} is outside its declared range [{}, {}]",
+            num(x),
+            bound(var.min, "-inf"),
+            bound(var.max, "inf")
+        );
+    }
+    match (value, var.type_label()) {
+        (ParamValue::Real(_), "Real")
+        | (ParamValue::Integer(_), "Integer" | "Enumeration")
+        | (ParamValue::Boolean(_), "Boolean")
+        | (ParamValue::String(_), "String") => Ok(()),
+        (ParamValue::String(item), "Enumeration") => {
+            if fmu.description.enumeration_value(var, item).is_none() {
+                bail!(
+                    "parameter '{component}.{name}': '{item}' is no item of its Enumeration type {}",
+                    var.declared_type.as_deref().unwrap_or("(undeclared)")
+                );
+            }
+            Ok(())
+        }
+        (v, t) => {
+            let (given, text) = match v {
+                ParamValue::Real(x) => ("Real", num(*x)),
+                ParamValue::Integer(x) => ("Integer", x.to_string()),
+                ParamValue::Boolean(x) => ("Boolean", x.to_string()),
+                ParamValue::String(x) => ("String", format!("{x:?}")),
+            };
+            bail!(
+                "parameter '{component}.{name}' is {}, but the binding gives {} {text}",
+                with_article(t),
+                with_article(given)
+            )
+        }
     }
 }

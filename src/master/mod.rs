@@ -10,6 +10,7 @@ mod build;
 mod connect;
 pub mod interrupt;
 mod plan;
+mod reset;
 pub mod ssd;
 mod time;
 
@@ -26,6 +27,7 @@ use crate::output::number as num;
 use batch::*;
 use connect::with_article;
 use interrupt::Polling;
+pub use reset::Setting;
 use ssd::{ParamValue, SystemDesc};
 pub use time::common_step;
 
@@ -109,6 +111,8 @@ pub struct Simulation {
     /// The inputs (`component.variable`) neither connected nor bound: they keep their
     /// start values.
     pub unconnected: Vec<String>,
+    /// The inputs a connection drives (`component.variable`), sorted.
+    connected_inputs: Vec<String>,
     /// The outputs whose connections take the previous point's value (`delay_loops`).
     pub delayed: Vec<String>,
     /// Reads of those outputs in Initialization Mode, before the first evaluation.
