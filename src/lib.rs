@@ -21,4 +21,6 @@ pub mod package;
 #[cfg(feature = "tools")]
 pub mod plot;
 #[cfg(feature = "tools")]
+pub mod sweep;
+#[cfg(feature = "tools")]
 pub mod training;

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use diffdrive::master::interrupt;
 use diffdrive::training::cli::values;
@@ -90,6 +90,32 @@ enum Cmd {
     /// write the weights into the InverseNeuralController's resources
     /// (fmu/inverse_neural_controller/resources/weights.json, shipped by `package`).
     Train(Box<diffdrive::training::cli::TrainArgs>),
+    /// Run one system many times over a grid, list or random draws of parameter values
+    /// and write one row of figures per run (CSV).
+    ///
+    /// SPEC is a TOML file (JSON when it ends in .json): the system (a shipped one by name,
+    /// e.g. `uneven_pi`, or a path relative to SPEC), `stop`, `step`, `seed`, `samples`,
+    /// `metrics`, `settle_threshold` and `[[parameters]]`, each with a `name` (or a list of
+    /// names set to one value) and one of `grid = { from, to, count }`, `values = [...]`,
+    /// `uniform = { low, high }`, `log_uniform = { low, high }`, `normal = { mean, sd }`.
+    /// Every name, type and range is checked before the first run. The system is loaded
+    /// once per thread and each run starts from fmi2Reset. The loop metrics:
+    /// final_position_error, final_heading_error, settling_time, rms_v_error,
+    /// rms_omega_error, rms_wheel_error, peak_current, rms_current, time_at_voltage_bounds,
+    /// energy; on any system: final:, min:, max:, max_abs:, mean:, rms: of a
+    /// component.variable. A run that fails gets its message in the `error` column.
+    Sweep {
+        spec: PathBuf,
+        /// The table to write (one row per run).
+        #[arg(long, short, default_value = "sweep.csv")]
+        out: PathBuf,
+        /// Threads, each with its own loaded system (0: one per core).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Also write each run's recorded signals to DIR/run_<k>.csv.
+        #[arg(long, value_name = "DIR")]
+        trajectories: Option<PathBuf>,
+    },
     /// The main job: package the FMUs and run the experiment, writing results/.
     Experiment {
         /// Where the CSV files and plots go.
@@ -208,6 +234,49 @@ fn run(cli: Cli) -> Result<()> {
             );
         }
         Cmd::Train(args) => diffdrive::training::cli::run(*args)?,
+        Cmd::Sweep {
+            spec,
+            out,
+            threads,
+            trajectories,
+        } => {
+            let _polling = interrupt::Polling::new();
+            let started = std::time::Instant::now();
+            let plan = diffdrive::sweep::Plan::new(diffdrive::sweep::Spec::from_file(&spec)?)
+                .with_context(|| format!("{}", spec.display()))?;
+            let table = diffdrive::sweep::run_local(
+                &plan,
+                &plan.all_runs(),
+                threads,
+                trajectories.is_some(),
+                true,
+            )?;
+            if let Some(dir) = &trajectories {
+                std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
+                for row in &table.rows {
+                    if let Some(t) = &row.trajectory {
+                        let header: Vec<&str> = t.header.iter().map(String::as_str).collect();
+                        let path = dir.join(format!("run_{}.csv", row.run));
+                        diffdrive::output::write_csv(&path, &header, &t.rows)?;
+                    }
+                }
+            }
+            table.write_csv(&out)?;
+            let failed = table.rows.iter().filter(|r| r.error.is_some()).count();
+            let wall = started.elapsed().as_secs_f64();
+            println!(
+                "{}: {} runs in {wall:.2} s ({:.0} runs/s); wrote {}{}",
+                spec.display(),
+                table.rows.len(),
+                table.rows.len() as f64 / wall,
+                out.display(),
+                if failed > 0 {
+                    format!("; {failed} run(s) failed (see the error column)")
+                } else {
+                    String::new()
+                }
+            );
+        }
         Cmd::Experiment { out } => {
             // A signal sets the flag; the experiment's runs poll it.
             let _polling = interrupt::Polling::new();

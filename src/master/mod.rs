@@ -173,6 +173,7 @@ pub trait RowSink {
 }
 
 /// The rows of a run: time, then `record_names`.
+#[derive(Clone, Debug)]
 pub struct Recording {
     pub header: Vec<String>,
     pub rows: Vec<Vec<f64>>,

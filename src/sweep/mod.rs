@@ -1,0 +1,332 @@
+//! Many runs of one system: a sweep loads the system once per thread, and each run starts
+//! from `fmi2Reset` with its own parameter values ([`crate::master::Simulation::reset`]).
+//! Each run gives one row of figures ([`metrics`]); trajectories are kept only when asked.
+//!
+//! Every name, type and range is checked against the FMUs' descriptions before the first
+//! run ([`Plan::new`]). A run that fails (an FMU error at some parameter values) gets its
+//! message in the table's `error` column and NaN figures; the other runs go on.
+
+pub mod metrics;
+pub mod spec;
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use anyhow::{Context, Result, anyhow, bail};
+
+use crate::master::ssd::ParamValue;
+use crate::master::{Options, Recording, RowSink, Setting, Simulation, interrupt};
+use metrics::MetricSet;
+pub use spec::Spec;
+use spec::{Axis, Runs};
+
+/// A checked sweep: its runs, its metrics and how to load its system.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub spec: Spec,
+    pub runs: Runs,
+    pub metrics: MetricSet,
+    pub system: PathBuf,
+    options: Options,
+}
+
+/// One run's row: its parameter values and metrics (in [`Plan::columns`] order after
+/// `run`), and why it failed or ended early.
+#[derive(Clone, Debug)]
+pub struct RunRow {
+    pub run: usize,
+    pub values: Vec<f64>,
+    pub error: Option<String>,
+    /// The recorded signals (time, then [`MetricSet::record`]) when asked.
+    pub trajectory: Option<Recording>,
+}
+
+/// The rows of a sweep, in run order.
+#[derive(Clone, Debug)]
+pub struct Table {
+    /// `run`, the parameters' columns, the metrics (then `error` in the CSV).
+    pub columns: Vec<String>,
+    pub rows: Vec<RunRow>,
+}
+
+fn number(v: &ParamValue) -> f64 {
+    match v {
+        ParamValue::Real(x) => *x,
+        ParamValue::Integer(i) => f64::from(*i),
+        ParamValue::Boolean(b) => f64::from(u8::from(*b)),
+        ParamValue::String(_) => f64::NAN,
+    }
+}
+
+impl Plan {
+    /// Checks a specification: its runs and metrics, then, on the system loaded once,
+    /// every parameter name and every grid or listed value (a random parameter: the
+    /// ends of its range, or its mean), before any run.
+    pub fn new(spec: Spec) -> Result<Plan> {
+        let runs = spec.runs()?;
+        let metrics = MetricSet::new(spec.metrics.as_deref(), spec.settle_threshold)?;
+        let system = spec.system_path();
+        if !system.is_file() {
+            bail!(
+                "system '{}': {} not found{}",
+                spec.system,
+                system.display(),
+                if spec.system.contains(['/', '\\', '.']) {
+                    ""
+                } else {
+                    " (a shipped system: run `diffdrive package` first)"
+                }
+            );
+        }
+        let options = Options {
+            stop_time: spec.stop,
+            step: spec.step,
+            record: Some(metrics.record.clone()),
+            ..Options::default()
+        };
+        let plan = Plan {
+            spec,
+            runs,
+            metrics,
+            system,
+            options,
+        };
+        let sim = plan.load()?;
+        for (names, axis) in &plan.runs.axes {
+            let probes: Vec<ParamValue> = match axis {
+                Axis::Points(p) => p.clone(),
+                Axis::Uniform(lo, hi) | Axis::LogUniform(lo, hi) => {
+                    vec![ParamValue::Real(*lo), ParamValue::Real(*hi)]
+                }
+                Axis::Normal(m, _) => vec![ParamValue::Real(*m)],
+            };
+            for name in names {
+                for v in &probes {
+                    sim.setting(name, v.clone())
+                        .with_context(|| format!("parameter '{}'", names[0]))?;
+                }
+            }
+        }
+        Ok(plan)
+    }
+
+    /// Loads the system with what the metrics record.
+    fn load(&self) -> Result<Simulation> {
+        Simulation::load(&self.system, self.options.clone()).with_context(|| {
+            format!(
+                "system {} (the metrics {} record {})",
+                self.system.display(),
+                self.metrics.names.join(", "),
+                self.metrics.record.join(", ")
+            )
+        })
+    }
+
+    /// `run`, the parameters' columns, the metrics.
+    pub fn columns(&self) -> Vec<String> {
+        let mut c = vec!["run".to_string()];
+        c.extend(self.runs.columns.iter().cloned());
+        c.extend(self.metrics.names.iter().cloned());
+        c
+    }
+
+    /// Every run index.
+    pub fn all_runs(&self) -> Vec<usize> {
+        (0..self.runs.count).collect()
+    }
+}
+
+/// One loaded system that runs the plan's runs one after another.
+pub struct Worker<'p> {
+    plan: &'p Plan,
+    sim: Simulation,
+}
+
+/// Hands each row to the metrics and, when kept, to the trajectory.
+struct Tee<'a, 'b> {
+    metrics: &'a mut metrics::MetricSink<'b>,
+    keep: Option<&'a mut Recording>,
+}
+
+impl RowSink for Tee<'_, '_> {
+    fn row(&mut self, row: &[f64]) -> Result<()> {
+        self.metrics.row(row)?;
+        if let Some(r) = &mut self.keep {
+            r.row(row)?;
+        }
+        Ok(())
+    }
+}
+
+impl<'p> Worker<'p> {
+    pub fn new(plan: &'p Plan) -> Result<Worker<'p>> {
+        Ok(Worker {
+            plan,
+            sim: plan.load()?,
+        })
+    }
+
+    /// Run `k`: reset, its values, the run, its metrics.
+    pub fn run(&mut self, k: usize, keep_trajectory: bool) -> Result<RunRow> {
+        let plan = self.plan;
+        if k >= plan.runs.count {
+            bail!(
+                "run {k}: the sweep has runs 0 to {}",
+                plan.runs.count.saturating_sub(1)
+            );
+        }
+        let values = plan.runs.values(k);
+        let mut settings: Vec<Setting> = Vec::new();
+        let mut error = None;
+        for ((names, _), v) in plan.runs.axes.iter().zip(&values) {
+            for name in names {
+                match self.sim.setting(name, v.clone()) {
+                    Ok(s) => settings.push(s),
+                    // A random draw outside the declared range.
+                    Err(e) => error = Some(format!("{e:#}")),
+                }
+            }
+        }
+        let mut row: Vec<f64> = values.iter().map(number).collect();
+        let mut trajectory = keep_trajectory.then(|| Recording {
+            header: self.sim.header(),
+            rows: Vec::new(),
+        });
+        if error.is_none() {
+            let mut sink = plan.metrics.sink();
+            let result = self.sim.reset(&settings).and_then(|()| {
+                let mut tee = Tee {
+                    metrics: &mut sink,
+                    keep: trajectory.as_mut(),
+                };
+                self.sim.run(&mut tee)
+            });
+            match result {
+                Ok(()) => {
+                    row.extend(sink.finish());
+                    error = self
+                        .sim
+                        .stopped
+                        .as_ref()
+                        .map(|s| format!("stopped early: {s}"));
+                }
+                Err(e) => {
+                    if interrupt::interrupted() {
+                        return Err(e);
+                    }
+                    error = Some(format!("{e:#}"));
+                }
+            }
+        }
+        row.resize(plan.columns().len() - 1, f64::NAN);
+        Ok(RunRow {
+            run: k,
+            values: row,
+            error,
+            trajectory,
+        })
+    }
+}
+
+/// Runs `indices` on `threads` threads (0: every core), each with its own loaded system.
+pub fn run_local(
+    plan: &Plan,
+    indices: &[usize],
+    threads: usize,
+    keep_trajectories: bool,
+    progress: bool,
+) -> Result<Table> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = if threads == 0 { cores } else { threads }
+        .min(indices.len())
+        .max(1);
+    let next = AtomicUsize::new(0);
+    let rows: Mutex<Vec<RunRow>> = Mutex::new(Vec::with_capacity(indices.len()));
+    let bar = (progress && indices.len() > 1).then(|| {
+        let bar = indicatif::ProgressBar::new(indices.len() as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} runs, {elapsed} ({eta} left)",
+            )
+            .unwrap(),
+        );
+        bar
+    });
+    let results: Vec<Result<()>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|_| {
+                scope.spawn(|| -> Result<()> {
+                    let mut worker = Worker::new(plan)?;
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(&k) = indices.get(i) else {
+                            return Ok(());
+                        };
+                        let row = worker.run(k, keep_trajectories)?;
+                        rows.lock()
+                            .map_err(|_| anyhow!("a sweep thread panicked"))?
+                            .push(row);
+                        if let Some(bar) = &bar {
+                            bar.inc(1);
+                        }
+                    }
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(anyhow!("a sweep thread panicked")))
+            })
+            .collect()
+    });
+    if let Some(bar) = bar {
+        bar.finish_and_clear();
+    }
+    for r in results {
+        r?;
+    }
+    let mut rows = rows
+        .into_inner()
+        .map_err(|_| anyhow!("a sweep thread panicked"))?;
+    rows.sort_by_key(|r| r.run);
+    Ok(Table {
+        columns: plan.columns(),
+        rows,
+    })
+}
+
+impl Table {
+    /// Writes the table as CSV (`run`, parameters, metrics, `error`), numbers in their
+    /// shortest exact form; the file appears only when complete.
+    pub fn write_csv(&self, path: &Path) -> Result<()> {
+        let mut header: Vec<&str> = self.columns.iter().map(String::as_str).collect();
+        header.push("error");
+        let rows = self.rows.iter().map(|r| {
+            let mut cells = vec![r.run.to_string()];
+            cells.extend(r.values.iter().map(|v| crate::output::real_cell(*v)));
+            cells.push(r.error.clone().unwrap_or_default());
+            cells
+        });
+        crate::output::write_table(path, &header, rows)
+    }
+
+    /// A column of numbers by name (`run` included).
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let i = self.columns.iter().position(|c| c == name)?;
+        Some(
+            self.rows
+                .iter()
+                .map(|r| {
+                    if i == 0 {
+                        r.run as f64
+                    } else {
+                        r.values[i - 1]
+                    }
+                })
+                .collect(),
+        )
+    }
+}
