@@ -287,6 +287,7 @@ fn run(cli: Cli) -> Result<()> {
             written.extend(diffdrive::experiment::paper_experiment(&out)?);
             written.extend(diffdrive::experiment::uneven_load(&out)?);
             written.extend(diffdrive::experiment::neural_comparison(&out)?);
+            written.extend(diffdrive::experiment::robustness(&out)?);
             println!(
                 "packaged the FMUs into {} and {} in {packaged:.1} s; wrote {} files in {} \
                  ({:.1} s in all):",

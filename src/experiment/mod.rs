@@ -7,7 +7,7 @@
 //! One room per concern: `signals` (measures on sampled signals, unit-tested on signals
 //! whose answer is known), `report` (the tables and number formats), `pi_loop` and
 //! `pi_metrics` (the PI loop, its step comparison and its metrics), `figures`,
-//! `open_loop`, `comparison` (neural against PI, the claims), `uneven_load`, and `ssd`
+//! `open_loop`, `comparison` (neural against PI, the claims), `uneven_load`, `robustness` (the sweep maps of both loops), and `ssd`
 //! (the systems the experiment writes).
 
 pub mod comparison;
@@ -16,6 +16,7 @@ pub mod open_loop;
 pub mod pi_loop;
 pub mod pi_metrics;
 pub mod report;
+pub mod robustness;
 pub mod signals;
 pub mod ssd;
 pub mod uneven_load;
@@ -23,4 +24,5 @@ pub mod uneven_load;
 pub use comparison::{Controller, neural_comparison, run_loop, summarize_loop};
 pub use open_loop::open_loop;
 pub use pi_loop::paper_experiment;
+pub use robustness::robustness;
 pub use uneven_load::uneven_load;

@@ -6,6 +6,8 @@
 //! curves ([`Series`], solid, dashed or dotted) and point [`Marker`]s, each with an
 //! optional legend entry.
 
+mod heatmap;
+
 use std::path::Path;
 use std::sync::Once;
 
@@ -19,6 +21,7 @@ use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
+pub use heatmap::{HeatPanel, heatmaps};
 pub use plotters::style::RGBColor;
 
 fn register_font() {
