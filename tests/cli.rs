@@ -496,3 +496,51 @@ fn the_streamed_csv_is_the_in_memory_csv() {
         );
     }
 }
+
+#[test]
+fn a_sweep_writes_one_row_per_run_and_a_bad_spec_leaves_the_old_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("spec.toml");
+    let out = dir.path().join("table.csv");
+    let system = s(&pi_loop()).to_string();
+    std::fs::write(
+        &spec,
+        format!(
+            "system = '{system}'\nstop = 0.5\nmetrics = ['final:robot.x', 'energy']\n\
+             [[parameters]]\nname = 'robot.M'\nvalues = [0.4, 0.6]\n\
+             [[parameters]]\nname = 'robot.x0'\ngrid = {{ from = 0.0, to = 1.0, count = 3 }}\n"
+        ),
+    )
+    .unwrap();
+    let run = diffdrive(&["sweep", s(&spec), "-o", s(&out), "--threads", "2"]);
+    assert!(run.status.success(), "{}", report(&run));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "run,robot.M,robot.x0,final:robot.x,energy,error");
+    assert_eq!(lines.len(), 7, "{text}");
+    // Run 4 is M = 0.6 (outer), x0 = 0.5 (inner); the robot starts at its x0.
+    let cells: Vec<&str> = lines[5].split(',').collect();
+    assert_eq!(&cells[..3], ["4", "0.6", "0.5"]);
+    assert!(cells[5].is_empty(), "{}", lines[5]);
+
+    // A bad spec: refused naming the file, line and field; the old table stays.
+    std::fs::write(
+        &spec,
+        format!("system = '{system}'\nsamples = 2\nsamlpes = 3\n"),
+    )
+    .unwrap();
+    refused(
+        &["sweep", s(&spec), "-o", s(&out)],
+        &[s(&spec), "line 3", "unknown field `samlpes`"],
+    );
+    std::fs::write(
+        &spec,
+        format!("system = '{system}'\n[[parameters]]\nname = 'robot.M'\nvalues = [0.5, 0]\n"),
+    )
+    .unwrap();
+    refused(
+        &["sweep", s(&spec), "-o", s(&out)],
+        &["parameter 'robot.M'", "= 0 is outside its declared range"],
+    );
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), text);
+}
