@@ -100,7 +100,7 @@ enum Cmd {
     /// `uniform = { low, high }`, `log_uniform = { low, high }`, `normal = { mean, sd }`.
     /// Every name, type and range is checked before the first run. The system is loaded
     /// once per thread and each run starts from fmi2Reset. The loop metrics:
-    /// final_position_error, final_heading_error, settling_time, rms_v_error,
+    /// final_position_error, final_heading_error, settling_time, turn_after_stop, rms_v_error,
     /// rms_omega_error, rms_wheel_error, peak_current, rms_current, time_at_voltage_bounds,
     /// energy; on any system: final:, min:, max:, max_abs:, mean:, rms: of a
     /// component.variable. A run that fails gets its message in the `error` column.

@@ -78,10 +78,11 @@ pub const MAPS: [Map; 2] = [
 /// The two loops: label, system (the uneven load's, tau_zR = 3 mN.m unless swept).
 pub const LOOPS: [(&str, &str); 2] = [("PI", "uneven_pi"), ("neural", "uneven_neural_shared")];
 
-const METRICS: [&str; 6] = [
+const METRICS: [&str; 7] = [
     "final_position_error",
     "final_heading_error",
     "settling_time",
+    "turn_after_stop",
     "peak_current",
     "time_at_voltage_bounds",
     "energy",
@@ -128,6 +129,21 @@ fn cells(table: &Table, metric: &str, grid: usize) -> Result<Vec<Vec<f64>>> {
 
 fn failed(error: f64, settle: f64) -> bool {
     error.is_nan() || error > FAIL_DISTANCE || settle.is_nan()
+}
+
+/// How a failed run fails: it circles the goal (more than a full turn after the
+/// reference stops: the wheels cannot reverse, so a robot that overshoots its goal
+/// orbits it), it ends short of the goal, or it is within reach but not settled.
+fn failure_form(error: f64, settle: f64, turn: f64) -> &'static str {
+    if !failed(error, settle) {
+        ""
+    } else if turn > std::f64::consts::TAU {
+        "circles the goal"
+    } else if error.is_nan() || error > FAIL_DISTANCE {
+        "ends short of the goal"
+    } else {
+        "not settled"
+    }
 }
 
 /// Where a loop fails, row by row of the map (merged where rows agree).
@@ -200,7 +216,10 @@ pub fn robustness_with(out: &Path, grid: u64) -> Result<Vec<PathBuf>> {
          for M = 0.5 kg, the neural model trained on the unloaded wheel, the controllers' \
          own output limits 0 .. 4 V): only the robot changes. A run **fails** when the \
          navigated point ends more than {} m from the goal or rho never stays below 1 cm \
-         before 10 s. Tables: `robustness_<map>.csv` (one row per run); figures: \
+         before 10 s; a failed run circles the goal (more than a full turn after the \
+         reference stops: wheels that cannot reverse, U_min = 0 V, orbit a goal they \
+         overshoot; the goal disc of the navigator holds only a robot that arrives within \
+         rho_goal), ends short of it, or is within reach but not settled. Tables: `robustness_<map>.csv` (one row per run); figures: \
          `robustness_<map>.png` (final position error, log scale, and settling time after \
          the reference stops; grey: never settled).\n",
         fmt_short(FAIL_DISTANCE)
@@ -284,22 +303,20 @@ pub fn robustness_with(out: &Path, grid: u64) -> Result<Vec<PathBuf>> {
         // The table: one row per (loop, run).
         let mut header: Vec<String> = vec!["loop".into(), "system".into()];
         header.extend(tables[0].2.columns.iter().cloned());
-        header.push("failed".into());
+        header.push("failure".into());
         header.push("error".into());
         let mut rows = Vec::new();
         for (label, system, t) in &tables {
-            let (ie, is) = (
-                t.columns
-                    .iter()
-                    .position(|c| c == "final_position_error")
-                    .unwrap()
-                    - 1,
-                t.columns.iter().position(|c| c == "settling_time").unwrap() - 1,
+            let at = |name: &str| t.columns.iter().position(|c| c == name).unwrap() - 1;
+            let (ie, is, it) = (
+                at("final_position_error"),
+                at("settling_time"),
+                at("turn_after_stop"),
             );
             for r in &t.rows {
                 let mut row = vec![label.to_string(), system.to_string(), r.run.to_string()];
                 row.extend(r.values.iter().map(|v| crate::output::real_cell(*v)));
-                row.push(failed(r.values[ie], r.values[is]).to_string());
+                row.push(failure_form(r.values[ie], r.values[is], r.values[it]).to_string());
                 row.push(r.error.clone().unwrap_or_default());
                 rows.push(row);
             }
@@ -340,19 +357,41 @@ pub fn robustness_with(out: &Path, grid: u64) -> Result<Vec<PathBuf>> {
             fmt_short(map.y.to),
             map.name
         );
+        let forms = ["circles the goal", "ends short of the goal", "not settled"];
         let summary_rows: Vec<Vec<String>> = tables
             .iter()
             .enumerate()
-            .map(|(k, (label, _, _))| {
-                vec![
+            .map(|(k, (label, _, t))| {
+                let turn = t.column("turn_after_stop").unwrap();
+                let form_of: Vec<&str> = errors[k]
+                    .iter()
+                    .flatten()
+                    .zip(settles[k].iter().flatten())
+                    .zip(&turn)
+                    .map(|((e, s), tu)| failure_form(*e, *s, *tu))
+                    .collect();
+                let mut row = vec![
                     label.to_string(),
                     format!("{} of {}", count(&fails[k]), g * g),
                     format!("{}", only(k, 1 - k)),
-                ]
+                ];
+                row.extend(
+                    forms
+                        .iter()
+                        .map(|f| form_of.iter().filter(|x| *x == f).count().to_string()),
+                );
+                row
             })
             .collect();
         md.push_str(&markdown_table(
-            &["loop", "failed runs", "failed where the other holds"],
+            &[
+                "loop",
+                "failed runs",
+                "failed where the other holds",
+                "of them: circles the goal",
+                "ends short of the goal",
+                "not settled",
+            ],
             &summary_rows,
         ));
         for (k, (label, _, _)) in tables.iter().enumerate() {
@@ -397,6 +436,14 @@ mod tests {
              - robot.M = 3: fails for robot.tau_zR 1 .. 2\n\
              - robot.M = 4: fails at every robot.tau_zR\n"
         );
+    }
+
+    #[test]
+    fn a_failure_is_an_orbit_a_stop_short_or_no_settling() {
+        assert_eq!(failure_form(1e-7, 1.5, 0.1), "");
+        assert_eq!(failure_form(0.05, f64::NAN, 12.0), "circles the goal");
+        assert_eq!(failure_form(0.9, f64::NAN, 0.0), "ends short of the goal");
+        assert_eq!(failure_form(0.005, f64::NAN, 0.2), "not settled");
     }
 
     #[test]

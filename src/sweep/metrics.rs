@@ -12,7 +12,7 @@ use crate::experiment::signals::posture_error;
 use crate::master::RowSink;
 
 /// The loop metrics: name, unit, what it is.
-pub const LOOP_METRICS: [(&str, &str, &str); 10] = [
+pub const LOOP_METRICS: [(&str, &str, &str); 11] = [
     (
         "final_position_error",
         "m",
@@ -27,6 +27,11 @@ pub const LOOP_METRICS: [(&str, &str, &str); 10] = [
         "settling_time",
         "s",
         "time after the reference stops until rho stays below settle_threshold (NaN: never)",
+    ),
+    (
+        "turn_after_stop",
+        "rad",
+        "|heading change| from the reference's stop to the stop time: above 2 pi, the robot circles",
     ),
     ("rms_v_error", "m/s", "RMS of v - v_ref"),
     ("rms_omega_error", "rad/s", "RMS of omega - omega_ref"),
@@ -62,6 +67,7 @@ fn loop_signals(metric: &str) -> &'static [&'static str] {
             "navigator.nav_offset",
         ],
         "settling_time" => &["navigator.rho", "reference.duration"],
+        "turn_after_stop" => &["robot.phi", "reference.duration"],
         "rms_v_error" => &["robot.v", "navigator.v_ref"],
         "rms_omega_error" => &["robot.omega", "navigator.omega_ref"],
         "rms_wheel_error" => &[
@@ -173,6 +179,8 @@ struct Acc {
     /// The first time of the rows since which rho is below the threshold (NaN: above at
     /// the last row).
     settled_from: f64,
+    /// The heading at the first row at or after the reference's stop (NaN: not yet).
+    phi_at_stop: f64,
     sq_v: f64,
     sq_omega: f64,
     sq_wheel: f64,
@@ -220,6 +228,7 @@ impl RowSink for MetricSink<'_> {
         if self.n == 0 {
             self.first = row.to_vec();
             self.acc.settled_from = f64::NAN;
+            self.acc.phi_at_stop = f64::NAN;
         }
         let get = |name: &str| row[s.col(name)];
         // The interval since the previous row counts for the values of that row's
@@ -238,6 +247,11 @@ impl RowSink for MetricSink<'_> {
                     } else if a.settled_from.is_nan() {
                         a.settled_from = row[0];
                     }
+                }
+                "turn_after_stop"
+                    if a.phi_at_stop.is_nan() && row[0] >= get("reference.duration") =>
+                {
+                    a.phi_at_stop = get("robot.phi");
                 }
                 "rms_v_error" => a.sq_v += (get("robot.v") - get("navigator.v_ref")).powi(2),
                 "rms_omega_error" => {
@@ -323,6 +337,7 @@ impl MetricSink<'_> {
                     let t = a.settled_from - duration;
                     if t < 0.0 { 0.0 } else { t }
                 }
+                "turn_after_stop" => (end("robot.phi") - a.phi_at_stop).abs(),
                 "rms_v_error" => (a.sq_v / n).sqrt(),
                 "rms_omega_error" => (a.sq_omega / n).sqrt(),
                 "rms_wheel_error" => (a.sq_wheel / (2.0 * n)).sqrt(),
