@@ -58,6 +58,34 @@ fn a_reset_run_equals_a_fresh_load_and_settings_take_effect() {
 }
 
 #[test]
+fn every_shipped_system_runs_the_same_after_a_reset() {
+    for name in [
+        "pi_loop",
+        "neural_loop",
+        "uneven_pi",
+        "uneven_neural_shared",
+    ] {
+        let options = Options {
+            stop_time: Some(1.0),
+            step: Some(1e-3),
+            ..Options::default()
+        };
+        let mut sim = Simulation::load(&common::ssp_file(name), options).unwrap();
+        let first = sim.run_in_memory().unwrap();
+        // A run with other values in between must leave nothing behind.
+        let x0 = sim.setting("robot.x0", ParamValue::Real(0.2)).unwrap();
+        sim.reset(&[x0]).unwrap();
+        let moved = sim.run_in_memory().unwrap();
+        assert!(!same(&first, &moved), "{name}: x0 changed nothing");
+        sim.reset(&[]).unwrap();
+        assert!(
+            same(&first, &sim.run_in_memory().unwrap()),
+            "{name}: reset run differs"
+        );
+    }
+}
+
+#[test]
 fn bad_settings_are_refused_by_name_before_any_call() {
     let sim = Simulation::load(&common::ssp_file("pi_loop"), options()).unwrap();
     let err = |name: &str, v: ParamValue| format!("{:#}", sim.setting(name, v).unwrap_err());
