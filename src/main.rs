@@ -244,23 +244,11 @@ fn run(cli: Cli) -> Result<()> {
             let started = std::time::Instant::now();
             let plan = diffdrive::sweep::Plan::new(diffdrive::sweep::Spec::from_file(&spec)?)
                 .with_context(|| format!("{}", spec.display()))?;
-            let table = diffdrive::sweep::run_local(
-                &plan,
-                &plan.all_runs(),
-                threads,
-                trajectories.is_some(),
-                true,
-            )?;
-            if let Some(dir) = &trajectories {
-                std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
-                for row in &table.rows {
-                    if let Some(t) = &row.trajectory {
-                        let header: Vec<&str> = t.header.iter().map(String::as_str).collect();
-                        let path = dir.join(format!("run_{}.csv", row.run));
-                        diffdrive::output::write_csv(&path, &header, &t.rows)?;
-                    }
-                }
-            }
+            let keep = match trajectories {
+                Some(dir) => diffdrive::sweep::Trajectories::Files(dir),
+                None => diffdrive::sweep::Trajectories::Dropped,
+            };
+            let table = diffdrive::sweep::run_pool(&plan, &plan.all_runs(), threads, true, &keep)?;
             table.write_csv(&out)?;
             let failed = table.rows.iter().filter(|r| r.error.is_some()).count();
             let wall = started.elapsed().as_secs_f64();

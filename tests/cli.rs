@@ -512,8 +512,32 @@ fn a_sweep_writes_one_row_per_run_and_a_bad_spec_leaves_the_old_table() {
         ),
     )
     .unwrap();
-    let run = diffdrive(&["sweep", s(&spec), "-o", s(&out), "--threads", "2"]);
+    let traj = dir.path().join("runs");
+    let run = diffdrive(&[
+        "sweep",
+        s(&spec),
+        "-o",
+        s(&out),
+        "--threads",
+        "2",
+        "--trajectories",
+        s(&traj),
+    ]);
     assert!(run.status.success(), "{}", report(&run));
+    // One trajectory per run, each starting at its own x0.
+    for (k, x0) in [(0, 0.0), (1, 0.5), (5, 1.0)] {
+        let t = std::fs::read_to_string(traj.join(format!("run_{k}.csv"))).unwrap();
+        let mut lines = t.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let ix = header.iter().position(|h| *h == "robot.x").unwrap();
+        let first: Vec<&str> = lines.next().unwrap().split(',').collect();
+        assert_eq!(first[ix].parse::<f64>().unwrap(), x0, "run {k}");
+        assert_eq!(
+            t.lines().count(),
+            502,
+            "run {k}: 0.5 s at 1 ms and the header"
+        );
+    }
     let text = std::fs::read_to_string(&out).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines[0], "run,robot.M,robot.x0,final:robot.x,energy,error");

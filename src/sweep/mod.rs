@@ -237,6 +237,37 @@ pub fn run_local(
     keep_trajectories: bool,
     progress: bool,
 ) -> Result<Table> {
+    let keep = if keep_trajectories {
+        Trajectories::InMemory
+    } else {
+        Trajectories::Dropped
+    };
+    run_pool(plan, indices, threads, progress, &keep)
+}
+
+/// What becomes of each run's recorded signals.
+#[derive(Clone, Debug)]
+pub enum Trajectories {
+    Dropped,
+    /// In each row's `trajectory`.
+    InMemory,
+    /// Written to `DIR/run_<k>.csv` as each run ends, then dropped: memory stays at one
+    /// trajectory per thread however many runs.
+    Files(PathBuf),
+}
+
+/// [`run_local`], each trajectory going where `keep` says.
+pub fn run_pool(
+    plan: &Plan,
+    indices: &[usize],
+    threads: usize,
+    progress: bool,
+    keep: &Trajectories,
+) -> Result<Table> {
+    if let Trajectories::Files(dir) = keep {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let keep_trajectories = !matches!(keep, Trajectories::Dropped);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = if threads == 0 { cores } else { threads }
         .min(indices.len())
@@ -263,7 +294,12 @@ pub fn run_local(
                         let Some(&k) = indices.get(i) else {
                             return Ok(());
                         };
-                        let row = worker.run(k, keep_trajectories)?;
+                        let mut row = worker.run(k, keep_trajectories)?;
+                        if let (Trajectories::Files(dir), Some(t)) = (keep, row.trajectory.take()) {
+                            let header: Vec<&str> = t.header.iter().map(String::as_str).collect();
+                            let path = dir.join(format!("run_{k}.csv"));
+                            crate::output::write_csv(&path, &header, &t.rows)?;
+                        }
                         rows.lock()
                             .map_err(|_| anyhow!("a sweep thread panicked"))?
                             .push(row);
