@@ -1,11 +1,100 @@
-//! Building a simulation from a system description: load each source once, bind the
-//! parameters, wire the connections, plan the evaluation, choose what is recorded and the
-//! times.
+//! Building a simulation from a system description, in stages: load each source once and
+//! bind the parameters, wire the connections, plan the evaluation, choose what is recorded,
+//! then the times.
 
 use super::*;
 
+/// The components, instantiated and bound ([`Simulation::load_stage`]).
+type Loaded = Vec<Component>;
+
+/// The wiring of the connections ([`Simulation::connect_stage`]). Nodes are (component,
+/// index of the variable in its FMU's ModelVariables): value references are unique only
+/// within a type.
+struct Wiring {
+    /// The output that drives each connected input.
+    source_of: HashMap<(usize, u32), (usize, u32)>,
+    /// The end of each connection whose value is not the start's: end = factor * start +
+    /// offset (an ssc:LinearTransformation, or a conversion between units).
+    scale_of: HashMap<(usize, u32), (f64, f64)>,
+    map_of: MapOf,
+    /// The connected outputs, in the order of the connections.
+    outputs: Vec<(usize, u32)>,
+    unconnected: Vec<String>,
+    connected_inputs: Vec<String>,
+}
+
+/// The evaluation plan on variable indices, with its value slots ([`Simulation::plan_stage`]).
+struct Planned {
+    plan: Vec<Action>,
+    slot_of: HashMap<(usize, u32), usize>,
+    /// The slots in use so far: the connected outputs, then the delayed copies.
+    slot_count: usize,
+    delayed_names: Vec<String>,
+    seed_gets: Vec<RecordGet>,
+    delay_copies: Vec<(usize, usize)>,
+}
+
+/// What is recorded and how it is read ([`Simulation::record_stage`]).
+struct Recorded {
+    record_slots: Vec<usize>,
+    record_gets: Vec<RecordGet>,
+    record_names: Vec<String>,
+    /// Every slot of the run, the recorded ones included.
+    slot_count: usize,
+}
+
+/// The times of the run ([`Simulation::time_stage`]).
+struct Times {
+    step: f64,
+    full_steps: u64,
+    last_step: Option<f64>,
+    start_time: f64,
+    stop_time: f64,
+}
+
 impl Simulation {
     pub(super) fn build(desc: SystemDesc, base: &Path, options: Options) -> Result<Simulation> {
+        let components = Self::load_stage(&desc, base)?;
+        let wiring = Self::connect_stage(&desc, &components, options.strict)?;
+        let mut planned = Self::plan_stage(&components, &wiring, options.delay_loops)?;
+        let recorded = Self::record_stage(&components, &mut planned, options.record.as_ref())?;
+        // From variable indices to batches of value references of one type each.
+        let plan: Vec<Action> = std::mem::take(&mut planned.plan)
+            .into_iter()
+            .flat_map(|a| typed(&components, a, &wiring.map_of))
+            .collect();
+        let times = Self::time_stage(&desc, &options, &components)?;
+        let width = recorded.record_slots.len() + 1;
+        Ok(Simulation {
+            slots: vec![0.0; recorded.slot_count],
+            batch: vec![0.0; recorded.slot_count + wiring.source_of.len()],
+            desc,
+            components,
+            plan,
+            record_slots: recorded.record_slots,
+            record_gets: recorded.record_gets,
+            record_names: recorded.record_names,
+            unconnected: wiring.unconnected,
+            connected_inputs: wiring.connected_inputs,
+            delayed: planned.delayed_names,
+            seed_gets: planned.seed_gets,
+            delay_copies: planned.delay_copies,
+            stopped: None,
+            row: Vec::with_capacity(width),
+            step: times.step,
+            full_steps: times.full_steps,
+            last_step: times.last_step,
+            start_time: times.start_time,
+            stop_time: times.stop_time,
+            options,
+            _unpacked: None,
+            _polling: Polling::new(),
+        })
+    }
+
+    /// Load: each component's FMU opened (once per source unless it can be instantiated
+    /// only once per process), its connectors checked, instantiated and its parameters bound.
+    fn load_stage(desc: &SystemDesc, base: &Path) -> Result<Loaded> {
         let at = |line: usize| format!("{}:{line}", desc.file.display());
         let mut components = Vec::new();
         let mut loaded: HashMap<PathBuf, Rc<Fmu>> = HashMap::new();
@@ -103,17 +192,20 @@ impl Simulation {
             });
         }
 
-        // Nodes: connected outputs and inputs, by (component, index of the variable in its
-        // FMU's ModelVariables): value references are unique only within a type.
+        Ok(components)
+    }
+
+    /// Connect: each connection's ends checked and typed, its scale or mapping, and the
+    /// inputs left unconnected.
+    fn connect_stage(desc: &SystemDesc, components: &[Component], strict: bool) -> Result<Wiring> {
+        let at = |line: usize| format!("{}:{line}", desc.file.display());
         let mut source_of: HashMap<(usize, u32), (usize, u32)> = HashMap::new();
-        // The end of each connection whose value is not the start's: end = factor * start +
-        // offset (an ssc:LinearTransformation, or a conversion between units).
         let mut scale_of: HashMap<(usize, u32), (f64, f64)> = HashMap::new();
         let mut map_of: MapOf = HashMap::new();
         let mut outputs: Vec<(usize, u32)> = Vec::new();
         for con in &desc.connections {
             let find = |element: &str, connector: &str, want: &str| -> Result<(usize, u32)> {
-                let u = component_index(&components, element).ok_or_else(|| {
+                let u = component_index(components, element).ok_or_else(|| {
                     anyhow!(
                         "{}: connection names unknown component '{element}'",
                         at(con.line)
@@ -171,11 +263,11 @@ impl Simulation {
                 );
             }
             if let Some(m) = &con.mapping {
-                let entries = Self::mapping(&desc, &components, con, m, a, b)?;
+                let entries = Self::mapping(desc, components, con, m, a, b)?;
                 map_of.insert(to, entries);
             }
             let scale = if a.type_name == VarType::Real {
-                Self::conversion(&desc, &components, con)?
+                Self::conversion(desc, components, con)?
             } else if con.transformation.is_some() {
                 bail!(
                     "{}: an ssc:LinearTransformation applies to Real connections; '{}.{}' is {}",
@@ -205,7 +297,7 @@ impl Simulation {
         // Inputs neither connected nor given a value keep their start values.
         let mut unconnected = Vec::new();
         for (u, c) in components.iter().zip(&desc.components) {
-            let ui = component_index(&components, &u.name).unwrap();
+            let ui = component_index(components, &u.name).unwrap();
             for (i, v) in u
                 .fmu
                 .description
@@ -231,7 +323,7 @@ impl Simulation {
             })
             .collect();
         connected_inputs.sort();
-        if options.strict && !unconnected.is_empty() {
+        if strict && !unconnected.is_empty() {
             bail!(
                 "{}: unconnected input(s) {} (--strict): connect them or bind a value in the \
                  component's ParameterBindings",
@@ -239,7 +331,26 @@ impl Simulation {
                 unconnected.join(", ")
             );
         }
-        let (plan, delayed) = Self::plan(&components, &source_of, &outputs, options.delay_loops)?;
+        Ok(Wiring {
+            source_of,
+            scale_of,
+            map_of,
+            outputs,
+            unconnected,
+            connected_inputs,
+        })
+    }
+
+    /// Plan: the evaluation order by feedthrough, its value slots, and the delayed
+    /// connections of broken loops with their initial reads.
+    fn plan_stage(components: &[Component], wiring: &Wiring, delay_loops: bool) -> Result<Planned> {
+        let Wiring {
+            source_of,
+            scale_of,
+            outputs,
+            ..
+        } = wiring;
+        let (plan, delayed) = Self::plan(components, source_of, outputs, delay_loops)?;
         let slot_of: HashMap<(usize, u32), usize> =
             outputs.iter().enumerate().map(|(i, o)| (*o, i)).collect();
         // A delayed connection reads a slot of its own, a copy of its output's slot taken
@@ -260,7 +371,7 @@ impl Simulation {
             .iter()
             .map(|o| (slot_of[o], delayed_slot[o]))
             .collect();
-        let mut plan: Vec<Action> = plan
+        let plan: Vec<Action> = plan
             .into_iter()
             .map(|a| match a {
                 Action::Get {
@@ -318,9 +429,38 @@ impl Simulation {
             })
             .collect();
 
+        // The outputs of delayed connections are read once in Initialization Mode, so their
+        // inputs start from the FMUs' initial outputs.
+        let mut delayed_names = Vec::new();
+        let mut seed_gets: Vec<RecordGet> = Vec::new();
+        for &(u, index) in &delayed_outputs {
+            let var = &components[u].fmu.description.variables[index as usize];
+            delayed_names.push(format!("{}.{}", components[u].name, var.name));
+            let slot = delayed_slot[&(u, index)];
+            for (kind, vrs, slots, _) in by_type(&components[u], &[index], &[slot]) {
+                seed_gets.push((u, kind, vrs, slots));
+            }
+        }
+        Ok(Planned {
+            plan,
+            slot_of,
+            slot_count: outputs.len() + delayed_outputs.len(),
+            delayed_names,
+            seed_gets,
+            delay_copies,
+        })
+    }
+
+    /// Record: the recorded variables (`--record`, else every output), each read by a Get
+    /// of the plan where one settles it, else by a Get of its own before the row is taken.
+    fn record_stage(
+        components: &[Component],
+        planned: &mut Planned,
+        record_option: Option<&Vec<String>>,
+    ) -> Result<Recorded> {
         let mut record = Vec::new();
         let mut record_names = Vec::new();
-        match &options.record {
+        match record_option {
             Some(names) => {
                 for full in names {
                     // The longest component name before a dot: components of nested systems
@@ -328,7 +468,7 @@ impl Simulation {
                     let (c, _) = full
                         .split_once('.')
                         .ok_or_else(|| anyhow!("record '{full}': write component.variable"))?;
-                    let (u, v) = reset::split_name(&components, full)
+                    let (u, v) = reset::split_name(components, full)
                         .ok_or_else(|| anyhow!("record '{full}': no component '{c}'"))?;
                     let c = components[u].name.as_str();
                     let md = &components[u].fmu.description;
@@ -367,18 +507,18 @@ impl Simulation {
         }
         // A recorded variable rides on a Get of the plan where one reads its component after
         // every input it depends on is set: no FMI call of its own at each point.
-        let mut slot_count = outputs.len() + delayed_outputs.len();
+        let mut slot_count = planned.slot_count;
         let mut record_slots = Vec::with_capacity(record.len());
         let mut record_gets: Vec<(usize, Vec<u32>, Vec<usize>)> = Vec::new();
         for (u, vr) in record {
-            if let Some(&s) = slot_of.get(&(u, vr)) {
+            if let Some(&s) = planned.slot_of.get(&(u, vr)) {
                 record_slots.push(s);
                 continue;
             }
             let s = slot_count;
             slot_count += 1;
             record_slots.push(s);
-            match Self::settled_get(&mut plan, &components[u], u, vr) {
+            match Self::settled_get(&mut planned.plan, &components[u], u, vr) {
                 Some(Action::Get { vrs, slots, .. }) => {
                     vrs.push(vr);
                     slots.push(s);
@@ -392,11 +532,6 @@ impl Simulation {
                 },
             }
         }
-        // From variable indices to batches of value references of one type each.
-        let plan: Vec<Action> = plan
-            .into_iter()
-            .flat_map(|a| typed(&components, a, &map_of))
-            .collect();
         let record_gets: Vec<RecordGet> = record_gets
             .into_iter()
             .flat_map(|(u, indices, slots)| {
@@ -405,18 +540,17 @@ impl Simulation {
                     .map(move |(kind, vrs, slots, _)| (u, kind, vrs, slots))
             })
             .collect();
-        // The outputs of delayed connections are read once in Initialization Mode, so their
-        // inputs start from the FMUs' initial outputs.
-        let mut delayed_names = Vec::new();
-        let mut seed_gets: Vec<RecordGet> = Vec::new();
-        for &(u, index) in &delayed_outputs {
-            let var = &components[u].fmu.description.variables[index as usize];
-            delayed_names.push(format!("{}.{}", components[u].name, var.name));
-            let slot = delayed_slot[&(u, index)];
-            for (kind, vrs, slots, _) in by_type(&components[u], &[index], &[slot]) {
-                seed_gets.push((u, kind, vrs, slots));
-            }
-        }
+        Ok(Recorded {
+            record_slots,
+            record_gets,
+            record_names,
+            slot_count,
+        })
+    }
+
+    /// Time: the step (`--step`, the system's annotation, else the components' common
+    /// step), the start and stop checked, and the steps of the run.
+    fn time_stage(desc: &SystemDesc, options: &Options, components: &[Component]) -> Result<Times> {
         let periods: Vec<f64> = components.iter().map(|u| u.period).collect();
         // The step and where it came from, for the errors.
         let (step, step_is) = if let Some(h) = options.step {
@@ -438,34 +572,15 @@ impl Simulation {
                  FMUs with a DefaultExperiment stepSize"
             );
         };
-        let (start_time, stop_time) = Self::check_times(&desc, &options, step, &step_is)?;
+        let (start_time, stop_time) = Self::check_times(desc, options, step, &step_is)?;
         let (full_steps, last_step) =
-            Self::last_step(&components, start_time, stop_time, step, &step_is)?;
-        let width = record_slots.len() + 1;
-        Ok(Simulation {
-            slots: vec![0.0; slot_count],
-            batch: vec![0.0; slot_count + source_of.len()],
-            desc,
-            components,
-            plan,
-            record_slots,
-            record_gets,
-            record_names,
-            unconnected,
-            connected_inputs,
-            delayed: delayed_names,
-            seed_gets,
-            delay_copies,
-            stopped: None,
-            row: Vec::with_capacity(width),
+            Self::last_step(components, start_time, stop_time, step, &step_is)?;
+        Ok(Times {
             step,
             full_steps,
             last_step,
             start_time,
             stop_time,
-            options,
-            _unpacked: None,
-            _polling: Polling::new(),
         })
     }
 }
