@@ -36,12 +36,14 @@ enum Cmd {
     /// ssc:LinearTransformation and unit conversion through the system's ssd:Units on Real
     /// ones, mapping transformations on the others; inline ssv values (an Enumeration by
     /// its item's name), .ssv parameter files
-    /// and parameter mappings (inline or .ssm); step annotations of OSP and OMSimulator;
+    /// and parameter mappings (inline or .ssm); parameter bindings on systems (names
+    /// element.variable) and ParameterBinding prefix (prepended to the bound set's names);
+    /// step annotations of OSP and OMSimulator;
     /// percent-encoded sources; nested systems and system connectors (flattened:
     /// components named sub.comp). Vendor annotations and elements of other XML namespaces
     /// are ignored. Inputs left unconnected keep their start values (a note; --strict
     /// refuses them). An FMU that asks to stop ends the run there (status 0, a note).
-    /// Refused, not implemented: String connections, ParameterBinding prefix, parameter bindings on a system. Refused by nature:
+    /// Refused, not implemented: String connections. Refused by nature:
     /// algebraic loops (unless --loops delay), units of different base units, a stop off
     /// the step grid for FMUs that cannot take a shorter step, values outside a variable's
     /// declared range.

@@ -48,6 +48,8 @@ struct Declared {
     can_handle_variable_step: bool,
     /// Also `mode` and `mode_out`, Enumerations of type Mode, aliases of `k` and `n`.
     enumerations: bool,
+    /// canGetAndSetFMUstate.
+    can_get_and_set_state: bool,
 }
 
 fn model_description(d: &Declared) -> String {
@@ -73,7 +75,7 @@ fn model_description(d: &Declared) -> String {
     format!(
         r#"<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="TestFmu" guid="{{test-fmu}}" variableNamingConvention="flat">
-  <CoSimulation modelIdentifier="test_fmu" canHandleVariableCommunicationStepSize="{var}"/>
+  <CoSimulation modelIdentifier="test_fmu" canHandleVariableCommunicationStepSize="{var}" canGetAndSetFMUstate="{state}"/>
 {types}{experiment}  <ModelVariables>
     <ScalarVariable name="u" valueReference="0" causality="input" variability="continuous"><Real start="1"/></ScalarVariable>
     <ScalarVariable name="y" valueReference="1" causality="output" variability="continuous"><Real/></ScalarVariable>
@@ -89,7 +91,10 @@ fn model_description(d: &Declared) -> String {
     <ScalarVariable name="t" valueReference="11" causality="output" variability="continuous"><Real/></ScalarVariable>
     <ScalarVariable name="stop_status" valueReference="12" causality="parameter" variability="fixed"><Integer start="2"/></ScalarVariable>
     <ScalarVariable name="Ts" valueReference="3" causality="parameter" variability="tunable" description="an alias of gain: a parameter named Ts is no sample period to the master"><Real start="1"/></ScalarVariable>
-{enum_vars}  </ModelVariables>
+{enum_vars}    <ScalarVariable name="p.gain" valueReference="3" causality="parameter" variability="tunable" description="an alias of gain with a dotted name"><Real start="1"/></ScalarVariable>
+    <ScalarVariable name="offset" valueReference="13" causality="parameter" variability="tunable"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="restores" valueReference="14" causality="local" variability="discrete" description="the fmi2SetFMUstate calls"><Integer/></ScalarVariable>
+  </ModelVariables>
   <ModelStructure>
     <Outputs>
       <Unknown index="2" dependencies="1"/>
@@ -102,7 +107,8 @@ fn model_description(d: &Declared) -> String {
   </ModelStructure>
 </fmiModelDescription>
 "#,
-        var = d.can_handle_variable_step
+        var = d.can_handle_variable_step,
+        state = d.can_get_and_set_state
     )
 }
 
@@ -886,6 +892,124 @@ fn parameter_mappings_rename_and_transform_bound_values() {
         let rec = run(&sys, step(0.1));
         assert_eq!(last(&rec, "a.y"), 6.0, "u = 2, gain = 2 * 1.5: {mapping}");
     }
+}
+
+/// A ParameterBinding (its attributes, e.g. `prefix="a."`) of inline Real values.
+fn binding(attrs: &str, params: &[(&str, &str)]) -> String {
+    let params: String = params
+        .iter()
+        .map(|(n, v)| {
+            format!("<ssv:Parameter name=\"{n}\"><ssv:Real value=\"{v}\"/></ssv:Parameter>")
+        })
+        .collect();
+    format!(
+        r#"<ssd:ParameterBindings><ssd:ParameterBinding {attrs}><ssd:ParameterValues>
+    <ssv:ParameterSet version="1.0" name="p"><ssv:Parameters>{params}</ssv:Parameters></ssv:ParameterSet>
+  </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>"#
+    )
+}
+
+#[test]
+fn parameter_binding_prefixes_form_the_names_of_components_and_systems() {
+    // On a component: prefix "p." makes the set's "gain" the FMU's variable "p.gain" (an
+    // alias of gain). A mapping's target is a name of the component already: no prefix.
+    let a = format!(
+        r#"<ssd:Component name="a" source="resources/test.fmu">{}</ssd:Component>"#,
+        binding(r#"prefix="p.""#, &[("gain", "4")]).replace(
+            "</ssd:ParameterValues>",
+            r#"</ssd:ParameterValues><ssd:ParameterMapping><ssm:ParameterMapping version="1.0" xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping"><ssm:MappingEntry source="uu" target="u"/></ssm:ParameterMapping></ssd:ParameterMapping>"#
+        ).replace("</ssv:Parameters>", r#"<ssv:Parameter name="uu"><ssv:Real value="2"/></ssv:Parameter></ssv:Parameters>"#),
+    );
+    // On systems: the root's binding with prefix "b." sets b's own names, its binding
+    // without a prefix names element.variable (into the nested system too); the nested
+    // system's binding with prefix "c." sets sub.c's names. A system's binding comes after
+    // the component's own, so b.gain is 5, not 0.5.
+    let body = format!(
+        r#"<ssd:System name="root"><ssd:Elements>
+{a}
+{b}
+<ssd:System name="sub"><ssd:Elements>{c}{d}</ssd:Elements>{sub_binding}</ssd:System>
+</ssd:Elements>
+{root_bindings}
+</ssd:System>
+<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+        b = component("b", &[("u", "1"), ("gain", "0.5")]),
+        c = component("c", &[("u", "1")]),
+        d = component("d", &[("u", "1")]),
+        sub_binding = binding(r#"prefix="c.""#, &[("gain", "6")]),
+        root_bindings = binding(r#"prefix="b.""#, &[("gain", "5")]).replace(
+            "</ssd:ParameterBindings>",
+            &binding("", &[("sub.d.gain", "7")]).replace("<ssd:ParameterBindings>", "")
+        ),
+    );
+    let sys = system(&body);
+    let rec = run(&sys, step(0.5));
+    assert_eq!(
+        last(&rec, "a.y"),
+        8.0,
+        "p.gain = 4, u = 2 through the mapping"
+    );
+    assert_eq!(
+        last(&rec, "b.y"),
+        5.0,
+        "b.gain from the root's prefixed binding"
+    );
+    assert_eq!(
+        last(&rec, "sub.c.y"),
+        6.0,
+        "sub.c.gain from sub's prefixed binding"
+    );
+    assert_eq!(
+        last(&rec, "sub.d.y"),
+        7.0,
+        "sub.d.gain from the root's binding"
+    );
+
+    // A prefixed name that matches no variable: file, line and the name formed.
+    let bad = in_system(
+        &format!(
+            r#"<ssd:Component name="a" source="resources/test.fmu">{}</ssd:Component>"#,
+            binding(r#"prefix="q.""#, &[("gain", "4")])
+        ),
+        "",
+        r#"<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+    );
+    let sys = system(&bad);
+    let e = format!("{:#}", Simulation::load(&sys.ssd, step(0.5)).err().unwrap());
+    assert!(
+        e.contains("SystemStructure.ssd:") && e.contains("has no parameter 'q.gain'"),
+        "{e}"
+    );
+    // On a system, a prefixed name that names no component of it.
+    let bad = format!(
+        r#"<ssd:System name="root"><ssd:Elements>{}</ssd:Elements>{}</ssd:System>
+<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+        component("a", &[]),
+        binding(r#"prefix="robot.""#, &[("gain", "4")])
+    );
+    let sys = system(&bad);
+    let e = format!("{:#}", Simulation::load(&sys.ssd, step(0.5)).err().unwrap());
+    assert!(
+        e.contains("SystemStructure.ssd:")
+            && e.contains("parameter 'robot.gain' (ParameterBinding prefix=\"robot.\")")
+            && e.contains("names no component"),
+        "{e}"
+    );
+    let line = e.split("SystemStructure.ssd:").nth(1).unwrap();
+    assert!(line.starts_with(|c: char| c.is_ascii_digit()), "{e}");
+    // On a system, the variable part must exist in the component.
+    let bad = format!(
+        r#"<ssd:System name="root"><ssd:Elements>{}</ssd:Elements>{}</ssd:System>
+<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+        component("a", &[]),
+        binding(r#"prefix="a.""#, &[("gainz", "4")])
+    );
+    let sys = system(&bad);
+    let e = format!("{:#}", Simulation::load(&sys.ssd, step(0.5)).err().unwrap());
+    assert!(
+        e.contains("SystemStructure.ssd:") && e.contains("component 'a' has no parameter 'gainz'"),
+        "{e}"
+    );
 }
 
 #[test]

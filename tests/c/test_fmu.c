@@ -4,7 +4,7 @@
  * instantiate without the memory callbacks), checks that memory is zeroed, and frees it
  * through freeMemory. Variables (value references):
  *   0 u      Real input, start 1
- *   1 y      Real output, y = gain * u (direct feedthrough)
+ *   1 y      Real output, y = gain * u + offset (direct feedthrough)
  *   2 x      Real output, x = integral of u (no feedthrough)
  *   3 gain   Real parameter, start 1
  *   4 stop_at Real parameter, start 1e300: a step that reaches it returns fmi2Discard with
@@ -18,6 +18,9 @@
  *  11 t      Real output, the FMU's time
  *  12 stop_status Integer parameter, start 2: the status of the step that reaches stop_at
  *            (2 fmi2Discard, 3 fmi2Error)
+ *  13 offset Real parameter, start 0
+ * FMU states (fmi2GetFMUstate, SetFMUstate, FreeFMUstate) are copies of the instance;
+ * fmi2GetInteger of vr 14 counts the fmi2SetFMUstate calls.
  */
 #include <stdio.h>
 #include <string.h>
@@ -29,8 +32,8 @@ typedef struct {
     fmi2CallbackFunctions cb;
     char name[64];
     double time;
-    double u, x, gain, stop_at;
-    int k, steps, b, terminated, stop_status;
+    double u, x, gain, stop_at, offset;
+    int k, steps, b, terminated, stop_status, restores;
     char s[256];
 } Instance;
 
@@ -97,11 +100,12 @@ EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], si
     for (size_t i = 0; i < n; i++) {
         switch (vr[i]) {
         case 0: v[i] = inst->u; break;
-        case 1: v[i] = inst->gain * inst->u; break;
+        case 1: v[i] = inst->gain * inst->u + inst->offset; break;
         case 2: v[i] = inst->x; break;
         case 3: v[i] = inst->gain; break;
         case 4: v[i] = inst->stop_at; break;
         case 11: v[i] = inst->time; break;
+        case 13: v[i] = inst->offset; break;
         default: log_msg(inst, fmi2Error, "no such Real"); return fmi2Error;
         }
     }
@@ -114,6 +118,7 @@ EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], si
         case 0: inst->u = v[i]; break;
         case 3: inst->gain = v[i]; break;
         case 4: inst->stop_at = v[i]; break;
+        case 13: inst->offset = v[i]; break;
         default: log_msg(inst, fmi2Error, "cannot set this Real"); return fmi2Error;
         }
     }
@@ -125,6 +130,7 @@ EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[],
         if (vr[i] == 5) v[i] = inst->k;
         else if (vr[i] == 12) v[i] = inst->stop_status;
         else if (vr[i] == 6) v[i] = inst->k + inst->steps;
+        else if (vr[i] == 14) v[i] = inst->restores;
         else { log_msg(inst, fmi2Error, "no such Integer"); return fmi2Error; }
     }
     return fmi2OK;
@@ -205,10 +211,30 @@ EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, fmi2StatusKind k, fmi2Bo
 }
 EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, fmi2StatusKind k, fmi2String *v) { (void)c; (void)k; (void)v; return fmi2Error; }
 
+/* A state is a copy of the instance (the callbacks and name included); restoring it keeps
+ * the count of restores. */
+EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) {
+    Instance *inst = c;
+    if (!*s) *s = inst->cb.allocateMemory(1, sizeof(Instance));
+    if (!*s) return fmi2Error;
+    memcpy(*s, inst, sizeof(Instance));
+    return fmi2OK;
+}
+EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
+    Instance *inst = c;
+    int restores = inst->restores;
+    if (!s) return fmi2Error;
+    memcpy(inst, s, sizeof(Instance));
+    inst->restores = restores + 1;
+    return fmi2OK;
+}
+EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) {
+    Instance *inst = c;
+    if (s && *s) { inst->cb.freeMemory(*s); *s = NULL; }
+    return fmi2OK;
+}
+
 /* Optional capabilities the FMU does not have. */
-EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)c; (void)s; return fmi2Error; }
-EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { (void)c; (void)s; return fmi2Error; }
-EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)c; (void)s; return fmi2Error; }
 EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n) { (void)c; (void)s; (void)n; return fmi2Error; }
 EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) { (void)c; (void)s; (void)b; (void)n; return fmi2Error; }
 EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s) { (void)c; (void)b; (void)n; (void)s; return fmi2Error; }

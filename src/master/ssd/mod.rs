@@ -174,40 +174,48 @@ fn component(c: &Node, at: &dyn Fn(usize) -> String, dir: &Path) -> Result<Compo
         });
     }
     for binding in c.children_in("ParameterBindings", Ns::Ssd, "ParameterBinding") {
-        if let Some(p) = binding.attr("prefix") {
-            return Err(format!(
-                "{}: ParameterBinding prefix=\"{p}\" is not supported",
-                at(binding.line)
-            ));
+        desc.parameters.extend(binding_values(binding, at, dir)?);
+    }
+    Ok(desc)
+}
+
+/// The values of one `ssd:ParameterBinding` (a `source=` file, then its inline sets), named
+/// as the bound element sees them: renamed by its `ssd:ParameterMapping`, and every name no
+/// mapping entry renamed with the binding's `prefix` in front (SSP 1.0: the prefix is
+/// prepended to the names of the parameter source to form the element's names).
+fn binding_values(
+    binding: &Node,
+    at: &dyn Fn(usize) -> String,
+    dir: &Path,
+) -> Result<Vec<(String, ParamValue, usize)>, String> {
+    let mut values = Vec::new();
+    let mut mapped = Vec::new();
+    if let Some(source) = binding.attr("source") {
+        // A parameter file beside the system file: its errors name it and its lines;
+        // later errors name the binding's line.
+        let (set, file_at) = read_file(dir, source, "ParameterSet", Ns::Ssv, binding, at)?;
+        parameter_set(&set, &file_at, &mut values)?;
+        for v in &mut values {
+            v.2 = binding.line;
         }
-        let mut values = Vec::new();
-        if let Some(source) = binding.attr("source") {
-            // A parameter file beside the system file: its errors name it and its lines;
-            // later errors name the binding's line.
-            let (set, file_at) = read_file(dir, source, "ParameterSet", Ns::Ssv, binding, at)?;
-            parameter_set(&set, &file_at, &mut values)?;
-            for v in &mut values {
-                v.2 = binding.line;
-            }
-        }
-        let sets = binding
-            .children
-            .iter()
-            .filter(|v| v.is(Ns::Ssd, "ParameterValues"))
-            .flat_map(|v| v.children.iter())
-            .filter(|s| s.is(Ns::Ssv, "ParameterSet"));
-        for set in sets {
-            parameter_set(set, at, &mut values)?;
-        }
-        if let Some(m) = binding
-            .children
-            .iter()
-            .find(|m| m.is(Ns::Ssd, "ParameterMapping"))
-        {
-            let file;
-            let (mapping, map_at): (&Node, Box<dyn Fn(usize) -> String>) = if let Some(source) =
-                m.attr("source")
-            {
+    }
+    let sets = binding
+        .children
+        .iter()
+        .filter(|v| v.is(Ns::Ssd, "ParameterValues"))
+        .flat_map(|v| v.children.iter())
+        .filter(|s| s.is(Ns::Ssv, "ParameterSet"));
+    for set in sets {
+        parameter_set(set, at, &mut values)?;
+    }
+    if let Some(m) = binding
+        .children
+        .iter()
+        .find(|m| m.is(Ns::Ssd, "ParameterMapping"))
+    {
+        let file;
+        let (mapping, map_at): (&Node, Box<dyn Fn(usize) -> String>) =
+            if let Some(source) = m.attr("source") {
                 let (node, file_at) = read_file(dir, source, "ParameterMapping", Ns::Ssm, m, at)?;
                 file = node;
                 (&file, Box::new(file_at))
@@ -219,17 +227,22 @@ fn component(c: &Node, at: &dyn Fn(usize) -> String, dir: &Path) -> Result<Compo
                     .ok_or_else(|| {
                         format!(
                             "{}: ssd:ParameterMapping has neither source= nor an \
-                                 ssm:ParameterMapping",
+                             ssm:ParameterMapping",
                             at(m.line)
                         )
                     })?;
                 (inline, Box::new(at))
             };
-            apply_mapping(mapping, &*map_at, &mut values)?;
-        }
-        desc.parameters.extend(values);
+        mapped = apply_mapping(mapping, &*map_at, &mut values)?;
     }
-    Ok(desc)
+    if let Some(prefix) = binding.attr("prefix") {
+        for (i, (name, _, _)) in values.iter_mut().enumerate() {
+            if !mapped.get(i).copied().unwrap_or(false) {
+                *name = format!("{prefix}{name}");
+            }
+        }
+    }
+    Ok(values)
 }
 
 /// An end of a connection: a component's connector, or a system's own connector (the
@@ -260,15 +273,7 @@ fn collect(
     components: &mut Vec<ComponentDesc>,
     raw: &mut Vec<RawConnection>,
 ) -> Result<(), String> {
-    if let Some(b) = system
-        .children_in("ParameterBindings", Ns::Ssd, "ParameterBinding")
-        .next()
-    {
-        return Err(format!(
-            "{}: parameter bindings on a system are not supported (bind them on its components)",
-            at(b.line)
-        ));
-    }
+    let first = components.len();
     let mut nested = Vec::new();
     for e in system
         .children
@@ -284,6 +289,34 @@ fn collect(
             let name = need(e, "name", at)?;
             nested.push(name.to_string());
             collect(e, &format!("{prefix}{name}."), at, dir, components, raw)?;
+        }
+    }
+    // A system's bindings name `element.variable` relative to the system (the prefix in
+    // front, e.g. "robot." for a set of the component robot's own names); they come after
+    // the components' own bindings, so the enclosing system's value is the one set.
+    for binding in system.children_in("ParameterBindings", Ns::Ssd, "ParameterBinding") {
+        for (name, value, line) in binding_values(binding, at, dir)? {
+            let full = format!("{prefix}{name}");
+            let owner = components[first..]
+                .iter_mut()
+                .filter(|c| {
+                    full.len() > c.name.len() + 1 && full.starts_with(&format!("{}.", c.name))
+                })
+                .max_by_key(|c| c.name.len());
+            let Some(owner) = owner else {
+                let via = binding
+                    .attr("prefix")
+                    .map(|p| format!(" (ParameterBinding prefix=\"{p}\")"))
+                    .unwrap_or_default();
+                return Err(format!(
+                    "{}: parameter '{full}'{via} of system '{}' names no component of it \
+                     (a system's parameter is element.variable)",
+                    at(line),
+                    need(system, "name", at)?
+                ));
+            };
+            let variable = full[owner.name.len() + 1..].to_string();
+            owner.parameters.push((variable, value, line));
         }
     }
     let end = |element: Option<&str>, connector: &str| match element {

@@ -121,12 +121,14 @@ pub(super) fn read_file(
 
 /// Renames (and for Reals, transforms) bound values by an `ssm:ParameterMapping`: an entry
 /// maps a name of the parameter source to a parameter of the component, optionally through
-/// an ssc:LinearTransformation; unmapped values keep their names.
+/// an ssc:LinearTransformation; unmapped values keep their names. Returns, per value,
+/// whether an entry renamed it.
 pub(super) fn apply_mapping(
     mapping: &Node,
     at: &dyn Fn(usize) -> String,
     values: &mut [(String, ParamValue, usize)],
-) -> Result<(), String> {
+) -> Result<Vec<bool>, String> {
+    let mut mapped = vec![false; values.len()];
     for entry in mapping
         .children
         .iter()
@@ -155,7 +157,12 @@ pub(super) fn apply_mapping(
                 _ => {}
             }
         }
-        for (name, value, _) in values.iter_mut().filter(|(n, _, _)| n == source) {
+        for (i, (name, value, _)) in values.iter_mut().enumerate() {
+            // An entry maps a name of the source: not one another entry produced.
+            if mapped[i] || name != source {
+                continue;
+            }
+            mapped[i] = true;
             *name = target.to_string();
             if let Some((f, o)) = transformation {
                 match value {
@@ -170,5 +177,5 @@ pub(super) fn apply_mapping(
             }
         }
     }
-    Ok(())
+    Ok(mapped)
 }
