@@ -32,7 +32,7 @@ enum Cmd {
     },
     /// Run an SSP 1.0 system of FMI 2.0 co-simulation FMUs and write the recorded variables to CSV.
     ///
-    /// Supported: connections of Real, Integer, Boolean and Enumeration variables, with
+    /// Supported: connections of Real, Integer, Boolean, Enumeration and String variables, with
     /// ssc:LinearTransformation and unit conversion through the system's ssd:Units on Real
     /// ones, mapping transformations on the others; inline ssv values (an Enumeration by
     /// its item's name), .ssv parameter files
@@ -43,7 +43,7 @@ enum Cmd {
     /// components named sub.comp). Vendor annotations and elements of other XML namespaces
     /// are ignored. Inputs left unconnected keep their start values (a note; --strict
     /// refuses them). An FMU that asks to stop ends the run there (status 0, a note).
-    /// Refused, not implemented: String connections. Refused by nature:
+    /// Refused by nature:
     /// algebraic loops (unless --loops delay), units of different base units, a stop off
     /// the step grid for FMUs that cannot take a shorter step, values outside a variable's
     /// declared range.
@@ -61,7 +61,8 @@ enum Cmd {
         #[arg(long, allow_negative_numbers = true, value_parser = values::positive)]
         step: Option<f64>,
         /// Variables to record, as component.variable, comma-separated; default: every output
-        /// but Strings (Integers, Booleans as 0/1 and Enumerations are recorded as numbers).
+        /// (Integers, Booleans as 0/1 and Enumerations as numbers; Strings as text, quoted
+        /// where CSV needs it, in the last columns).
         #[arg(long, value_delimiter = ',')]
         record: Option<Vec<String>>,
         /// Record every n-th communication point (n >= 1; the last point is always recorded).
@@ -176,9 +177,12 @@ fn run(cli: Cli) -> Result<()> {
             }
             let header = sim.header();
             let header: Vec<&str> = header.iter().map(String::as_str).collect();
+            let text_header: Vec<&str> = sim.text_names.iter().map(String::as_str).collect();
             // The rows go to the file as they are taken, through a temporary file that
-            // replaces `out` only once the run is complete.
-            let mut csv = diffdrive::output::CsvStream::create(&out, &header)?;
+            // replaces `out` only once the run is complete; recorded Strings are the last
+            // columns.
+            let mut csv =
+                diffdrive::output::CsvStream::create_with_text(&out, &header, &text_header)?;
             let started = std::time::Instant::now();
             sim.run(&mut csv)?;
             let wall = started.elapsed().as_secs_f64();

@@ -176,6 +176,24 @@ impl NumberRows {
             .map(|(v, d)| d.format(*v).as_bytes());
         w.write_record(fields)
     }
+
+    /// A row of numbers, then text cells.
+    fn write_with<W: Write>(
+        &mut self,
+        w: &mut csv::Writer<W>,
+        row: &[f64],
+        cells: &[String],
+    ) -> csv::Result<()> {
+        if self.digits.len() < row.len() {
+            self.digits.resize_with(row.len(), ryu::Buffer::new);
+        }
+        let fields = row
+            .iter()
+            .zip(self.digits.iter_mut())
+            .map(|(v, d)| d.format(*v).as_bytes())
+            .chain(cells.iter().map(|c| c.as_bytes()));
+        w.write_record(fields)
+    }
 }
 
 fn finish_csv(w: csv::Writer<OutputFile>) -> Result<()> {
@@ -232,7 +250,8 @@ pub fn write_text(path: &Path, text: &str) -> Result<()> {
 }
 
 enum Chunk {
-    Rows(Vec<f64>),
+    /// Rows of numbers, and of each row its text cells (none when no column is text).
+    Rows(Vec<f64>, Vec<String>),
     /// Everything is sent: flush and rename the file into place.
     Commit,
 }
@@ -246,10 +265,15 @@ const CHUNKS_IN_FLIGHT: usize = 4;
 /// holding the rows): the run copies each row into a chunk, a writer thread formats full
 /// chunks, so formatting overlaps the run and at most [`CHUNKS_IN_FLIGHT`] chunks are held.
 /// The file is renamed into place by [`CsvStream::finish`]; dropped before, it is removed.
+/// Text columns (recorded Strings) follow the numbers, quoted as RFC 4180 asks (a cell
+/// with a comma, a quote or a line break in quotes, quotes doubled).
 pub struct CsvStream {
     path: PathBuf,
     width: usize,
+    /// The text columns after the numbers.
+    text_width: usize,
     chunk: Vec<f64>,
+    text_chunk: Vec<String>,
     chunk_values: usize,
     rows: u64,
     tx: Option<SyncSender<Chunk>>,
@@ -259,23 +283,37 @@ pub struct CsvStream {
 impl CsvStream {
     /// Creates the file (a temporary one beside `path`) and writes the header.
     pub fn create(path: &Path, header: &[&str]) -> Result<CsvStream> {
+        Self::create_with_text(path, header, &[])
+    }
+
+    /// Like [`CsvStream::create`], with text columns `text_header` after the numbers
+    /// (their cells come through [`RowSink::text_row`]).
+    pub fn create_with_text(
+        path: &Path,
+        header: &[&str],
+        text_header: &[&str],
+    ) -> Result<CsvStream> {
         let mut w = csv::Writer::from_writer(OutputFile::create(path)?);
-        w.write_record(header)
+        w.write_record(header.iter().chain(text_header))
             .with_context(|| format!("writing {}", path.display()))?;
         let width = header.len().max(1);
+        let text_width = text_header.len();
         let chunk_values = (CHUNK_VALUES / width).max(1) * width;
         let (tx, rx) = std::sync::mpsc::sync_channel(CHUNKS_IN_FLIGHT);
         let display = path.to_path_buf();
         let writer = std::thread::Builder::new()
             .name("csv writer".into())
             .spawn(move || {
-                write_chunks(w, rx, width).with_context(|| format!("writing {}", display.display()))
+                write_chunks(w, rx, width, text_width)
+                    .with_context(|| format!("writing {}", display.display()))
             })
             .context("starting the CSV writer thread")?;
         Ok(CsvStream {
             path: path.to_path_buf(),
             width,
+            text_width,
             chunk: Vec::with_capacity(chunk_values),
+            text_chunk: Vec::new(),
             chunk_values,
             rows: 0,
             tx: Some(tx),
@@ -314,7 +352,8 @@ impl CsvStream {
     pub fn finish(mut self) -> Result<u64> {
         if !self.chunk.is_empty() {
             let chunk = std::mem::take(&mut self.chunk);
-            self.send(Chunk::Rows(chunk))?;
+            let texts = std::mem::take(&mut self.text_chunk);
+            self.send(Chunk::Rows(chunk, texts))?;
         }
         self.send(Chunk::Commit)?;
         self.join()?;
@@ -326,12 +365,26 @@ impl RowSink for CsvStream {
     #[inline]
     fn row(&mut self, row: &[f64]) -> Result<()> {
         debug_assert_eq!(row.len(), self.width);
-        self.chunk.extend_from_slice(row);
-        self.rows += 1;
+        // A full chunk goes before the row is added: the row's texts may still come.
         if self.chunk.len() >= self.chunk_values {
             let next = Vec::with_capacity(self.chunk_values);
             let full = std::mem::replace(&mut self.chunk, next);
-            self.send(Chunk::Rows(full))?;
+            let texts = std::mem::take(&mut self.text_chunk);
+            self.send(Chunk::Rows(full, texts))?;
+        }
+        self.chunk.extend_from_slice(row);
+        // Empty cells until text_row fills them.
+        self.text_chunk
+            .resize(self.text_chunk.len() + self.text_width, String::new());
+        self.rows += 1;
+        Ok(())
+    }
+
+    fn text_row(&mut self, texts: &[String]) -> Result<()> {
+        debug_assert_eq!(texts.len(), self.text_width);
+        let start = self.text_chunk.len() - self.text_width;
+        for (cell, t) in self.text_chunk[start..].iter_mut().zip(texts) {
+            cell.clone_from(t);
         }
         Ok(())
     }
@@ -344,14 +397,24 @@ impl Drop for CsvStream {
     }
 }
 
-fn write_chunks(mut w: csv::Writer<OutputFile>, rx: Receiver<Chunk>, width: usize) -> Result<()> {
+fn write_chunks(
+    mut w: csv::Writer<OutputFile>,
+    rx: Receiver<Chunk>,
+    width: usize,
+    text_width: usize,
+) -> Result<()> {
     let mut numbers = NumberRows::new();
     // A closed channel without Commit: the run failed; dropping `w` removes the file.
     while let Ok(chunk) = rx.recv() {
         match chunk {
-            Chunk::Rows(values) => {
+            Chunk::Rows(values, _) if text_width == 0 => {
                 for row in values.chunks(width) {
                     numbers.write(&mut w, row)?;
+                }
+            }
+            Chunk::Rows(values, texts) => {
+                for (row, cells) in values.chunks(width).zip(texts.chunks(text_width)) {
+                    numbers.write_with(&mut w, row, cells)?;
                 }
             }
             Chunk::Commit => return finish_csv(w),

@@ -94,6 +94,7 @@ fn model_description(d: &Declared) -> String {
 {enum_vars}    <ScalarVariable name="p.gain" valueReference="3" causality="parameter" variability="tunable" description="an alias of gain with a dotted name"><Real start="1"/></ScalarVariable>
     <ScalarVariable name="offset" valueReference="13" causality="parameter" variability="tunable"><Real start="0"/></ScalarVariable>
     <ScalarVariable name="restores" valueReference="14" causality="local" variability="discrete" description="the fmi2SetFMUstate calls"><Integer/></ScalarVariable>
+    <ScalarVariable name="string_sets" valueReference="15" causality="local" variability="discrete" description="the fmi2SetString calls"><Integer/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -632,11 +633,12 @@ fn integer_and_boolean_values_cross_connections_and_are_recorded() {
         (1.0, 1.0, 0.0)
     );
     assert_eq!(rec.column("b.k").unwrap()[0], 5.0, "without delay at t = 0");
-    // By default every output but Strings is recorded.
+    // By default every output is recorded; Strings as text columns of their own.
     let sim = Simulation::load(&sys.ssd, step(0.1)).unwrap();
     assert!(sim.record_names.contains(&"a.n".to_string()));
     assert!(sim.record_names.contains(&"a.nb".to_string()));
     assert!(!sim.record_names.contains(&"a.s_out".to_string()));
+    assert_eq!(sim.text_names, vec!["a.s_out", "b.s_out"]);
     // Types must agree; Strings are refused with the reason.
     let mixed = two_components(
         r#"<ssd:Connection startElement="a" startConnector="n" endElement="b" endConnector="u"/>"#,
@@ -649,17 +651,86 @@ fn integer_and_boolean_values_cross_connections_and_are_recorded() {
             .unwrap()
     );
     assert!(e.contains("'a.n' is an Integer but 'b.u' is a Real"), "{e}");
-    let strings = two_components(
+}
+
+/// Rows of numbers and, beside each, its recorded Strings.
+#[derive(Default)]
+struct TextSink {
+    rows: Vec<Vec<f64>>,
+    texts: Vec<Vec<String>>,
+}
+
+impl diffdrive::master::RowSink for TextSink {
+    fn row(&mut self, row: &[f64]) -> anyhow::Result<()> {
+        self.rows.push(row.to_vec());
+        Ok(())
+    }
+    fn text_row(&mut self, texts: &[String]) -> anyhow::Result<()> {
+        self.texts.push(texts.to_vec());
+        Ok(())
+    }
+}
+
+#[test]
+fn strings_cross_connections_and_are_recorded_as_quoted_text() {
+    // a.s_out (= a.s, bound to a text with a quote, a comma and a line break) -> b.s.
+    let text = "say \"hi\", then\nbye";
+    let body = two_components(
         r#"<ssd:Connection startElement="a" startConnector="s_out" endElement="b" endConnector="s"/>"#,
         "",
+    )
+    .replacen(
+        "<ssv:String value=\"\"/>",
+        "<ssv:String value=\"say &quot;hi&quot;, then&#10;bye\"/>",
+        1,
     );
-    let e = format!(
-        "{:#}",
-        Simulation::load(&system(&strings).ssd, step(0.1))
-            .err()
-            .unwrap()
+    let sys = system(&body);
+    let options = Options {
+        step: Some(0.1),
+        record: Some(
+            ["b.s", "a.y", "b.s_out", "b.string_sets"]
+                .map(String::from)
+                .to_vec(),
+        ),
+        ..Options::default()
+    };
+    let mut sim = Simulation::load(&sys.ssd, options).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(sim.header(), vec!["time", "a.y", "b.string_sets"]);
+    assert_eq!(sim.text_names, vec!["b.s", "b.s_out"]);
+    let mut sink = TextSink::default();
+    sim.run(&mut sink).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(sink.rows.len(), 11);
+    assert_eq!(sink.texts.len(), 11);
+    for t in &sink.texts {
+        assert_eq!(t, &vec![text.to_string(), text.to_string()]);
+    }
+    // The binding's Set, then the connection's once: an unchanged String is not sent again.
+    assert_eq!(sink.rows.last().unwrap()[2], 2.0);
+    // The in-memory recording keeps the numbers.
+    let rec = sim.run_in_memory().unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(rec.header, vec!["time", "a.y", "b.string_sets"]);
+
+    // simulate writes every output, the Strings last and quoted as RFC 4180 asks.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = sys.dir.path().join("out.csv");
+    let result = diffdrive(
+        &["simulate", s(&sys.ssd), "--step", "0.5", "-o", s(&out)],
+        tmp.path(),
     );
-    assert!(e.contains("String connections are not supported"), "{e}");
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let csv = std::fs::read_to_string(&out).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(header.ends_with(",a.s_out,b.s_out"), "{header}");
+    let quoted = "\"say \"\"hi\"\", then\nbye\"";
+    assert_eq!(
+        csv.matches(&format!(",{quoted},{quoted}\n")).count(),
+        3,
+        "{csv}"
+    );
 }
 
 #[test]

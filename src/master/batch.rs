@@ -10,6 +10,7 @@ pub(super) fn read_gets(
     components: &mut [Component],
     batch: &mut [f64],
     slots: &mut [f64],
+    texts: &mut [String],
 ) -> Result<()> {
     for (component, kind, vrs, targets) in gets {
         read_into_slots(
@@ -19,13 +20,15 @@ pub(super) fn read_gets(
             targets,
             batch,
             slots,
+            texts,
         )?;
     }
     Ok(())
 }
 
 /// One Get batch: the values `vrs` of type `kind` of `component` into the value slots
-/// `targets` (Integers and Booleans as numbers), through the scratch spaces.
+/// `targets` (Integers and Booleans as numbers, Strings into the text slots), through the
+/// scratch spaces.
 #[inline]
 pub(super) fn read_into_slots(
     component: &mut Component,
@@ -34,7 +37,11 @@ pub(super) fn read_into_slots(
     targets: &[usize],
     batch: &mut [f64],
     slots: &mut [f64],
+    texts: &mut [String],
 ) -> Result<()> {
+    if kind == VarType::String {
+        return read_texts(component, vrs, targets, texts);
+    }
     if kind != VarType::Real {
         return read_discrete(component, kind, vrs, targets, slots);
     }
@@ -71,6 +78,53 @@ pub(super) fn read_discrete(
         } else {
             f64::from(v)
         };
+    }
+    Ok(())
+}
+
+/// The String case of [`read_into_slots`]: fmi2GetString into the text slots.
+#[cold]
+#[inline(never)]
+fn read_texts(
+    component: &mut Component,
+    vrs: &[u32],
+    targets: &[usize],
+    texts: &mut [String],
+) -> Result<()> {
+    let got = component
+        .instance
+        .get_string(vrs)
+        .with_context(|| format!("component '{}'", component.name))?;
+    for (&s, v) in targets.iter().zip(got) {
+        texts[s] = v;
+    }
+    Ok(())
+}
+
+/// A String Set: the text slots into `vrs` when any differs from what was sent last.
+#[cold]
+#[inline(never)]
+pub(super) fn write_texts(
+    component: &mut Component,
+    vrs: &[u32],
+    slots: &[usize],
+    texts: &[String],
+    last: &mut [Option<String>],
+) -> Result<()> {
+    let changed = slots
+        .iter()
+        .zip(last.iter())
+        .any(|(&s, l)| l.as_deref() != Some(texts[s].as_str()));
+    if !changed {
+        return Ok(());
+    }
+    let values: Vec<&str> = slots.iter().map(|&s| texts[s].as_str()).collect();
+    component
+        .instance
+        .set_string(vrs, &values)
+        .with_context(|| format!("component '{}'", component.name))?;
+    for (&s, l) in slots.iter().zip(last.iter_mut()) {
+        *l = Some(texts[s].clone());
     }
     Ok(())
 }
@@ -115,19 +169,24 @@ pub(super) type Batch = (VarType, Vec<u32>, Vec<usize>, Vec<(f64, f64)>);
 
 pub(super) fn by_type(component: &Component, indices: &[u32], slots: &[usize]) -> Vec<Batch> {
     let vars = &component.fmu.description.variables;
-    [VarType::Real, VarType::Integer, VarType::Boolean]
-        .into_iter()
-        .filter_map(|kind| {
-            let (mut vrs, mut ss) = (Vec::new(), Vec::new());
-            for (&i, &s) in indices.iter().zip(slots) {
-                if vars[i as usize].type_name == kind {
-                    vrs.push(vars[i as usize].value_reference);
-                    ss.push(s);
-                }
+    [
+        VarType::Real,
+        VarType::Integer,
+        VarType::Boolean,
+        VarType::String,
+    ]
+    .into_iter()
+    .filter_map(|kind| {
+        let (mut vrs, mut ss) = (Vec::new(), Vec::new());
+        for (&i, &s) in indices.iter().zip(slots) {
+            if vars[i as usize].type_name == kind {
+                vrs.push(vars[i as usize].value_reference);
+                ss.push(s);
             }
-            (!vrs.is_empty()).then_some((kind, vrs, ss, Vec::new()))
-        })
-        .collect()
+        }
+        (!vrs.is_empty()).then_some((kind, vrs, ss, Vec::new()))
+    })
+    .collect()
 }
 
 /// An action of the plan on variable indices as actions on value references, one per type.
@@ -178,6 +237,11 @@ pub(super) fn typed(components: &[Component], action: Action, map_of: &MapOf) ->
                         kind,
                         component,
                         last: vec![f64::NAN; typed_vrs.len()],
+                        last_text: if kind == VarType::String {
+                            vec![None; typed_vrs.len()]
+                        } else {
+                            Vec::new()
+                        },
                         vrs: typed_vrs,
                         slots,
                         scale,

@@ -39,6 +39,9 @@ struct Recorded {
     record_slots: Vec<usize>,
     record_gets: Vec<RecordGet>,
     record_names: Vec<String>,
+    /// The recorded Strings: their text slots and names.
+    text_slots: Vec<usize>,
+    text_names: Vec<String>,
     /// Every slot of the run, the recorded ones included.
     slot_count: usize,
 }
@@ -67,6 +70,7 @@ impl Simulation {
         let width = recorded.record_slots.len() + 1;
         Ok(Simulation {
             slots: vec![0.0; recorded.slot_count],
+            texts: vec![String::new(); recorded.slot_count],
             batch: vec![0.0; recorded.slot_count + wiring.source_of.len()],
             desc,
             components,
@@ -74,6 +78,9 @@ impl Simulation {
             record_slots: recorded.record_slots,
             record_gets: recorded.record_gets,
             record_names: recorded.record_names,
+            text_row: Vec::with_capacity(recorded.text_names.len()),
+            text_names: recorded.text_names,
+            record_text_slots: recorded.text_slots,
             unconnected: wiring.unconnected,
             connected_inputs: wiring.connected_inputs,
             delayed: planned.delayed_names,
@@ -227,13 +234,6 @@ impl Simulation {
                         "{}: a connection must {end} at an {want}, but '{element}.{connector}' is {}",
                         at(con.line),
                         with_article(var.causality.as_str())
-                    );
-                }
-                if var.type_name == VarType::String {
-                    bail!(
-                        "{}: '{element}.{connector}' is a String; String connections are not \
-                         supported (Real, Integer, Boolean and Enumeration are)",
-                        at(con.line)
                     );
                 }
                 let index = components[u]
@@ -424,6 +424,7 @@ impl Simulation {
                         last,
                         scale,
                         maps: Vec::new(),
+                        last_text: Vec::new(),
                     }
                 }
             })
@@ -459,10 +460,10 @@ impl Simulation {
         record_option: Option<&Vec<String>>,
     ) -> Result<Recorded> {
         let mut record = Vec::new();
-        let mut record_names = Vec::new();
+        let mut names = Vec::new();
         match record_option {
-            Some(names) => {
-                for full in names {
+            Some(wanted) => {
+                for full in wanted {
                     // The longest component name before a dot: components of nested systems
                     // have dotted names, and so may variables.
                     let (c, _) = full
@@ -479,14 +480,8 @@ impl Simulation {
                         .ok_or_else(|| {
                             anyhow!("record '{full}': component '{c}' has no variable '{v}'")
                         })?;
-                    if md.variables[index].type_name == VarType::String {
-                        bail!(
-                            "record '{full}': a String is not recorded (the recorded rows are \
-                             numbers: Real, Integer, Boolean as 0/1, Enumeration)"
-                        );
-                    }
                     record.push((u, index as u32));
-                    record_names.push(full.clone());
+                    names.push(full.clone());
                 }
             }
             None => {
@@ -497,10 +492,10 @@ impl Simulation {
                         .variables
                         .iter()
                         .enumerate()
-                        .filter(|(_, v)| v.causality == "output" && v.type_name != VarType::String)
+                        .filter(|(_, v)| v.causality == "output")
                     {
                         record.push((u, i as u32));
-                        record_names.push(format!("{}.{}", component.name, v.name));
+                        names.push(format!("{}.{}", component.name, v.name));
                     }
                 }
             }
@@ -509,15 +504,26 @@ impl Simulation {
         // every input it depends on is set: no FMI call of its own at each point.
         let mut slot_count = planned.slot_count;
         let mut record_slots = Vec::with_capacity(record.len());
+        let mut record_names = Vec::with_capacity(record.len());
+        // Strings are columns of their own after the numbers.
+        let (mut text_slots, mut text_names) = (Vec::new(), Vec::new());
         let mut record_gets: Vec<(usize, Vec<u32>, Vec<usize>)> = Vec::new();
-        for (u, vr) in record {
+        for ((u, vr), name) in record.into_iter().zip(names) {
+            let is_text =
+                components[u].fmu.description.variables[vr as usize].type_name == VarType::String;
+            let (to_slots, to_names) = if is_text {
+                (&mut text_slots, &mut text_names)
+            } else {
+                (&mut record_slots, &mut record_names)
+            };
+            to_names.push(name);
             if let Some(&s) = planned.slot_of.get(&(u, vr)) {
-                record_slots.push(s);
+                to_slots.push(s);
                 continue;
             }
             let s = slot_count;
             slot_count += 1;
-            record_slots.push(s);
+            to_slots.push(s);
             match Self::settled_get(&mut planned.plan, &components[u], u, vr) {
                 Some(Action::Get { vrs, slots, .. }) => {
                     vrs.push(vr);
@@ -544,6 +550,8 @@ impl Simulation {
             record_slots,
             record_gets,
             record_names,
+            text_slots,
+            text_names,
             slot_count,
         })
     }

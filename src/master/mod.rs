@@ -92,6 +92,9 @@ enum Action {
         /// An Integer, Boolean or Enumeration batch: per value, its connection's mapping
         /// (source, target) entries (empty: unchanged).
         maps: Vec<Vec<(f64, f64)>>,
+        /// A String batch: what was sent last (None: nothing yet); its slots index the
+        /// text slots.
+        last_text: Vec<Option<String>>,
     },
 }
 
@@ -101,13 +104,23 @@ pub struct Simulation {
     components: Vec<Component>,
     plan: Vec<Action>,
     slots: Vec<f64>,
+    /// The text slots of String values, indexed like `slots` (a String's numeric slot is
+    /// unused), so the numeric path carries no text.
+    texts: Vec<String>,
     /// Scratch space for one Get or Set batch, so a communication point allocates nothing.
     batch: Vec<f64>,
     /// The slot of each recorded column, in `record_names` order.
     record_slots: Vec<usize>,
     /// Recorded variables no Get of the plan can carry, read before a row is taken.
     record_gets: Vec<RecordGet>,
+    /// The numeric recorded columns after time.
     pub record_names: Vec<String>,
+    /// The recorded String columns, handed to [`RowSink::text_row`] after each row.
+    pub text_names: Vec<String>,
+    /// The text slot of each String column, in `text_names` order.
+    record_text_slots: Vec<usize>,
+    /// One recorded row of Strings, handed to the sink.
+    text_row: Vec<String>,
     /// The inputs (`component.variable`) neither connected nor bound: they keep their
     /// start values.
     pub unconnected: Vec<String>,
@@ -170,6 +183,11 @@ impl std::fmt::Display for Stopped {
 /// [`Recording`] keeps them in memory.
 pub trait RowSink {
     fn row(&mut self, row: &[f64]) -> Result<()>;
+    /// The recorded Strings ([`Simulation::text_names`]) of the row just handed to
+    /// [`RowSink::row`]; called only when Strings are recorded. A sink of numbers ignores them.
+    fn text_row(&mut self, _texts: &[String]) -> Result<()> {
+        Ok(())
+    }
 }
 
 /// The rows of a run: time, then `record_names`.
@@ -234,6 +252,13 @@ impl Simulation {
     /// The communication points after the start: the run samples `n + 1` instants.
     pub fn steps(&self) -> u64 {
         self.full_steps + u64::from(self.last_step.is_some())
+    }
+
+    /// The header of a CSV file of the run: [`Simulation::header`], then `text_names`.
+    pub fn csv_header(&self) -> Vec<String> {
+        let mut header = self.header();
+        header.extend(self.text_names.iter().cloned());
+        header
     }
 
     /// The recorded rows' header: time, then `record_names`.
@@ -321,6 +346,7 @@ impl Simulation {
                     slots,
                     &mut self.batch,
                     &mut self.slots,
+                    &mut self.texts,
                 )?,
                 Action::Set {
                     kind,
@@ -330,7 +356,13 @@ impl Simulation {
                     last,
                     scale,
                     maps,
+                    last_text,
                 } => {
+                    if *kind == VarType::String {
+                        let u = &mut self.components[*component];
+                        write_texts(u, vrs, slots, &self.texts, last_text)?;
+                        continue;
+                    }
                     let mut changed = false;
                     match scale {
                         None => {
@@ -364,6 +396,9 @@ impl Simulation {
         }
         for &(from, to) in &self.delay_copies {
             self.slots[to] = self.slots[from];
+            if !self.texts[from].is_empty() || !self.texts[to].is_empty() {
+                self.texts[to] = self.texts[from].clone();
+            }
         }
         Ok(())
     }
@@ -374,12 +409,21 @@ impl Simulation {
             &mut self.components,
             &mut self.batch,
             &mut self.slots,
+            &mut self.texts,
         )?;
         self.row.clear();
         self.row.push(t);
         self.row
             .extend(self.record_slots.iter().map(|&s| self.slots[s]));
-        sink.row(&self.row)
+        sink.row(&self.row)?;
+        if self.record_text_slots.is_empty() {
+            return Ok(());
+        }
+        self.text_row.clear();
+        let texts = &self.texts;
+        self.text_row
+            .extend(self.record_text_slots.iter().map(|&s| texts[s].clone()));
+        sink.text_row(&self.text_row)
     }
 
     /// Prints what the FMUs logged at warning level or worse, with their names.
@@ -440,6 +484,7 @@ impl Simulation {
             &mut self.components,
             &mut self.batch,
             &mut self.slots,
+            &mut self.texts,
         )?;
         self.evaluate()?;
         for u in &mut self.components {

@@ -206,6 +206,7 @@ impl Simulation {
                     last: vec![],
                     scale: None,
                     maps: vec![],
+                    last_text: vec![],
                 }),
             }
         }

@@ -109,11 +109,16 @@ impl Simulation {
         }
         // Nothing of the previous run may decide what the next one sends or reads.
         for action in &mut self.plan {
-            if let Action::Set { last, .. } = action {
+            if let Action::Set {
+                last, last_text, ..
+            } = action
+            {
                 last.fill(f64::NAN);
+                last_text.fill(None);
             }
         }
         self.slots.fill(0.0);
+        self.texts.fill(String::new());
         self.stopped = None;
         Ok(())
     }

@@ -20,7 +20,7 @@
  *            (2 fmi2Discard, 3 fmi2Error)
  *  13 offset Real parameter, start 0
  * FMU states (fmi2GetFMUstate, SetFMUstate, FreeFMUstate) are copies of the instance;
- * fmi2GetInteger of vr 14 counts the fmi2SetFMUstate calls.
+ * fmi2GetInteger of vr 14 counts the fmi2SetFMUstate calls, of vr 15 the fmi2SetString calls.
  */
 #include <stdio.h>
 #include <string.h>
@@ -33,7 +33,7 @@ typedef struct {
     char name[64];
     double time;
     double u, x, gain, stop_at, offset;
-    int k, steps, b, terminated, stop_status, restores;
+    int k, steps, b, terminated, stop_status, restores, string_sets;
     char s[256];
 } Instance;
 
@@ -131,6 +131,7 @@ EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[],
         else if (vr[i] == 12) v[i] = inst->stop_status;
         else if (vr[i] == 6) v[i] = inst->k + inst->steps;
         else if (vr[i] == 14) v[i] = inst->restores;
+        else if (vr[i] == 15) v[i] = inst->string_sets;
         else { log_msg(inst, fmi2Error, "no such Integer"); return fmi2Error; }
     }
     return fmi2OK;
@@ -171,6 +172,7 @@ EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], 
 }
 EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) {
     Instance *inst = c;
+    inst->string_sets += 1;
     for (size_t i = 0; i < n; i++) {
         if (vr[i] == 9) {
             strncpy(inst->s, v[i] ? v[i] : "", sizeof inst->s - 1);
