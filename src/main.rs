@@ -44,7 +44,7 @@ enum Cmd {
     /// are ignored. Inputs left unconnected keep their start values (a note; --strict
     /// refuses them). An FMU that asks to stop ends the run there (status 0, a note).
     /// Refused by nature:
-    /// algebraic loops (unless --loops delay), units of different base units, a stop off
+    /// algebraic loops (unless --loops delay or iterate), units of different base units, a stop off
     /// the step grid for FMUs that cannot take a shorter step, values outside a variable's
     /// declared range.
     Simulate {
@@ -82,9 +82,27 @@ enum Cmd {
         /// What to do with an algebraic loop (outputs that depend on each other without
         /// delay through the connections): `refuse` (the default) names the variables on
         /// it; `delay` breaks it, every connection inside the loop taking the value of the
-        /// previous communication point (as FMPy and libcosim do).
+        /// previous communication point (as FMPy and libcosim do); `iterate` solves it at
+        /// each communication point, Initialization Mode included, by fixed-point
+        /// iteration: passes of the evaluation (Gauss-Seidel on the loop's inputs, the
+        /// connections inside it taking the latest value read) until every loop variable
+        /// changes by at most --loop-tolerance * (1 + |value|); each FMU on the loop saves
+        /// its state before the first pass and restores it before every further one, and
+        /// steps once, from the converged inputs. It needs canGetAndSetFMUstate of every
+        /// FMU on the loop (refused otherwise, naming the component); not converging within
+        /// --loop-iterations passes is an error naming the loop, the time and the last
+        /// change. Use `refuse` to find loops, `delay` when a step of lag is acceptable (or
+        /// the FMUs cannot save their state), `iterate` when the loop must hold at each
+        /// point (a contraction: it may diverge otherwise).
         #[arg(long, value_enum, default_value = "refuse")]
         loops: Loops,
+        /// `--loops iterate`: the relative and absolute tolerance on the change of a loop
+        /// variable between passes.
+        #[arg(long, default_value_t = 1e-10, value_parser = values::positive)]
+        loop_tolerance: f64,
+        /// `--loops iterate`: the most passes at one communication point.
+        #[arg(long, default_value_t = 50, value_parser = values::at_least_one)]
+        loop_iterations: usize,
     },
     /// Generate training data on WheelDrive.fmu (Fig. 5) and train the inverse neural model
     /// (eqs. 23-24) by Levenberg-Marquardt: `train generate`, `train fit`, or both.
@@ -106,6 +124,7 @@ enum Cmd {
 enum Loops {
     Refuse,
     Delay,
+    Iterate,
 }
 
 fn main() {
@@ -151,6 +170,8 @@ fn run(cli: Cli) -> Result<()> {
             show_order,
             strict,
             loops,
+            loop_tolerance,
+            loop_iterations,
         } => {
             let options = diffdrive::master::Options {
                 stop_time: stop,
@@ -160,6 +181,10 @@ fn run(cli: Cli) -> Result<()> {
                 progress: true,
                 strict,
                 delay_loops: loops == Loops::Delay,
+                iterate_loops: (loops == Loops::Iterate).then_some(diffdrive::master::Iterate {
+                    tolerance: loop_tolerance,
+                    max_iterations: loop_iterations,
+                }),
             };
             let loading = std::time::Instant::now();
             let mut sim = diffdrive::master::Simulation::load(&system, options)?;

@@ -32,6 +32,7 @@ struct Planned {
     delayed_names: Vec<String>,
     seed_gets: Vec<RecordGet>,
     delay_copies: Vec<(usize, usize)>,
+    loops: Option<LoopSolver>,
 }
 
 /// What is recorded and how it is read ([`Simulation::record_stage`]).
@@ -59,7 +60,12 @@ impl Simulation {
     pub(super) fn build(desc: SystemDesc, base: &Path, options: Options) -> Result<Simulation> {
         let components = Self::load_stage(&desc, base)?;
         let wiring = Self::connect_stage(&desc, &components, options.strict)?;
-        let mut planned = Self::plan_stage(&components, &wiring, options.delay_loops)?;
+        let mut planned = Self::plan_stage(
+            &components,
+            &wiring,
+            options.delay_loops,
+            options.iterate_loops,
+        )?;
         let recorded = Self::record_stage(&components, &mut planned, options.record.as_ref())?;
         // From variable indices to batches of value references of one type each.
         let plan: Vec<Action> = std::mem::take(&mut planned.plan)
@@ -86,6 +92,12 @@ impl Simulation {
             delayed: planned.delayed_names,
             seed_gets: planned.seed_gets,
             delay_copies: planned.delay_copies,
+            iterated: planned
+                .loops
+                .as_ref()
+                .map(|l| l.names.clone())
+                .unwrap_or_default(),
+            loops: planned.loops,
             stopped: None,
             row: Vec::with_capacity(width),
             step: times.step,
@@ -343,14 +355,30 @@ impl Simulation {
 
     /// Plan: the evaluation order by feedthrough, its value slots, and the delayed
     /// connections of broken loops with their initial reads.
-    fn plan_stage(components: &[Component], wiring: &Wiring, delay_loops: bool) -> Result<Planned> {
+    fn plan_stage(
+        components: &[Component],
+        wiring: &Wiring,
+        delay_loops: bool,
+        iterate: Option<Iterate>,
+    ) -> Result<Planned> {
         let Wiring {
             source_of,
             scale_of,
             outputs,
             ..
         } = wiring;
-        let (plan, delayed) = Self::plan(components, source_of, outputs, delay_loops)?;
+        let (plan, cut) = Self::plan(
+            components,
+            source_of,
+            outputs,
+            delay_loops || iterate.is_some(),
+        )?;
+        // Iterated loops keep their connections on the live slots (see iterate.rs).
+        let delayed = if iterate.is_some() {
+            Vec::new()
+        } else {
+            cut.clone()
+        };
         let slot_of: HashMap<(usize, u32), usize> =
             outputs.iter().enumerate().map(|(i, o)| (*o, i)).collect();
         // A delayed connection reads a slot of its own, a copy of its output's slot taken
@@ -442,7 +470,25 @@ impl Simulation {
                 seed_gets.push((u, kind, vrs, slots));
             }
         }
+        // The outputs of iterated loops are read once in Initialization Mode too: the first
+        // pass starts from the FMUs' initial outputs.
+        let loops = match iterate {
+            Some(settings) => {
+                let mut from: Vec<(usize, u32)> = cut.iter().map(|(f, _)| *f).collect();
+                from.sort();
+                from.dedup();
+                for (u, index) in from {
+                    let slot = slot_of[&(u, index)];
+                    for (kind, vrs, slots, _) in by_type(&components[u], &[index], &[slot]) {
+                        seed_gets.push((u, kind, vrs, slots));
+                    }
+                }
+                Some(LoopSolver::new(settings, components, &cut, &slot_of)?)
+            }
+            None => None,
+        };
         Ok(Planned {
+            loops,
             plan,
             slot_of,
             slot_count: outputs.len() + delayed_outputs.len(),

@@ -9,6 +9,7 @@ mod batch;
 mod build;
 mod connect;
 pub mod interrupt;
+mod iterate;
 mod plan;
 mod reset;
 pub mod ssd;
@@ -27,6 +28,8 @@ use crate::output::number as num;
 use batch::*;
 use connect::with_article;
 use interrupt::Polling;
+pub use iterate::Iterate;
+use iterate::LoopSolver;
 pub use reset::Setting;
 use ssd::{ParamValue, SystemDesc};
 pub use time::common_step;
@@ -55,6 +58,10 @@ pub struct Options {
     /// Break algebraic loops: every connection inside a loop takes the value of the
     /// previous communication point (by default a loop is refused).
     pub delay_loops: bool,
+    /// Solve algebraic loops by fixed-point iteration at each communication point (see
+    /// [`Iterate`]); it takes precedence over `delay_loops`. Every FMU on a loop must be
+    /// able to get and set its state.
+    pub iterate_loops: Option<Iterate>,
 }
 
 struct Component {
@@ -128,10 +135,15 @@ pub struct Simulation {
     connected_inputs: Vec<String>,
     /// The outputs whose connections take the previous point's value (`delay_loops`).
     pub delayed: Vec<String>,
+    /// The loop variables solved by iteration (`iterate_loops`): the outputs of the
+    /// connections inside the loops.
+    pub iterated: Vec<String>,
     /// Reads of those outputs in Initialization Mode, before the first evaluation.
     seed_gets: Vec<RecordGet>,
     /// (output slot, delayed slot) copied at the end of each evaluation.
     delay_copies: Vec<(usize, usize)>,
+    /// The loops solved by iteration (`iterate_loops`).
+    loops: Option<LoopSolver>,
     /// Set by [`Simulation::run`] when an FMU asked to end the run before the stop time.
     pub stopped: Option<Stopped>,
     /// One recorded row (time, then the recorded values), handed to the sink.
@@ -486,7 +498,7 @@ impl Simulation {
             &mut self.slots,
             &mut self.texts,
         )?;
-        self.evaluate()?;
+        self.settle(t0)?;
         for u in &mut self.components {
             u.instance
                 .exit_initialization_mode()
@@ -511,7 +523,7 @@ impl Simulation {
         for k in 0..=n {
             // The grid t0 + k h, then the stop time itself after a shorter last step.
             let t = if k <= full { t0 + k as f64 * h } else { stop };
-            self.evaluate()?;
+            self.settle(t)?;
             if k % every == 0 || k == n {
                 self.sample(t, sink)?;
             }
@@ -554,6 +566,7 @@ impl Simulation {
         if let Some(bar) = bar {
             bar.finish_and_clear();
         }
+        self.free_loop_states();
         for (i, u) in self.components.iter_mut().enumerate() {
             // An FMU that ended the run with fmi2Error takes no more calls but
             // fmi2FreeInstance.

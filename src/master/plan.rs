@@ -158,7 +158,9 @@ impl Simulation {
                     .collect();
                 bail!(
                     "algebraic loop: these variables depend on each other without delay: {} \
-                     (--loops delay breaks each loop with one communication step of delay)",
+                     (--loops delay breaks each loop with one communication step of delay; \
+                     --loops iterate solves it by fixed-point iteration when its FMUs can get \
+                     and set their state)",
                     on_loops.join("; and ")
                 );
             }

@@ -83,6 +83,8 @@ impl Simulation {
     /// fmi2Reset fails is instantiated anew from its loaded binary.
     pub fn reset(&mut self, settings: &[Setting]) -> Result<()> {
         interrupt::check()?;
+        // States saved by --loops iterate belong to the instances being reset or replaced.
+        self.free_loop_states();
         for (u, c) in self.components.iter_mut().enumerate() {
             if c.instance.reset().is_err() {
                 let fresh = c.fmu.instantiate(&c.name, false).map_err(|e| {
