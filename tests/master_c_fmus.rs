@@ -731,6 +731,30 @@ fn strings_cross_connections_and_are_recorded_as_quoted_text() {
         3,
         "{csv}"
     );
+
+    // A String loop (s_out = s both ways) broken by --loops delay: each connection takes
+    // the text of the evaluation before (Initialization Mode's first), so "x" and "" trade
+    // places at every point.
+    let body = two_components(
+        r#"<ssd:Connection startElement="a" startConnector="s_out" endElement="b" endConnector="s"/>
+           <ssd:Connection startElement="b" startConnector="s_out" endElement="a" endConnector="s"/>"#,
+        "",
+    )
+    .replacen("<ssv:String value=\"\"/>", "<ssv:String value=\"x\"/>", 1);
+    let sys = system(&body);
+    let options = Options {
+        step: Some(0.1),
+        delay_loops: true,
+        record: Some(["a.s", "b.s"].map(String::from).to_vec()),
+        ..Options::default()
+    };
+    let mut sim = Simulation::load(&sys.ssd, options).unwrap_or_else(|e| panic!("{e:#}"));
+    let mut sink = TextSink::default();
+    sim.run(&mut sink).unwrap_or_else(|e| panic!("{e:#}"));
+    for (k, t) in sink.texts.iter().enumerate() {
+        let (a, b) = if k % 2 == 0 { ("x", "") } else { ("", "x") };
+        assert_eq!(t, &vec![a.to_string(), b.to_string()], "point {k}");
+    }
 }
 
 #[test]

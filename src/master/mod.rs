@@ -408,7 +408,8 @@ impl Simulation {
         }
         for &(from, to) in &self.delay_copies {
             self.slots[to] = self.slots[from];
-            if !self.texts[from].is_empty() || !self.texts[to].is_empty() {
+            // A String's text slot (both are empty for numbers: nothing to copy).
+            if self.texts[to] != self.texts[from] {
                 self.texts[to] = self.texts[from].clone();
             }
         }
