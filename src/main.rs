@@ -221,6 +221,13 @@ fn run(cli: Cli) -> Result<()> {
                     sim.delayed.join(", ")
                 );
             }
+            if !sim.iterated.is_empty() {
+                eprintln!(
+                    "note: --loops iterate: the loop variables {} were iterated to \
+                     --loop-tolerance at each communication point",
+                    sim.iterated.join(", ")
+                );
+            }
             if let Some(stopped) = &sim.stopped {
                 eprintln!("note: {stopped}");
             }

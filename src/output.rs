@@ -422,3 +422,29 @@ fn write_chunks(
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn text_columns_follow_the_numbers_across_chunks_quoted_where_csv_needs_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.csv");
+        let mut csv = CsvStream::create_with_text(&path, &["time", "x"], &["s"]).unwrap();
+        // More rows than one chunk holds, so rows and their texts cross chunk boundaries.
+        let n = CHUNK_VALUES;
+        for k in 0..n {
+            csv.row(&[k as f64, 0.5]).unwrap();
+            csv.text_row(&[format!("a,\"{k}\"")]).unwrap();
+        }
+        assert_eq!(csv.finish().unwrap(), n as u64);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some("time,x,s"));
+        for (k, line) in lines.enumerate() {
+            assert_eq!(line, format!("{k}.0,0.5,\"a,\"\"{k}\"\"\""));
+        }
+        assert_eq!(text.lines().count(), n + 1);
+    }
+}

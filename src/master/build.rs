@@ -473,7 +473,8 @@ impl Simulation {
         // The outputs of iterated loops are read once in Initialization Mode too: the first
         // pass starts from the FMUs' initial outputs.
         let loops = match iterate {
-            Some(settings) => {
+            // Without loops there is nothing to iterate: one pass, as without the option.
+            Some(settings) if !cut.is_empty() => {
                 let mut from: Vec<(usize, u32)> = cut.iter().map(|(f, _)| *f).collect();
                 from.sort();
                 from.dedup();
@@ -485,7 +486,7 @@ impl Simulation {
                 }
                 Some(LoopSolver::new(settings, components, &cut, &slot_of)?)
             }
-            None => None,
+            _ => None,
         };
         Ok(Planned {
             loops,
