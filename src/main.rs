@@ -32,17 +32,19 @@ enum Cmd {
     },
     /// Run an SSP 1.0 system of FMI 2.0 co-simulation FMUs and write the recorded variables to CSV.
     ///
-    /// Supported: connections of Real, Integer, Boolean and Enumeration variables, with
+    /// Supported: connections of Real, Integer, Boolean, Enumeration and String variables, with
     /// ssc:LinearTransformation and unit conversion through the system's ssd:Units on Real
     /// ones, mapping transformations on the others; inline ssv values (an Enumeration by
     /// its item's name), .ssv parameter files
-    /// and parameter mappings (inline or .ssm); step annotations of OSP and OMSimulator;
+    /// and parameter mappings (inline or .ssm); parameter bindings on systems (names
+    /// element.variable) and ParameterBinding prefix (prepended to the bound set's names);
+    /// step annotations of OSP and OMSimulator;
     /// percent-encoded sources; nested systems and system connectors (flattened:
     /// components named sub.comp). Vendor annotations and elements of other XML namespaces
     /// are ignored. Inputs left unconnected keep their start values (a note; --strict
     /// refuses them). An FMU that asks to stop ends the run there (status 0, a note).
-    /// Refused, not implemented: String connections, ParameterBinding prefix, parameter bindings on a system. Refused by nature:
-    /// algebraic loops (unless --loops delay), units of different base units, a stop off
+    /// Refused by nature:
+    /// algebraic loops (unless --loops delay or iterate), units of different base units, a stop off
     /// the step grid for FMUs that cannot take a shorter step, values outside a variable's
     /// declared range.
     Simulate {
@@ -59,7 +61,8 @@ enum Cmd {
         #[arg(long, allow_negative_numbers = true, value_parser = values::positive)]
         step: Option<f64>,
         /// Variables to record, as component.variable, comma-separated; default: every output
-        /// but Strings (Integers, Booleans as 0/1 and Enumerations are recorded as numbers).
+        /// (Integers, Booleans as 0/1 and Enumerations as numbers; Strings as text, quoted
+        /// where CSV needs it, in the last columns).
         #[arg(long, value_delimiter = ',')]
         record: Option<Vec<String>>,
         /// Record every n-th communication point (n >= 1; the last point is always recorded).
@@ -79,9 +82,27 @@ enum Cmd {
         /// What to do with an algebraic loop (outputs that depend on each other without
         /// delay through the connections): `refuse` (the default) names the variables on
         /// it; `delay` breaks it, every connection inside the loop taking the value of the
-        /// previous communication point (as FMPy and libcosim do).
+        /// previous communication point (as FMPy and libcosim do); `iterate` solves it at
+        /// each communication point, Initialization Mode included, by fixed-point
+        /// iteration: passes of the evaluation (Gauss-Seidel on the loop's inputs, the
+        /// connections inside it taking the latest value read) until every loop variable
+        /// changes by at most --loop-tolerance * (1 + |value|); each FMU on the loop saves
+        /// its state before the first pass and restores it before every further one, and
+        /// steps once, from the converged inputs. It needs canGetAndSetFMUstate of every
+        /// FMU on the loop (refused otherwise, naming the component); not converging within
+        /// --loop-iterations passes is an error naming the loop, the time and the last
+        /// change. Use `refuse` to find loops, `delay` when a step of lag is acceptable (or
+        /// the FMUs cannot save their state), `iterate` when the loop must hold at each
+        /// point (a contraction: it may diverge otherwise).
         #[arg(long, value_enum, default_value = "refuse")]
         loops: Loops,
+        /// `--loops iterate`: the relative and absolute tolerance on the change of a loop
+        /// variable between passes.
+        #[arg(long, default_value_t = 1e-10, value_parser = values::positive)]
+        loop_tolerance: f64,
+        /// `--loops iterate`: the most passes at one communication point.
+        #[arg(long, default_value_t = 50, value_parser = values::at_least_one)]
+        loop_iterations: usize,
     },
     /// Generate training data on WheelDrive.fmu (Fig. 5) and train the inverse neural model
     /// (eqs. 23-24) by Levenberg-Marquardt: `train generate`, `train fit`, or both.
@@ -129,6 +150,7 @@ enum Cmd {
 enum Loops {
     Refuse,
     Delay,
+    Iterate,
 }
 
 fn main() {
@@ -174,6 +196,8 @@ fn run(cli: Cli) -> Result<()> {
             show_order,
             strict,
             loops,
+            loop_tolerance,
+            loop_iterations,
         } => {
             let options = diffdrive::master::Options {
                 stop_time: stop,
@@ -183,6 +207,10 @@ fn run(cli: Cli) -> Result<()> {
                 progress: true,
                 strict,
                 delay_loops: loops == Loops::Delay,
+                iterate_loops: (loops == Loops::Iterate).then_some(diffdrive::master::Iterate {
+                    tolerance: loop_tolerance,
+                    max_iterations: loop_iterations,
+                }),
             };
             let loading = std::time::Instant::now();
             let mut sim = diffdrive::master::Simulation::load(&system, options)?;
@@ -200,9 +228,12 @@ fn run(cli: Cli) -> Result<()> {
             }
             let header = sim.header();
             let header: Vec<&str> = header.iter().map(String::as_str).collect();
+            let text_header: Vec<&str> = sim.text_names.iter().map(String::as_str).collect();
             // The rows go to the file as they are taken, through a temporary file that
-            // replaces `out` only once the run is complete.
-            let mut csv = diffdrive::output::CsvStream::create(&out, &header)?;
+            // replaces `out` only once the run is complete; recorded Strings are the last
+            // columns.
+            let mut csv =
+                diffdrive::output::CsvStream::create_with_text(&out, &header, &text_header)?;
             let started = std::time::Instant::now();
             sim.run(&mut csv)?;
             let wall = started.elapsed().as_secs_f64();
@@ -214,6 +245,13 @@ fn run(cli: Cli) -> Result<()> {
                     "note: --loops delay: the connections from {} take the previous communication \
                      point's value",
                     sim.delayed.join(", ")
+                );
+            }
+            if !sim.iterated.is_empty() {
+                eprintln!(
+                    "note: --loops iterate: the loop variables {} were iterated to \
+                     --loop-tolerance at each communication point",
+                    sim.iterated.join(", ")
                 );
             }
             if let Some(stopped) = &sim.stopped {

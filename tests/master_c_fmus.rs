@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-use diffdrive::master::{Options, Simulation};
+use diffdrive::master::{Iterate, Options, Simulation};
 
 /// tests/c/test_fmu.c compiled once per test process.
 fn test_fmu_binary() -> &'static Path {
@@ -48,6 +48,8 @@ struct Declared {
     can_handle_variable_step: bool,
     /// Also `mode` and `mode_out`, Enumerations of type Mode, aliases of `k` and `n`.
     enumerations: bool,
+    /// canGetAndSetFMUstate.
+    can_get_and_set_state: bool,
 }
 
 fn model_description(d: &Declared) -> String {
@@ -73,7 +75,7 @@ fn model_description(d: &Declared) -> String {
     format!(
         r#"<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="TestFmu" guid="{{test-fmu}}" variableNamingConvention="flat">
-  <CoSimulation modelIdentifier="test_fmu" canHandleVariableCommunicationStepSize="{var}"/>
+  <CoSimulation modelIdentifier="test_fmu" canHandleVariableCommunicationStepSize="{var}" canGetAndSetFMUstate="{state}"/>
 {types}{experiment}  <ModelVariables>
     <ScalarVariable name="u" valueReference="0" causality="input" variability="continuous"><Real start="1"/></ScalarVariable>
     <ScalarVariable name="y" valueReference="1" causality="output" variability="continuous"><Real/></ScalarVariable>
@@ -89,7 +91,11 @@ fn model_description(d: &Declared) -> String {
     <ScalarVariable name="t" valueReference="11" causality="output" variability="continuous"><Real/></ScalarVariable>
     <ScalarVariable name="stop_status" valueReference="12" causality="parameter" variability="fixed"><Integer start="2"/></ScalarVariable>
     <ScalarVariable name="Ts" valueReference="3" causality="parameter" variability="tunable" description="an alias of gain: a parameter named Ts is no sample period to the master"><Real start="1"/></ScalarVariable>
-{enum_vars}  </ModelVariables>
+{enum_vars}    <ScalarVariable name="p.gain" valueReference="3" causality="parameter" variability="tunable" description="an alias of gain with a dotted name"><Real start="1"/></ScalarVariable>
+    <ScalarVariable name="offset" valueReference="13" causality="parameter" variability="tunable"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="restores" valueReference="14" causality="local" variability="discrete" description="the fmi2SetFMUstate calls"><Integer/></ScalarVariable>
+    <ScalarVariable name="string_sets" valueReference="15" causality="local" variability="discrete" description="the fmi2SetString calls"><Integer/></ScalarVariable>
+  </ModelVariables>
   <ModelStructure>
     <Outputs>
       <Unknown index="2" dependencies="1"/>
@@ -102,7 +108,8 @@ fn model_description(d: &Declared) -> String {
   </ModelStructure>
 </fmiModelDescription>
 "#,
-        var = d.can_handle_variable_step
+        var = d.can_handle_variable_step,
+        state = d.can_get_and_set_state
     )
 }
 
@@ -626,11 +633,12 @@ fn integer_and_boolean_values_cross_connections_and_are_recorded() {
         (1.0, 1.0, 0.0)
     );
     assert_eq!(rec.column("b.k").unwrap()[0], 5.0, "without delay at t = 0");
-    // By default every output but Strings is recorded.
+    // By default every output is recorded; Strings as text columns of their own.
     let sim = Simulation::load(&sys.ssd, step(0.1)).unwrap();
     assert!(sim.record_names.contains(&"a.n".to_string()));
     assert!(sim.record_names.contains(&"a.nb".to_string()));
     assert!(!sim.record_names.contains(&"a.s_out".to_string()));
+    assert_eq!(sim.text_names, vec!["a.s_out", "b.s_out"]);
     // Types must agree; Strings are refused with the reason.
     let mixed = two_components(
         r#"<ssd:Connection startElement="a" startConnector="n" endElement="b" endConnector="u"/>"#,
@@ -643,17 +651,110 @@ fn integer_and_boolean_values_cross_connections_and_are_recorded() {
             .unwrap()
     );
     assert!(e.contains("'a.n' is an Integer but 'b.u' is a Real"), "{e}");
-    let strings = two_components(
+}
+
+/// Rows of numbers and, beside each, its recorded Strings.
+#[derive(Default)]
+struct TextSink {
+    rows: Vec<Vec<f64>>,
+    texts: Vec<Vec<String>>,
+}
+
+impl diffdrive::master::RowSink for TextSink {
+    fn row(&mut self, row: &[f64]) -> anyhow::Result<()> {
+        self.rows.push(row.to_vec());
+        Ok(())
+    }
+    fn text_row(&mut self, texts: &[String]) -> anyhow::Result<()> {
+        self.texts.push(texts.to_vec());
+        Ok(())
+    }
+}
+
+#[test]
+fn strings_cross_connections_and_are_recorded_as_quoted_text() {
+    // a.s_out (= a.s, bound to a text with a quote, a comma and a line break) -> b.s.
+    let text = "say \"hi\", then\nbye";
+    let body = two_components(
         r#"<ssd:Connection startElement="a" startConnector="s_out" endElement="b" endConnector="s"/>"#,
         "",
+    )
+    .replacen(
+        "<ssv:String value=\"\"/>",
+        "<ssv:String value=\"say &quot;hi&quot;, then&#10;bye\"/>",
+        1,
     );
-    let e = format!(
-        "{:#}",
-        Simulation::load(&system(&strings).ssd, step(0.1))
-            .err()
-            .unwrap()
+    let sys = system(&body);
+    let options = Options {
+        step: Some(0.1),
+        record: Some(
+            ["b.s", "a.y", "b.s_out", "b.string_sets"]
+                .map(String::from)
+                .to_vec(),
+        ),
+        ..Options::default()
+    };
+    let mut sim = Simulation::load(&sys.ssd, options).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(sim.header(), vec!["time", "a.y", "b.string_sets"]);
+    assert_eq!(sim.text_names, vec!["b.s", "b.s_out"]);
+    let mut sink = TextSink::default();
+    sim.run(&mut sink).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(sink.rows.len(), 11);
+    assert_eq!(sink.texts.len(), 11);
+    for t in &sink.texts {
+        assert_eq!(t, &vec![text.to_string(), text.to_string()]);
+    }
+    // The binding's Set, then the connection's once: an unchanged String is not sent again.
+    assert_eq!(sink.rows.last().unwrap()[2], 2.0);
+    // The in-memory recording keeps the numbers.
+    let rec = sim.run_in_memory().unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(rec.header, vec!["time", "a.y", "b.string_sets"]);
+
+    // simulate writes every output, the Strings last and quoted as RFC 4180 asks.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = sys.dir.path().join("out.csv");
+    let result = diffdrive(
+        &["simulate", s(&sys.ssd), "--step", "0.5", "-o", s(&out)],
+        tmp.path(),
     );
-    assert!(e.contains("String connections are not supported"), "{e}");
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let csv = std::fs::read_to_string(&out).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(header.ends_with(",a.s_out,b.s_out"), "{header}");
+    let quoted = "\"say \"\"hi\"\", then\nbye\"";
+    assert_eq!(
+        csv.matches(&format!(",{quoted},{quoted}\n")).count(),
+        3,
+        "{csv}"
+    );
+
+    // A String loop (s_out = s both ways) broken by --loops delay: each connection takes
+    // the text of the evaluation before (Initialization Mode's first), so "x" and "" trade
+    // places at every point.
+    let body = two_components(
+        r#"<ssd:Connection startElement="a" startConnector="s_out" endElement="b" endConnector="s"/>
+           <ssd:Connection startElement="b" startConnector="s_out" endElement="a" endConnector="s"/>"#,
+        "",
+    )
+    .replacen("<ssv:String value=\"\"/>", "<ssv:String value=\"x\"/>", 1);
+    let sys = system(&body);
+    let options = Options {
+        step: Some(0.1),
+        delay_loops: true,
+        record: Some(["a.s", "b.s"].map(String::from).to_vec()),
+        ..Options::default()
+    };
+    let mut sim = Simulation::load(&sys.ssd, options).unwrap_or_else(|e| panic!("{e:#}"));
+    let mut sink = TextSink::default();
+    sim.run(&mut sink).unwrap_or_else(|e| panic!("{e:#}"));
+    for (k, t) in sink.texts.iter().enumerate() {
+        let (a, b) = if k % 2 == 0 { ("x", "") } else { ("", "x") };
+        assert_eq!(t, &vec![a.to_string(), b.to_string()], "point {k}");
+    }
 }
 
 #[test]
@@ -793,6 +894,153 @@ fn algebraic_loops_are_refused_naming_their_variables_or_delayed_on_request() {
     );
 }
 
+/// a.y = 0.5 a.u + 1 -> b.u, b.y = b.u -> a.u (with `a_gain` for 0.5): a loop without
+/// delay whose fixed point is a.u = a.y = b.u = b.y = 2.
+fn loop_system(a_gain: &str, can_get_and_set_state: bool) -> System {
+    let elements = format!(
+        "{}\n{}",
+        component("a", &[("gain", a_gain), ("offset", "1")]),
+        component("b", &[]),
+    );
+    let body = in_system(
+        &elements,
+        r#"<ssd:Connection startElement="a" startConnector="y" endElement="b" endConnector="u"/>
+           <ssd:Connection startElement="b" startConnector="y" endElement="a" endConnector="u"/>"#,
+        r#"<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+    );
+    let declared = Declared {
+        can_get_and_set_state,
+        ..Declared::default()
+    };
+    system_with("", &body, &declared)
+}
+
+#[test]
+fn iterated_loops_reach_the_fixed_point_that_delayed_ones_lag_behind() {
+    let sys = loop_system("0.5", true);
+    let record = Some(
+        ["a.u", "a.y", "b.u", "b.y", "a.restores"]
+            .map(String::from)
+            .to_vec(),
+    );
+    let iterate = Options {
+        step: Some(0.1),
+        iterate_loops: Some(Iterate::default()),
+        record: record.clone(),
+        ..Options::default()
+    };
+    let mut sim = Simulation::load(&sys.ssd, iterate).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(sim.iterated, vec!["a.y", "b.y"]);
+    assert!(sim.delayed.is_empty());
+    let rec = sim.run_in_memory().unwrap_or_else(|e| panic!("{e:#}"));
+    for name in ["a.u", "a.y", "b.u", "b.y"] {
+        for (k, v) in rec.column(name).unwrap().iter().enumerate() {
+            assert!((v - 2.0).abs() < 1e-9, "{name} at point {k} is {v}, not 2");
+        }
+    }
+    // Passes after the first restored the saved state.
+    assert!(last(&rec, "a.restores") > 0.0);
+
+    // --loops delay: each connection takes the value of the point before, so the loop
+    // lags behind the fixed point and only approaches it.
+    let delay = Options {
+        step: Some(0.1),
+        delay_loops: true,
+        record,
+        ..Options::default()
+    };
+    let rec = run(&sys, delay);
+    let (au, ay, by) = (
+        rec.column("a.u").unwrap(),
+        rec.column("a.y").unwrap(),
+        rec.column("b.y").unwrap(),
+    );
+    for k in 1..rec.rows.len() {
+        assert_eq!(
+            au[k],
+            by[k - 1],
+            "a.u at point {k} is b.y of the point before"
+        );
+        assert_eq!(ay[k], 0.5 * au[k] + 1.0);
+    }
+    assert!(
+        (au[1] - 2.0).abs() > 0.1,
+        "lagged: a.u = {} at t = 0.1",
+        au[1]
+    );
+
+    // The same through the command line.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = sys.dir.path().join("out.csv");
+    let args = [
+        "simulate",
+        s(&sys.ssd),
+        "--step",
+        "0.1",
+        "--loops",
+        "iterate",
+        "-o",
+        s(&out),
+    ];
+    let result = diffdrive(&args, tmp.path());
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let csv = std::fs::read_to_string(&out).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "b.y").unwrap();
+    for line in csv.lines().skip(1) {
+        let v: f64 = line.split(',').nth(col).unwrap().parse().unwrap();
+        assert!((v - 2.0).abs() < 1e-9, "{line}");
+    }
+}
+
+#[test]
+fn iterated_loops_that_diverge_or_cannot_save_state_are_refused() {
+    // a.u = 2 a.u + 1: the fixed point -1 repels the iteration.
+    let sys = loop_system("2", true);
+    let options = Options {
+        step: Some(0.1),
+        iterate_loops: Some(Iterate {
+            tolerance: 1e-10,
+            max_iterations: 20,
+        }),
+        ..Options::default()
+    };
+    let mut sim = Simulation::load(&sys.ssd, options).unwrap_or_else(|e| panic!("{e:#}"));
+    let e = format!("{:#}", sim.run_in_memory().err().unwrap());
+    for part in [
+        "did not converge at t = 0 s in 20 iterations",
+        "a.y, b.y",
+        "the last change was",
+    ] {
+        assert!(e.contains(part), "{part}: {e}");
+    }
+    // Without canGetAndSetFMUstate the iteration is refused, naming the component.
+    let sys = loop_system("0.5", false);
+    let options = Options {
+        step: Some(0.1),
+        iterate_loops: Some(Iterate::default()),
+        ..Options::default()
+    };
+    let e = format!("{:#}", Simulation::load(&sys.ssd, options).err().unwrap());
+    assert!(
+        e.contains("component 'a'")
+            && e.contains("canGetAndSetFMUstate")
+            && e.contains("--loops delay"),
+        "{e}"
+    );
+    // --loops delay still runs it.
+    let options = Options {
+        step: Some(0.1),
+        delay_loops: true,
+        ..Options::default()
+    };
+    run(&sys, options);
+}
+
 #[test]
 fn nested_systems_and_system_connectors_are_flattened() {
     // a.y (= 6) -> sub.u_in -> sub.b.u (doubled on the way in); a.x -> the root's own
@@ -886,6 +1134,124 @@ fn parameter_mappings_rename_and_transform_bound_values() {
         let rec = run(&sys, step(0.1));
         assert_eq!(last(&rec, "a.y"), 6.0, "u = 2, gain = 2 * 1.5: {mapping}");
     }
+}
+
+/// A ParameterBinding (its attributes, e.g. `prefix="a."`) of inline Real values.
+fn binding(attrs: &str, params: &[(&str, &str)]) -> String {
+    let params: String = params
+        .iter()
+        .map(|(n, v)| {
+            format!("<ssv:Parameter name=\"{n}\"><ssv:Real value=\"{v}\"/></ssv:Parameter>")
+        })
+        .collect();
+    format!(
+        r#"<ssd:ParameterBindings><ssd:ParameterBinding {attrs}><ssd:ParameterValues>
+    <ssv:ParameterSet version="1.0" name="p"><ssv:Parameters>{params}</ssv:Parameters></ssv:ParameterSet>
+  </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>"#
+    )
+}
+
+#[test]
+fn parameter_binding_prefixes_form_the_names_of_components_and_systems() {
+    // On a component: prefix "p." makes the set's "gain" the FMU's variable "p.gain" (an
+    // alias of gain). A mapping's target is a name of the component already: no prefix.
+    let a = format!(
+        r#"<ssd:Component name="a" source="resources/test.fmu">{}</ssd:Component>"#,
+        binding(r#"prefix="p.""#, &[("gain", "4")]).replace(
+            "</ssd:ParameterValues>",
+            r#"</ssd:ParameterValues><ssd:ParameterMapping><ssm:ParameterMapping version="1.0" xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping"><ssm:MappingEntry source="uu" target="u"/></ssm:ParameterMapping></ssd:ParameterMapping>"#
+        ).replace("</ssv:Parameters>", r#"<ssv:Parameter name="uu"><ssv:Real value="2"/></ssv:Parameter></ssv:Parameters>"#),
+    );
+    // On systems: the root's binding with prefix "b." sets b's own names, its binding
+    // without a prefix names element.variable (into the nested system too); the nested
+    // system's binding with prefix "c." sets sub.c's names. A system's binding comes after
+    // the component's own, so b.gain is 5, not 0.5.
+    let body = format!(
+        r#"<ssd:System name="root"><ssd:Elements>
+{a}
+{b}
+<ssd:System name="sub"><ssd:Elements>{c}{d}</ssd:Elements>{sub_binding}</ssd:System>
+</ssd:Elements>
+{root_bindings}
+</ssd:System>
+<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+        b = component("b", &[("u", "1"), ("gain", "0.5")]),
+        c = component("c", &[("u", "1")]),
+        d = component("d", &[("u", "1")]),
+        sub_binding = binding(r#"prefix="c.""#, &[("gain", "6")]),
+        root_bindings = binding(r#"prefix="b.""#, &[("gain", "5")]).replace(
+            "</ssd:ParameterBindings>",
+            &binding("", &[("sub.d.gain", "7")]).replace("<ssd:ParameterBindings>", "")
+        ),
+    );
+    let sys = system(&body);
+    let rec = run(&sys, step(0.5));
+    assert_eq!(
+        last(&rec, "a.y"),
+        8.0,
+        "p.gain = 4, u = 2 through the mapping"
+    );
+    assert_eq!(
+        last(&rec, "b.y"),
+        5.0,
+        "b.gain from the root's prefixed binding"
+    );
+    assert_eq!(
+        last(&rec, "sub.c.y"),
+        6.0,
+        "sub.c.gain from sub's prefixed binding"
+    );
+    assert_eq!(
+        last(&rec, "sub.d.y"),
+        7.0,
+        "sub.d.gain from the root's binding"
+    );
+
+    // A prefixed name that matches no variable: file, line and the name formed.
+    let bad = in_system(
+        &format!(
+            r#"<ssd:Component name="a" source="resources/test.fmu">{}</ssd:Component>"#,
+            binding(r#"prefix="q.""#, &[("gain", "4")])
+        ),
+        "",
+        r#"<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+    );
+    let sys = system(&bad);
+    let e = format!("{:#}", Simulation::load(&sys.ssd, step(0.5)).err().unwrap());
+    assert!(
+        e.contains("SystemStructure.ssd:") && e.contains("has no parameter 'q.gain'"),
+        "{e}"
+    );
+    // On a system, a prefixed name that names no component of it.
+    let bad = format!(
+        r#"<ssd:System name="root"><ssd:Elements>{}</ssd:Elements>{}</ssd:System>
+<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+        component("a", &[]),
+        binding(r#"prefix="robot.""#, &[("gain", "4")])
+    );
+    let sys = system(&bad);
+    let e = format!("{:#}", Simulation::load(&sys.ssd, step(0.5)).err().unwrap());
+    assert!(
+        e.contains("SystemStructure.ssd:")
+            && e.contains("parameter 'robot.gain' (ParameterBinding prefix=\"robot.\")")
+            && e.contains("names no component"),
+        "{e}"
+    );
+    let line = e.split("SystemStructure.ssd:").nth(1).unwrap();
+    assert!(line.starts_with(|c: char| c.is_ascii_digit()), "{e}");
+    // On a system, the variable part must exist in the component.
+    let bad = format!(
+        r#"<ssd:System name="root"><ssd:Elements>{}</ssd:Elements>{}</ssd:System>
+<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+        component("a", &[]),
+        binding(r#"prefix="a.""#, &[("gainz", "4")])
+    );
+    let sys = system(&bad);
+    let e = format!("{:#}", Simulation::load(&sys.ssd, step(0.5)).err().unwrap());
+    assert!(
+        e.contains("SystemStructure.ssd:") && e.contains("component 'a' has no parameter 'gainz'"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -9,6 +9,7 @@ mod batch;
 mod build;
 mod connect;
 pub mod interrupt;
+mod iterate;
 mod plan;
 mod reset;
 pub mod ssd;
@@ -27,6 +28,8 @@ use crate::output::number as num;
 use batch::*;
 use connect::with_article;
 use interrupt::Polling;
+pub use iterate::Iterate;
+use iterate::LoopSolver;
 pub use reset::Setting;
 use ssd::{ParamValue, SystemDesc};
 pub use time::common_step;
@@ -55,6 +58,10 @@ pub struct Options {
     /// Break algebraic loops: every connection inside a loop takes the value of the
     /// previous communication point (by default a loop is refused).
     pub delay_loops: bool,
+    /// Solve algebraic loops by fixed-point iteration at each communication point (see
+    /// [`Iterate`]); it takes precedence over `delay_loops`. Every FMU on a loop must be
+    /// able to get and set its state.
+    pub iterate_loops: Option<Iterate>,
 }
 
 struct Component {
@@ -92,6 +99,9 @@ enum Action {
         /// An Integer, Boolean or Enumeration batch: per value, its connection's mapping
         /// (source, target) entries (empty: unchanged).
         maps: Vec<Vec<(f64, f64)>>,
+        /// A String batch: what was sent last (None: nothing yet); its slots index the
+        /// text slots.
+        last_text: Vec<Option<String>>,
     },
 }
 
@@ -101,13 +111,23 @@ pub struct Simulation {
     components: Vec<Component>,
     plan: Vec<Action>,
     slots: Vec<f64>,
+    /// The text slots of String values, indexed like `slots` (a String's numeric slot is
+    /// unused), so the numeric path carries no text.
+    texts: Vec<String>,
     /// Scratch space for one Get or Set batch, so a communication point allocates nothing.
     batch: Vec<f64>,
     /// The slot of each recorded column, in `record_names` order.
     record_slots: Vec<usize>,
     /// Recorded variables no Get of the plan can carry, read before a row is taken.
     record_gets: Vec<RecordGet>,
+    /// The numeric recorded columns after time.
     pub record_names: Vec<String>,
+    /// The recorded String columns, handed to [`RowSink::text_row`] after each row.
+    pub text_names: Vec<String>,
+    /// The text slot of each String column, in `text_names` order.
+    record_text_slots: Vec<usize>,
+    /// One recorded row of Strings, handed to the sink.
+    text_row: Vec<String>,
     /// The inputs (`component.variable`) neither connected nor bound: they keep their
     /// start values.
     pub unconnected: Vec<String>,
@@ -115,10 +135,15 @@ pub struct Simulation {
     connected_inputs: Vec<String>,
     /// The outputs whose connections take the previous point's value (`delay_loops`).
     pub delayed: Vec<String>,
+    /// The loop variables solved by iteration (`iterate_loops`): the outputs of the
+    /// connections inside the loops.
+    pub iterated: Vec<String>,
     /// Reads of those outputs in Initialization Mode, before the first evaluation.
     seed_gets: Vec<RecordGet>,
     /// (output slot, delayed slot) copied at the end of each evaluation.
     delay_copies: Vec<(usize, usize)>,
+    /// The loops solved by iteration (`iterate_loops`).
+    loops: Option<LoopSolver>,
     /// Set by [`Simulation::run`] when an FMU asked to end the run before the stop time.
     pub stopped: Option<Stopped>,
     /// One recorded row (time, then the recorded values), handed to the sink.
@@ -170,6 +195,11 @@ impl std::fmt::Display for Stopped {
 /// [`Recording`] keeps them in memory.
 pub trait RowSink {
     fn row(&mut self, row: &[f64]) -> Result<()>;
+    /// The recorded Strings ([`Simulation::text_names`]) of the row just handed to
+    /// [`RowSink::row`]; called only when Strings are recorded. A sink of numbers ignores them.
+    fn text_row(&mut self, _texts: &[String]) -> Result<()> {
+        Ok(())
+    }
 }
 
 /// The rows of a run: time, then `record_names`.
@@ -235,6 +265,13 @@ impl Simulation {
     /// The communication points after the start: the run samples `n + 1` instants.
     pub fn steps(&self) -> u64 {
         self.full_steps + u64::from(self.last_step.is_some())
+    }
+
+    /// The header of a CSV file of the run: [`Simulation::header`], then `text_names`.
+    pub fn csv_header(&self) -> Vec<String> {
+        let mut header = self.header();
+        header.extend(self.text_names.iter().cloned());
+        header
     }
 
     /// The recorded rows' header: time, then `record_names`.
@@ -322,6 +359,7 @@ impl Simulation {
                     slots,
                     &mut self.batch,
                     &mut self.slots,
+                    &mut self.texts,
                 )?,
                 Action::Set {
                     kind,
@@ -331,7 +369,13 @@ impl Simulation {
                     last,
                     scale,
                     maps,
+                    last_text,
                 } => {
+                    if *kind == VarType::String {
+                        let u = &mut self.components[*component];
+                        write_texts(u, vrs, slots, &self.texts, last_text)?;
+                        continue;
+                    }
                     let mut changed = false;
                     match scale {
                         None => {
@@ -365,6 +409,10 @@ impl Simulation {
         }
         for &(from, to) in &self.delay_copies {
             self.slots[to] = self.slots[from];
+            // A String's text slot (both are empty for numbers: nothing to copy).
+            if self.texts[to] != self.texts[from] {
+                self.texts[to] = self.texts[from].clone();
+            }
         }
         Ok(())
     }
@@ -375,12 +423,21 @@ impl Simulation {
             &mut self.components,
             &mut self.batch,
             &mut self.slots,
+            &mut self.texts,
         )?;
         self.row.clear();
         self.row.push(t);
         self.row
             .extend(self.record_slots.iter().map(|&s| self.slots[s]));
-        sink.row(&self.row)
+        sink.row(&self.row)?;
+        if self.record_text_slots.is_empty() {
+            return Ok(());
+        }
+        self.text_row.clear();
+        let texts = &self.texts;
+        self.text_row
+            .extend(self.record_text_slots.iter().map(|&s| texts[s].clone()));
+        sink.text_row(&self.text_row)
     }
 
     /// Prints what the FMUs logged at warning level or worse, with their names.
@@ -441,8 +498,9 @@ impl Simulation {
             &mut self.components,
             &mut self.batch,
             &mut self.slots,
+            &mut self.texts,
         )?;
-        self.evaluate()?;
+        self.settle(t0)?;
         for u in &mut self.components {
             u.instance
                 .exit_initialization_mode()
@@ -467,7 +525,7 @@ impl Simulation {
         for k in 0..=n {
             // The grid t0 + k h, then the stop time itself after a shorter last step.
             let t = if k <= full { t0 + k as f64 * h } else { stop };
-            self.evaluate()?;
+            self.settle(t)?;
             if k % every == 0 || k == n {
                 self.sample(t, sink)?;
             }
@@ -510,6 +568,7 @@ impl Simulation {
         if let Some(bar) = bar {
             bar.finish_and_clear();
         }
+        self.free_loop_states();
         for (i, u) in self.components.iter_mut().enumerate() {
             // An FMU that ended the run with fmi2Error takes no more calls but
             // fmi2FreeInstance.

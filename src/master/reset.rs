@@ -83,6 +83,8 @@ impl Simulation {
     /// fmi2Reset fails is instantiated anew from its loaded binary.
     pub fn reset(&mut self, settings: &[Setting]) -> Result<()> {
         interrupt::check()?;
+        // States saved by --loops iterate belong to the instances being reset or replaced.
+        self.free_loop_states();
         for (u, c) in self.components.iter_mut().enumerate() {
             if c.instance.reset().is_err() {
                 let fresh = c.fmu.instantiate(&c.name, false).map_err(|e| {
@@ -109,11 +111,16 @@ impl Simulation {
         }
         // Nothing of the previous run may decide what the next one sends or reads.
         for action in &mut self.plan {
-            if let Action::Set { last, .. } = action {
+            if let Action::Set {
+                last, last_text, ..
+            } = action
+            {
                 last.fill(f64::NAN);
+                last_text.fill(None);
             }
         }
         self.slots.fill(0.0);
+        self.texts.fill(String::new());
         self.stopped = None;
         Ok(())
     }

@@ -295,7 +295,9 @@ pub fn run_pool(
                             return Ok(());
                         };
                         let mut row = worker.run(k, keep_trajectories)?;
-                        if let (Trajectories::Files(dir), Some(t)) = (keep, row.trajectory.take()) {
+                        if let Trajectories::Files(dir) = keep
+                            && let Some(t) = row.trajectory.take()
+                        {
                             let header: Vec<&str> = t.header.iter().map(String::as_str).collect();
                             let path = dir.join(format!("run_{k}.csv"));
                             crate::output::write_csv(&path, &header, &t.rows)?;
