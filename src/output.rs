@@ -373,9 +373,12 @@ impl RowSink for CsvStream {
             self.send(Chunk::Rows(full, texts))?;
         }
         self.chunk.extend_from_slice(row);
-        // Empty cells until text_row fills them.
-        self.text_chunk
-            .resize(self.text_chunk.len() + self.text_width, String::new());
+        // Empty cells until text_row fills them (a call skipped for numbers only: the PI
+        // loop's cost per point is measured inside this sink).
+        if self.text_width > 0 {
+            self.text_chunk
+                .resize(self.text_chunk.len() + self.text_width, String::new());
+        }
         self.rows += 1;
         Ok(())
     }

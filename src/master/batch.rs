@@ -39,10 +39,10 @@ pub(super) fn read_into_slots(
     slots: &mut [f64],
     texts: &mut [String],
 ) -> Result<()> {
-    if kind == VarType::String {
-        return read_texts(component, vrs, targets, texts);
-    }
     if kind != VarType::Real {
+        if kind == VarType::String {
+            return read_texts(component, vrs, targets, texts);
+        }
         return read_discrete(component, kind, vrs, targets, slots);
     }
     let batch = &mut batch[..vrs.len()];
@@ -236,7 +236,13 @@ pub(super) fn typed(components: &[Component], action: Action, map_of: &MapOf) ->
                     Action::Set {
                         kind,
                         component,
-                        last: vec![f64::NAN; typed_vrs.len()],
+                        // A String batch has no numbers: evaluate tells it by its empty
+                        // `last`, off the path of the numeric batches.
+                        last: if kind == VarType::String {
+                            Vec::new()
+                        } else {
+                            vec![f64::NAN; typed_vrs.len()]
+                        },
                         last_text: if kind == VarType::String {
                             vec![None; typed_vrs.len()]
                         } else {

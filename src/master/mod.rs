@@ -371,11 +371,6 @@ impl Simulation {
                     maps,
                     last_text,
                 } => {
-                    if *kind == VarType::String {
-                        let u = &mut self.components[*component];
-                        write_texts(u, vrs, slots, &self.texts, last_text)?;
-                        continue;
-                    }
                     let mut changed = false;
                     match scale {
                         None => {
@@ -394,6 +389,12 @@ impl Simulation {
                         }
                     }
                     if !changed {
+                        // A String batch (no numbers, so never `changed`): write_texts
+                        // sends what changed.
+                        if !last_text.is_empty() {
+                            let u = &mut self.components[*component];
+                            write_texts(u, vrs, slots, &self.texts, last_text)?;
+                        }
                         continue;
                     }
                     let u = &mut self.components[*component];
@@ -525,7 +526,12 @@ impl Simulation {
         for k in 0..=n {
             // The grid t0 + k h, then the stop time itself after a shorter last step.
             let t = if k <= full { t0 + k as f64 * h } else { stop };
-            self.settle(t)?;
+            // The loop-free case without the call: it is every point of most systems.
+            if self.loops.is_none() {
+                self.evaluate()?;
+            } else {
+                self.settle(t)?;
+            }
             if k % every == 0 || k == n {
                 self.sample(t, sink)?;
             }
