@@ -9,6 +9,7 @@
 pub mod metrics;
 pub mod spec;
 
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -139,7 +140,9 @@ impl Plan {
 
 /// One loaded system that runs the plan's runs one after another.
 pub struct Worker<'p> {
-    plan: &'p Plan,
+    /// Borrowed by the threads of [`run_local`]; owned by a worker that outlives its
+    /// caller's frame (the Python binding caches one per thread).
+    plan: Cow<'p, Plan>,
     sim: Simulation,
 }
 
@@ -162,14 +165,27 @@ impl RowSink for Tee<'_, '_> {
 impl<'p> Worker<'p> {
     pub fn new(plan: &'p Plan) -> Result<Worker<'p>> {
         Ok(Worker {
-            plan,
+            plan: Cow::Borrowed(plan),
             sim: plan.load()?,
         })
     }
 
+    /// A worker that owns its plan.
+    pub fn owning(plan: Plan) -> Result<Worker<'static>> {
+        let sim = plan.load()?;
+        Ok(Worker {
+            plan: Cow::Owned(plan),
+            sim,
+        })
+    }
+
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
     /// Run `k`: reset, its values, the run, its metrics.
     pub fn run(&mut self, k: usize, keep_trajectory: bool) -> Result<RunRow> {
-        let plan = self.plan;
+        let plan: &Plan = &self.plan;
         if k >= plan.runs.count {
             bail!(
                 "run {k}: the sweep has runs 0 to {}",
