@@ -378,7 +378,50 @@ pub fn package_for(debug: bool, platforms: &[Platform]) -> Result<Vec<PathBuf>> 
     for name in refresh_descriptions()? {
         eprintln!("updated modelDescription/{name}.xml");
     }
+    copy_into_python_package(&written)?;
     Ok(written)
+}
+
+/// Where the Python package keeps the packaged FMUs and systems: its wheel ships them.
+pub fn python_data_dir() -> PathBuf {
+    workspace_root().join("python/diffdrive/data")
+}
+
+/// Copies each written .fmu and .ssp into [`python_data_dir`] (`fmu/`, `ssp/`), and
+/// removes the files there that this packaging did not write, so the wheel ships exactly
+/// what `target/` has. Nothing happens in a tree without the Python package.
+fn copy_into_python_package(written: &[PathBuf]) -> Result<()> {
+    let data = python_data_dir();
+    if !data.parent().is_some_and(Path::is_dir) {
+        return Ok(());
+    }
+    for kind in ["fmu", "ssp"] {
+        let dir = data.join(kind);
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let mine: Vec<&PathBuf> = written
+            .iter()
+            .filter(|p| p.extension().is_some_and(|e| e == kind))
+            .collect();
+        for src in &mine {
+            let bytes = std::fs::read(src).with_context(|| format!("reading {}", src.display()))?;
+            let out = dir.join(src.file_name().expect("a packaged file"));
+            write_if_changed(&out, &bytes)?;
+            // Readable by all, as installed package files are (a temporary file is 0600).
+            #[cfg(unix)]
+            {
+                use std::os::unix::fs::PermissionsExt;
+                std::fs::set_permissions(&out, std::fs::Permissions::from_mode(0o644))?;
+            }
+        }
+        for entry in std::fs::read_dir(&dir)? {
+            let path = entry?.path();
+            if !mine.iter().any(|p| p.file_name() == path.file_name()) {
+                std::fs::remove_file(&path)
+                    .with_context(|| format!("removing {}", path.display()))?;
+            }
+        }
+    }
+    Ok(())
 }
 
 /// What the tests load, current with the source: `target/fmu/*.fmu` and `target/ssp/*.ssp`

@@ -1,0 +1,59 @@
+"""The differential-drive robot's FMUs, its co-simulation master and its sweep engine,
+run in the calling process.
+
+- ``Simulation(path, stop=None, step=None, record=None)``: a loaded SSP system; each
+  ``run(parameters)`` starts from fmi2Reset and returns time and the recorded variables
+  as numpy arrays.
+- ``sweep(spec, client=None)``: one row of metrics per run of a sweep specification, on
+  the local cores or over a ``dask.distributed.Client``, as a pandas DataFrame.
+- ``fmu_path(name)``, ``ssp_path(name)``: the FMUs and systems shipped in the package.
+"""
+
+import os
+from pathlib import Path
+
+DATA_DIR = Path(__file__).resolve().parent / "data"
+
+# A bare system name in a sweep specification ("uneven_pi") is one of the package's
+# systems: the Rust side resolves such names in DIFFDRIVE_SSP_DIR. Set before the
+# extension is loaded, in every process that imports the package (Dask workers too);
+# a directory the caller chose is kept.
+if (DATA_DIR / "ssp").is_dir():
+    os.environ.setdefault("DIFFDRIVE_SSP_DIR", str(DATA_DIR / "ssp"))
+
+from ._diffdrive import Plan, Simulation, SimulationError, SweepWorker, __version__  # noqa: E402
+from ._sweep import sweep  # noqa: E402
+
+__all__ = [
+    "Plan",
+    "Simulation",
+    "SimulationError",
+    "SweepWorker",
+    "fmu_path",
+    "ssp_path",
+    "sweep",
+    "__version__",
+]
+
+
+def _data_file(kind: str, name: str, ext: str) -> Path:
+    stem = name[: -len(ext)] if name.endswith(ext) else name
+    path = DATA_DIR / kind / f"{stem}{ext}"
+    if not path.is_file():
+        have = sorted(p.stem for p in (DATA_DIR / kind).glob(f"*{ext}"))
+        raise FileNotFoundError(
+            f"{path}: no {kind.upper()} '{stem}' in the package"
+            + (f" (it has {', '.join(have)})" if have else
+               " (it has none: run `cargo run --release -- package` before installing it)")
+        )
+    return path
+
+
+def fmu_path(name: str) -> Path:
+    """The packaged FMU of a model name, e.g. ``fmu_path("DiffDriveRobot")``."""
+    return _data_file("fmu", name, ".fmu")
+
+
+def ssp_path(name: str) -> Path:
+    """The packaged system of a name, e.g. ``ssp_path("pi_loop")``."""
+    return _data_file("ssp", name, ".ssp")

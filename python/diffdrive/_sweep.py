@@ -1,0 +1,94 @@
+"""Sweeps as pandas DataFrames, on the local cores or over Dask."""
+
+import json
+import math
+import os
+import threading
+
+import numpy as np
+import pandas as pd
+
+from ._diffdrive import Plan, SweepWorker
+
+# The loaded systems of a worker thread, per specification. A SweepWorker holds FMU
+# instances that belong to the thread that made it, so the cache is per thread; the
+# process id guards against a forked child reusing its parent's entries.
+_LOCAL = threading.local()
+_MAX_CACHED = 4
+
+
+def plan(spec) -> Plan:
+    """A checked specification: a dict, a path to a TOML or JSON file, or a Plan.
+
+    Relative system paths start from the file's directory (from the current directory
+    for a dict). Raises ValueError naming the field at fault.
+    """
+    if isinstance(spec, Plan):
+        return spec
+    if isinstance(spec, (str, os.PathLike)):
+        return Plan.from_file(os.path.abspath(os.fspath(spec)))
+    if isinstance(spec, dict):
+        return Plan(json.dumps(spec, allow_nan=False), os.getcwd())
+    raise TypeError(f"a sweep specification is a dict or a file path, not {type(spec).__name__}")
+
+
+def run_chunk(spec_json: str, spec_dir: str, indices) -> tuple:
+    """Runs `indices` of a sweep; what a Dask task calls on a worker.
+
+    Pure: the result depends on the arguments alone (every run starts from fmi2Reset with
+    its own values, and a random value depends on the run's index only), so a task that
+    Dask recomputes after losing a worker gives the same rows.
+    """
+    cache = getattr(_LOCAL, "workers", None)
+    if cache is None or _LOCAL.pid != os.getpid():
+        cache = _LOCAL.workers = {}
+        _LOCAL.pid = os.getpid()
+    key = (spec_json, spec_dir)
+    worker = cache.pop(key, None)
+    if worker is None:
+        worker = SweepWorker(Plan(spec_json, spec_dir))
+        while len(cache) >= _MAX_CACHED:
+            cache.pop(next(iter(cache)))
+    cache[key] = worker  # most recently used last
+    return worker.run([int(k) for k in indices])
+
+
+def _frame(p: Plan, runs, values, errors) -> pd.DataFrame:
+    order = np.argsort(runs, kind="stable")
+    data = {"run": np.asarray(runs, dtype=np.int64)[order]}
+    for i, name in enumerate(p.columns[1:]):
+        data[name] = np.ascontiguousarray(values[order, i], dtype=np.float64)
+    data["error"] = pd.Series([errors[i] for i in order], dtype=object)
+    return pd.DataFrame(data)
+
+
+def sweep(spec, client=None, chunk_size=None, threads=0) -> pd.DataFrame:
+    """One row per run of a sweep: `run`, the parameters, the metrics, `error`.
+
+    `spec` is a dict or a path to a TOML/JSON specification (see `diffdrive sweep`). It is
+    checked here, on the system loaded once, before any run. Without `client`, the runs
+    go on `threads` threads of this process (0: one per core). With a
+    `dask.distributed.Client`, they are split into chunks of `chunk_size` runs (default:
+    about four chunks per worker thread), each a task; every worker needs this package
+    installed (the same wheel), and the system file when it is given by path.
+    """
+    p = plan(spec)
+    if client is None:
+        return _frame(p, *p.run_local(None, threads))
+    count = p.count
+    if chunk_size is None:
+        workers = sum(client.nthreads().values()) or 1
+        chunk_size = max(1, math.ceil(count / (4 * workers)))
+    elif int(chunk_size) < 1:
+        raise ValueError(f"chunk_size = {chunk_size} must be at least 1")
+    chunk_size = int(chunk_size)
+    chunks = [list(range(a, min(a + chunk_size, count))) for a in range(0, count, chunk_size)]
+    n = len(chunks)
+    futures = client.map(run_chunk, [p.spec_json] * n, [str(p.dir)] * n, chunks, pure=True)
+    parts = client.gather(futures)
+    runs = np.concatenate([r for r, _, _ in parts])
+    values = np.concatenate([v for _, v, _ in parts])
+    errors = [e for _, _, es in parts for e in es]
+    if not np.array_equal(np.sort(runs), np.arange(count)):
+        raise RuntimeError(f"the sweep's tasks returned {len(runs)} rows for {count} runs")
+    return _frame(p, runs, values, errors)

@@ -1,0 +1,332 @@
+//! `diffdrive._diffdrive`: the co-simulation master and the sweep engine for Python, in the
+//! calling process. The pure-Python part (`python/diffdrive/`) builds the DataFrames and
+//! splits sweeps over Dask.
+//!
+//! Errors cross as Python exceptions carrying the whole anyhow chain (`{e:#}`): what the
+//! caller gave (names, values, a specification) as `ValueError`, a failing run as
+//! `SimulationError`. PyO3 turns a panic into `PanicException`, so none unwinds into
+//! the interpreter.
+
+// The one unsafe item of this crate: `OnThisThread` below.
+#![allow(unsafe_code)]
+
+use std::path::PathBuf;
+
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
+
+use diffdrive::master::ssd::ParamValue;
+use diffdrive::master::{Options, Setting, Simulation};
+use diffdrive::sweep::{self, Plan, RunRow, Spec, Worker};
+
+create_exception!(
+    _diffdrive,
+    SimulationError,
+    PyRuntimeError,
+    "A run that failed: an FMU error, or a system that cannot be stepped."
+);
+
+fn value_error(e: anyhow::Error) -> PyErr {
+    PyValueError::new_err(format!("{e:#}"))
+}
+
+fn run_error(e: anyhow::Error) -> PyErr {
+    SimulationError::new_err(format!("{e:#}"))
+}
+
+/// A value that may be moved into `Python::detach` although it is not `Send`.
+///
+/// `detach` only requires `Send` to keep GIL-bound references out of the closure; it runs
+/// the closure on the calling thread, synchronously, and returns before the caller goes
+/// on. A `Simulation` (its `Rc<Fmu>` and the FMUs' raw instance pointers) inside is
+/// therefore still used by the one thread that created it: the pyclasses holding one are
+/// `unsendable`, so PyO3 refuses any access from another thread, and the exclusive
+/// borrow of `&mut self` refuses a second call while one runs.
+struct OnThisThread<T>(T);
+
+// SAFETY: see the type's comment: the wrapped value is only moved into closures that
+// `Python::detach` runs on the thread owning it, and never reaches another thread.
+unsafe impl<T> Send for OnThisThread<T> {}
+
+/// A Python value as an FMI value: bool, int (Integer), float (Real), str (String).
+fn param_value(name: &str, v: &Bound<'_, PyAny>) -> PyResult<ParamValue> {
+    if v.is_instance_of::<PyBool>() {
+        return Ok(ParamValue::Boolean(v.extract()?));
+    }
+    if v.is_instance_of::<PyInt>() {
+        let i: i64 = v.extract()?;
+        return i32::try_from(i).map(ParamValue::Integer).map_err(|_| {
+            PyValueError::new_err(format!("'{name}': {i} does not fit an FMI Integer"))
+        });
+    }
+    if v.is_instance_of::<PyFloat>() {
+        return Ok(ParamValue::Real(v.extract()?));
+    }
+    if v.is_instance_of::<PyString>() {
+        return Ok(ParamValue::String(v.extract()?));
+    }
+    // numpy scalars and the like: a number if it converts to one.
+    match v.extract::<f64>() {
+        Ok(x) => Ok(ParamValue::Real(x)),
+        Err(_) => Err(PyValueError::new_err(format!(
+            "'{name}': a value must be a bool, int, float or str, not {}",
+            v.get_type().name()?
+        ))),
+    }
+}
+
+/// A loaded system that runs many times, each run from `fmi2Reset` with its own values.
+#[pyclass(unsendable, module = "diffdrive._diffdrive", name = "Simulation")]
+struct PySimulation {
+    sim: OnThisThread<Simulation>,
+}
+
+#[pymethods]
+impl PySimulation {
+    #[new]
+    #[pyo3(signature = (path, stop=None, step=None, record=None))]
+    fn new(
+        py: Python<'_>,
+        path: PathBuf,
+        stop: Option<f64>,
+        step: Option<f64>,
+        record: Option<Vec<String>>,
+    ) -> PyResult<PySimulation> {
+        let options = Options {
+            stop_time: stop,
+            step,
+            record,
+            ..Options::default()
+        };
+        // Unpacking and loading the FMUs: seconds for a large system, without the GIL.
+        let sim = py
+            .detach(|| Simulation::load(&path, options).map(OnThisThread))
+            .map_err(value_error)?;
+        Ok(PySimulation { sim })
+    }
+
+    /// Runs from the start to the stop time after resetting every component and setting
+    /// `parameters` (`component.variable` -> value); returns time and each recorded
+    /// variable as arrays.
+    #[pyo3(signature = (parameters=None))]
+    fn run<'py>(
+        &mut self,
+        py: Python<'py>,
+        parameters: Option<&Bound<'py, PyDict>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let mut settings: Vec<Setting> = Vec::new();
+        if let Some(parameters) = parameters {
+            for (k, v) in parameters.iter() {
+                let name: String = k.extract().map_err(|_| {
+                    PyValueError::new_err("parameter names must be str (component.variable)")
+                })?;
+                let value = param_value(&name, &v)?;
+                settings.push(self.sim.0.setting(&name, value).map_err(value_error)?);
+            }
+        }
+        let sim = &mut self.sim;
+        let recording = py
+            .detach(move || {
+                sim.0.reset(&settings)?;
+                sim.0.run_in_memory().map(OnThisThread)
+            })
+            .map_err(run_error)?
+            .0;
+        let out = PyDict::new(py);
+        for (i, name) in recording.header.iter().enumerate() {
+            let column: Vec<f64> = recording.rows.iter().map(|r| r[i]).collect();
+            out.set_item(name, PyArray1::from_vec(py, column))?;
+        }
+        Ok(out)
+    }
+
+    /// `time`, then the recorded variables.
+    #[getter]
+    fn header(&self) -> Vec<String> {
+        self.sim.0.header()
+    }
+
+    #[getter]
+    fn step(&self) -> f64 {
+        self.sim.0.step
+    }
+
+    #[getter]
+    fn stop_time(&self) -> f64 {
+        self.sim.0.stop_time
+    }
+
+    #[getter]
+    fn start_time(&self) -> f64 {
+        self.sim.0.start_time
+    }
+
+    /// Why the last run ended before the stop time (an FMU asked to), or None.
+    #[getter]
+    fn stopped(&self) -> Option<String> {
+        self.sim.0.stopped.as_ref().map(ToString::to_string)
+    }
+}
+
+/// A checked sweep specification (every name, type and range, on the system loaded once).
+#[pyclass(frozen, module = "diffdrive._diffdrive", name = "Plan")]
+struct PyPlan {
+    plan: Plan,
+}
+
+/// Rows as (run, values, errors): an int64 array, a float64 array of one row per run
+/// (the parameters' columns, then the metrics'), a list of str or None.
+type Rows<'py> = (
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray2<f64>>,
+    Vec<Option<String>>,
+);
+
+fn rows_to_py<'py>(py: Python<'py>, width: usize, rows: Vec<RunRow>) -> PyResult<Rows<'py>> {
+    let runs: Vec<i64> = rows.iter().map(|r| r.run as i64).collect();
+    let mut flat = Vec::with_capacity(rows.len() * width);
+    let mut errors = Vec::with_capacity(rows.len());
+    for r in rows {
+        flat.extend_from_slice(&r.values);
+        errors.push(r.error);
+    }
+    let values = Array2::from_shape_vec((runs.len(), width), flat)
+        .map_err(|e| PyRuntimeError::new_err(format!("sweep rows: {e}")))?;
+    Ok((
+        PyArray1::from_vec(py, runs),
+        values.into_pyarray(py),
+        errors,
+    ))
+}
+
+#[pymethods]
+impl PyPlan {
+    /// A specification as JSON text; relative system paths start from `dir`.
+    #[new]
+    fn new(py: Python<'_>, spec_json: &str, dir: PathBuf) -> PyResult<PyPlan> {
+        let mut spec = Spec::parse(spec_json, true).map_err(value_error)?;
+        spec.dir = dir;
+        let plan = py.detach(|| Plan::new(spec)).map_err(value_error)?;
+        Ok(PyPlan { plan })
+    }
+
+    /// A specification file (TOML, or JSON when it ends in .json).
+    #[staticmethod]
+    fn from_file(py: Python<'_>, path: PathBuf) -> PyResult<PyPlan> {
+        let plan = py
+            .detach(|| {
+                Spec::from_file(&path)
+                    .and_then(Plan::new)
+                    .map_err(|e| e.context(path.display().to_string()))
+            })
+            .map_err(value_error)?;
+        Ok(PyPlan { plan })
+    }
+
+    /// The specification as JSON (what a Dask worker rebuilds the plan from).
+    #[getter]
+    fn spec_json(&self) -> String {
+        self.plan.spec.to_json()
+    }
+
+    /// Where relative system paths start.
+    #[getter]
+    fn dir(&self) -> PathBuf {
+        self.plan.spec.dir.clone()
+    }
+
+    /// The system file the plan loads.
+    #[getter]
+    fn system(&self) -> PathBuf {
+        self.plan.system.clone()
+    }
+
+    /// `run`, the parameters' columns, the metrics.
+    #[getter]
+    fn columns(&self) -> Vec<String> {
+        self.plan.columns()
+    }
+
+    /// The parameters' columns.
+    #[getter]
+    fn parameters(&self) -> Vec<String> {
+        self.plan.runs.columns.clone()
+    }
+
+    #[getter]
+    fn metrics(&self) -> Vec<String> {
+        self.plan.metrics.names.clone()
+    }
+
+    #[getter]
+    fn count(&self) -> usize {
+        self.plan.runs.count
+    }
+
+    /// Runs `indices` (default: every run) on `threads` threads of this process (0: one
+    /// per core), without the GIL.
+    #[pyo3(signature = (indices=None, threads=0))]
+    fn run_local<'py>(
+        &self,
+        py: Python<'py>,
+        indices: Option<Vec<usize>>,
+        threads: usize,
+    ) -> PyResult<Rows<'py>> {
+        let plan = &self.plan;
+        let indices = indices.unwrap_or_else(|| plan.all_runs());
+        let table = py
+            .detach(|| sweep::run_local(plan, &indices, threads, false, false))
+            .map_err(run_error)?;
+        rows_to_py(py, plan.columns().len() - 1, table.rows)
+    }
+}
+
+/// One loaded system of a plan that runs its runs one after another: a Dask worker
+/// thread keeps one per specification.
+#[pyclass(unsendable, module = "diffdrive._diffdrive", name = "SweepWorker")]
+struct PySweepWorker {
+    worker: OnThisThread<Worker<'static>>,
+}
+
+#[pymethods]
+impl PySweepWorker {
+    #[new]
+    fn new(py: Python<'_>, plan: &PyPlan) -> PyResult<PySweepWorker> {
+        let plan = plan.plan.clone();
+        let worker = py
+            .detach(|| Worker::owning(plan).map(OnThisThread))
+            .map_err(value_error)?;
+        Ok(PySweepWorker { worker })
+    }
+
+    /// Runs `indices`, in that order.
+    fn run<'py>(&mut self, py: Python<'py>, indices: Vec<usize>) -> PyResult<Rows<'py>> {
+        let worker = &mut self.worker;
+        let rows = py
+            .detach(move || {
+                indices
+                    .iter()
+                    .map(|&k| worker.0.run(k, false))
+                    .collect::<anyhow::Result<Vec<RunRow>>>()
+                    .map(OnThisThread)
+            })
+            .map_err(run_error)?
+            .0;
+        let width = self.worker.0.plan().columns().len() - 1;
+        rows_to_py(py, width, rows)
+    }
+}
+
+#[pymodule]
+fn _diffdrive(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PySimulation>()?;
+    m.add_class::<PyPlan>()?;
+    m.add_class::<PySweepWorker>()?;
+    m.add("SimulationError", m.py().get_type::<SimulationError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
