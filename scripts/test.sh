@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The project's test command: lint, package the FMUs (linux64 and win64), run the Rust
 # tests (the win64 binaries under Wine among them) and the third-party importer tests
-# (FMPy, libcosim, fmu-manipulation-toolbox, xmllint).
+# (FMPy, libcosim, fmu-manipulation-toolbox, xmllint) and the Python package's (Dask).
 # Run it from any directory; it installs what is missing (Debian packages, .venv).
 set -euo pipefail
 
@@ -111,7 +111,7 @@ if [ "$(cat .venv/.requirements.sha256 2>/dev/null || true)" != "$req_sum" ]; th
     .venv/bin/python -m pip install --quiet -r "$REQ"
     echo "$req_sum" >.venv/.requirements.sha256
 fi
-.venv/bin/python -m pip list 2>/dev/null | grep -iE '^(fmpy|libcosimpy|fmu.manipulation.toolbox|pytest|numpy) '
+.venv/bin/python -m pip list 2>/dev/null | grep -iE '^(fmpy|libcosimpy|fmu.manipulation.toolbox|pytest|numpy|pandas|dask|distributed|maturin) '
 done_stage
 
 # ---------------------------------------------------------------------------
@@ -139,11 +139,20 @@ fi
 done_stage
 
 # ---------------------------------------------------------------------------
+heading "pip install ./python (the package diffdrive, with the FMUs just packaged)"
+# pip builds a local directory anew on every install (maturin, the release profile of
+# this target directory), so the installed package is current with the sources and with
+# python/diffdrive/data/, which the package stage refreshed.
+.venv/bin/python -m pip install --quiet ./python
+.venv/bin/python -c 'import diffdrive; print("diffdrive", diffdrive.__version__, diffdrive.ssp_path("pi_loop"))'
+done_stage
+
+# ---------------------------------------------------------------------------
 heading "cargo test --release"
 cargo test --release
 done_stage
 
 # ---------------------------------------------------------------------------
-heading "pytest tests/python (FMPy, libcosim, fmutool, xmllint)"
+heading "pytest tests/python (FMPy, libcosim, fmutool, xmllint, diffdrive, Dask)"
 .venv/bin/python -m pytest tests/python -q
 done_stage
