@@ -62,29 +62,34 @@ def _frame(p: Plan, runs, values, errors) -> pd.DataFrame:
     return pd.DataFrame(data)
 
 
-def sweep(spec, client=None, chunk_size=None, threads=0) -> pd.DataFrame:
+def sweep(spec, client=None, chunk_size=None, threads=0, *, workers=None) -> pd.DataFrame:
     """One row per run of a sweep: `run`, the parameters, the metrics, `error`.
 
     `spec` is a dict or a path to a TOML/JSON specification (see `diffdrive sweep`). It is
     checked here, on the system loaded once, before any run. Without `client`, the runs
     go on `threads` threads of this process (0: one per core). With a
     `dask.distributed.Client`, they are split into chunks of `chunk_size` runs (default:
-    about four chunks per worker thread), each a task; every worker needs this package
-    installed (the same wheel), and the system file when it is given by path.
+    about four chunks per worker thread), each a task, on `workers` (addresses; default:
+    any); every worker needs this package installed (the same wheel), and the system
+    file when it is given by path.
     """
     p = plan(spec)
     if client is None:
         return _frame(p, *p.run_local(None, threads))
     count = p.count
     if chunk_size is None:
-        workers = sum(client.nthreads().values()) or 1
-        chunk_size = max(1, math.ceil(count / (4 * workers)))
+        nthreads = client.nthreads()
+        if workers is not None:
+            nthreads = {w: n for w, n in nthreads.items() if w in set(workers)}
+        chunk_size = max(1, math.ceil(count / (4 * (sum(nthreads.values()) or 1))))
     elif int(chunk_size) < 1:
         raise ValueError(f"chunk_size = {chunk_size} must be at least 1")
     chunk_size = int(chunk_size)
     chunks = [list(range(a, min(a + chunk_size, count))) for a in range(0, count, chunk_size)]
     n = len(chunks)
-    futures = client.map(run_chunk, [p.spec_json] * n, [str(p.dir)] * n, chunks, pure=True)
+    futures = client.map(
+        run_chunk, [p.spec_json] * n, [str(p.dir)] * n, chunks, pure=True, workers=workers
+    )
     parts = client.gather(futures)
     runs = np.concatenate([r for r, _, _ in parts])
     values = np.concatenate([v for _, v, _ in parts])
