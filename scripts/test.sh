@@ -142,8 +142,9 @@ done_stage
 heading "pip install ./python (the package diffdrive, with the FMUs just packaged)"
 # pip builds a local directory anew on every install (maturin, the release profile of
 # this target directory), so the installed package is current with the sources and with
-# python/diffdrive/data/, which the package stage refreshed.
-.venv/bin/python -m pip install --quiet ./python
+# python/diffdrive/data/, which the package stage refreshed. Without build isolation,
+# the build backend is the maturin pinned in requirements.txt (its script on PATH).
+PATH="$ROOT/.venv/bin:$PATH" .venv/bin/python -m pip install --quiet --no-build-isolation ./python
 .venv/bin/python -c 'import diffdrive; print("diffdrive", diffdrive.__version__, diffdrive.ssp_path("pi_loop"))'
 done_stage
 

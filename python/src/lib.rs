@@ -7,9 +7,6 @@
 //! `SimulationError`. PyO3 turns a panic into `PanicException`, so none unwinds into
 //! the interpreter.
 
-// The one unsafe item of this crate: `OnThisThread` below.
-#![allow(unsafe_code)]
-
 use std::path::PathBuf;
 
 use numpy::ndarray::Array2;
@@ -48,6 +45,7 @@ fn run_error(e: anyhow::Error) -> PyErr {
 /// borrow of `&mut self` refuses a second call while one runs.
 struct OnThisThread<T>(T);
 
+#[allow(unsafe_code)] // the crate's only unsafe item
 // SAFETY: see the type's comment: the wrapped value is only moved into closures that
 // `Python::detach` runs on the thread owning it, and never reaches another thread.
 unsafe impl<T> Send for OnThisThread<T> {}
