@@ -7,6 +7,7 @@ which `float` reads back exactly.
 """
 
 import csv
+import json
 import os
 import re
 import shutil
@@ -183,11 +184,9 @@ def test_simulation_refuses_bad_names_types_and_values(pi_loop):
     assert pi_loop.run()["robot.x"][-1] == pi_loop.run()["robot.x"][-1]
 
 
-def test_simulation_run_releases_the_gil():
-    # A million communication points, one recorded variable: about half a second.
-    sim = diffdrive.Simulation(
-        str(diffdrive.ssp_path("pi_loop")), stop=100.0, step=1e-4, record=["robot.x"]
-    )
+def progress_of_a_python_thread_during(call):
+    """(what `call` returns, iterations of a Python loop in another thread while it ran,
+    the loop's iterations per second alone, the call's wall time)."""
     count = 0
     stop = threading.Event()
 
@@ -202,16 +201,40 @@ def test_simulation_run_releases_the_gil():
         time.sleep(0.2)
         c0, t0 = count, time.perf_counter()
         time.sleep(0.3)
-        rate = (count - c0) / (time.perf_counter() - t0)  # iterations per second alone
+        rate = (count - c0) / (time.perf_counter() - t0)
         c0, t0 = count, time.perf_counter()
-        result = sim.run()
+        result = call()
         during, wall = count - c0, time.perf_counter() - t0
     finally:
         stop.set()
         spinner.join()
+    assert wall > 0.2, f"the call took only {wall:.3f} s: too short to tell"
+    return result, during, rate, wall
+
+
+def test_simulation_run_releases_the_gil():
+    # A million communication points, one recorded variable: about half a second.
+    sim = diffdrive.Simulation(
+        str(diffdrive.ssp_path("pi_loop")), stop=100.0, step=1e-4, record=["robot.x"]
+    )
+    result, during, rate, wall = progress_of_a_python_thread_during(sim.run)
     assert result["robot.x"].shape == (1_000_001,)
-    assert wall > 0.2, f"the run took only {wall:.3f} s: too short to tell"
     # Holding the GIL, the run would leave the loop a few switch intervals at most.
+    assert during > 0.2 * rate * wall, (during, rate, wall)
+
+
+def test_a_local_sweep_releases_the_gil():
+    spec = {
+        "system": "pi_loop",
+        "stop": 10.0,
+        "metrics": ["final_position_error"],
+        "parameters": [{"name": "robot.M", "grid": {"from": 0.3, "to": 1.0, "count": 100}}],
+    }
+    p = diffdrive.Plan(json.dumps(spec), os.getcwd())
+    df, during, rate, wall = progress_of_a_python_thread_during(
+        lambda: diffdrive.sweep(p, threads=1)
+    )
+    assert len(df) == 100
     assert during > 0.2 * rate * wall, (during, rate, wall)
 
 
@@ -268,6 +291,26 @@ def test_sweep_locally_is_the_cli_table(spec_file, serial_csv):
     assert_frame_is_csv(df, serial_csv)
     assert_frame_is_csv(diffdrive.sweep(spec_file, threads=1), serial_csv)
     assert_frame_is_csv(diffdrive.sweep(str(spec_file), threads=2), serial_csv)
+
+
+def test_a_failed_run_is_a_row_with_its_error(tmp_path):
+    # Some draws of M are negative: those runs fail and say why; the others go on.
+    spec = {
+        **SPEC,
+        "seed": 3,
+        "samples": 6,
+        "parameters": [{"name": "robot.M", "normal": {"mean": 0.3, "sd": 0.4}}],
+    }
+    df = diffdrive.sweep(spec)
+    failed = df[df["error"].notna()]
+    assert 0 < len(failed) < len(df)
+    assert (failed["robot.M"] < 0).all()
+    assert failed["error"].str.contains("'robot.M'.*outside its declared range").all()
+    assert failed["final_position_error"].isna().all()
+    assert df.loc[df["error"].isna(), "final_position_error"].notna().all()
+    out = tmp_path / "failing.csv"
+    cli("sweep", write_toml(tmp_path / "failing.toml", spec), "-o", out)
+    assert_frame_is_csv(df, read_csv(out))
 
 
 def test_sweep_finds_relative_systems_from_the_spec_file(tmp_path, serial_csv):
