@@ -139,7 +139,7 @@ fi
 done_stage
 
 # ---------------------------------------------------------------------------
-heading "pip install ./python (the package diffdrive, with the FMUs just packaged)"
+heading "pip install ./python (diffdrive with the packaged FMUs)"
 # pip builds a local directory anew on every install (maturin, the release profile of
 # this target directory), so the installed package is current with the sources and with
 # python/diffdrive/data/, which the package stage refreshed. Without build isolation,
@@ -154,6 +154,6 @@ cargo test --release
 done_stage
 
 # ---------------------------------------------------------------------------
-heading "pytest tests/python (FMPy, libcosim, fmutool, xmllint, diffdrive, Dask)"
+heading "pytest tests/python (importers, diffdrive on Dask)"
 .venv/bin/python -m pytest tests/python -q
 done_stage

@@ -56,10 +56,11 @@ fn param_value(name: &str, v: &Bound<'_, PyAny>) -> PyResult<ParamValue> {
         return Ok(ParamValue::Boolean(v.extract()?));
     }
     if v.is_instance_of::<PyInt>() {
-        let i: i64 = v.extract()?;
-        return i32::try_from(i).map(ParamValue::Integer).map_err(|_| {
-            PyValueError::new_err(format!("'{name}': {i} does not fit an FMI Integer"))
-        });
+        // Beyond an FMI Integer, as a Real: the variable's type decides (a Real takes it,
+        // an Integer refuses it with the master's message).
+        if let Ok(i) = v.extract::<i32>() {
+            return Ok(ParamValue::Integer(i));
+        }
     }
     if v.is_instance_of::<PyFloat>() {
         return Ok(ParamValue::Real(v.extract()?));
@@ -71,7 +72,7 @@ fn param_value(name: &str, v: &Bound<'_, PyAny>) -> PyResult<ParamValue> {
     match v.extract::<f64>() {
         Ok(x) => Ok(ParamValue::Real(x)),
         Err(_) => Err(PyValueError::new_err(format!(
-            "'{name}': a value must be a bool, int, float or str, not {}",
+            "'{name}': a {} value: give a bool, a str, or a number a float can hold",
             v.get_type().name()?
         ))),
     }
