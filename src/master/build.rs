@@ -651,11 +651,7 @@ pub(super) fn bind_value(
     name: &str,
     value: &ParamValue,
 ) -> Result<()> {
-    let var = fmu
-        .description
-        .variable(name)
-        .ok_or_else(|| anyhow!("component '{component}' has no parameter '{name}'"))?;
-    check_value(fmu, component, name, value)?;
+    let var = check_value(fmu, component, name, value)?;
     let vr = [var.value_reference];
     let result = match (value, var.type_label()) {
         (ParamValue::Real(v), "Real") => instance.set_real(&vr, &[*v]),
@@ -677,13 +673,13 @@ pub(super) fn bind_value(
 }
 
 /// Whether `value` can be given to the variable `name` of `fmu` (see [`bind_value`]),
-/// without calling the FMU.
-pub(super) fn check_value(
-    fmu: &Fmu,
+/// without calling the FMU; the variable when it can.
+pub(super) fn check_value<'f>(
+    fmu: &'f Fmu,
     component: &str,
     name: &str,
     value: &ParamValue,
-) -> Result<()> {
+) -> Result<&'f crate::importer::description::ScalarVariable> {
     let var = fmu
         .description
         .variable(name)
@@ -708,7 +704,7 @@ pub(super) fn check_value(
         (ParamValue::Real(_), "Real")
         | (ParamValue::Integer(_), "Integer" | "Enumeration")
         | (ParamValue::Boolean(_), "Boolean")
-        | (ParamValue::String(_), "String") => Ok(()),
+        | (ParamValue::String(_), "String") => Ok(var),
         (ParamValue::String(item), "Enumeration") => {
             if fmu.description.enumeration_value(var, item).is_none() {
                 bail!(
@@ -716,7 +712,7 @@ pub(super) fn check_value(
                     var.declared_type.as_deref().unwrap_or("(undeclared)")
                 );
             }
-            Ok(())
+            Ok(var)
         }
         (v, t) => {
             let (given, text) = match v {
