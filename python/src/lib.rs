@@ -16,6 +16,7 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
 
+use diffdrive::master::interrupt;
 use diffdrive::master::ssd::ParamValue;
 use diffdrive::master::{Options, Setting, Simulation};
 use diffdrive::sweep::{self, Plan, RunRow, Spec, Worker};
@@ -33,6 +34,41 @@ fn value_error(e: anyhow::Error) -> PyErr {
 
 fn run_error(e: anyhow::Error) -> PyErr {
     SimulationError::new_err(format!("{e:#}"))
+}
+
+thread_local! {
+    /// What Python's signal handlers raised while a run asked (Ctrl-C: KeyboardInterrupt).
+    static PENDING: std::cell::RefCell<Option<PyErr>> = const { std::cell::RefCell::new(None) };
+}
+
+/// The master's interrupt asker: runs Python's pending signal handlers (they run on the
+/// main thread only; elsewhere nothing is pending) and keeps what they raised.
+fn python_signal() -> bool {
+    Python::attach(|py| match py.check_signals() {
+        Ok(()) => false,
+        Err(e) => {
+            PENDING.with(|p| *p.borrow_mut() = Some(e));
+            true
+        }
+    })
+}
+
+/// Runs `f` without the GIL, stopped by Ctrl-C: the master polls Python's signals about
+/// every 1000 communication points and between runs, and the exception a handler raised
+/// (KeyboardInterrupt) is raised here once `f` has unwound and cleaned up.
+fn detached<T, F>(py: Python<'_>, f: F, error: fn(anyhow::Error) -> PyErr) -> PyResult<T>
+where
+    F: FnOnce() -> anyhow::Result<T> + Send,
+    T: Send,
+{
+    let (result, interrupted) = py.detach(|| interrupt::with_asker(python_signal, f));
+    if interrupted {
+        let raised = PENDING.with(|p| p.borrow_mut().take());
+        return Err(
+            raised.unwrap_or_else(|| pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted"))
+        );
+    }
+    result.map_err(error)
 }
 
 /// A value that may be moved into `Python::detach` although it is not `Send`.
@@ -128,13 +164,15 @@ impl PySimulation {
             }
         }
         let sim = &mut self.sim;
-        let recording = py
-            .detach(move || {
+        let recording = detached(
+            py,
+            move || {
                 sim.0.reset(&settings)?;
                 sim.0.run_in_memory().map(OnThisThread)
-            })
-            .map_err(run_error)?
-            .0;
+            },
+            run_error,
+        )?
+        .0;
         let out = PyDict::new(py);
         for (i, name) in recording.header.iter().enumerate() {
             let column: Vec<f64> = recording.rows.iter().map(|r| r[i]).collect();
@@ -277,9 +315,11 @@ impl PyPlan {
     ) -> PyResult<Rows<'py>> {
         let plan = &self.plan;
         let indices = indices.unwrap_or_else(|| plan.all_runs());
-        let table = py
-            .detach(|| sweep::run_local(plan, &indices, threads, false, false))
-            .map_err(run_error)?;
+        let table = detached(
+            py,
+            || sweep::run_local(plan, &indices, threads, false, false),
+            run_error,
+        )?;
         rows_to_py(py, plan.columns().len() - 1, table.rows)
     }
 }
@@ -305,16 +345,18 @@ impl PySweepWorker {
     /// Runs `indices`, in that order.
     fn run<'py>(&mut self, py: Python<'py>, indices: Vec<usize>) -> PyResult<Rows<'py>> {
         let worker = &mut self.worker;
-        let rows = py
-            .detach(move || {
+        let rows = detached(
+            py,
+            move || {
                 indices
                     .iter()
                     .map(|&k| worker.0.run(k, false))
                     .collect::<anyhow::Result<Vec<RunRow>>>()
                     .map(OnThisThread)
-            })
-            .map_err(run_error)?
-            .0;
+            },
+            run_error,
+        )?
+        .0;
         let width = self.worker.0.plan().columns().len() - 1;
         rows_to_py(py, width, rows)
     }

@@ -2,11 +2,16 @@
 //! generator) poll, so that an interrupted run returns an error ("interrupted") and its
 //! destructors remove the unpacked FMUs and the temporary output file.
 //!
+//! A program that embeds the library (the Python package) learns of an interrupt its own
+//! way: [`with_asker`] has every poll on the calling thread ask it too, and an interrupt
+//! it reports stops the other threads of the call as a signal would.
+//!
 //! The handler only sets the flag while some code that polls it is alive (a [`Polling`]
 //! guard: a loaded [`super::Simulation`], a running generator, an output file being
 //! written); otherwise, and on a second signal, it ends the process at once with status
 //! 130 (128 + SIGINT), as the default action would.
 
+use std::cell::Cell;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use anyhow::{Result, bail};
@@ -28,10 +33,45 @@ pub fn install() -> Result<()> {
     Ok(())
 }
 
-/// Whether a signal arrived.
+thread_local! {
+    /// This thread's asker of [`with_asker`].
+    static ASKER: Cell<Option<fn() -> bool>> = const { Cell::new(None) };
+}
+
+/// Whether a signal arrived (or this thread's asker reports an interrupt).
 #[inline]
 pub fn interrupted() -> bool {
-    INTERRUPTED.load(Ordering::Relaxed)
+    INTERRUPTED.load(Ordering::Relaxed) || asked()
+}
+
+#[cold]
+fn asked() -> bool {
+    let interrupt = ASKER.with(|a| a.get().is_some_and(|ask| ask()));
+    if interrupt {
+        INTERRUPTED.store(true, Ordering::SeqCst);
+    }
+    interrupt
+}
+
+/// Runs `f` with `ask` consulted at every poll on this thread (about every 1000
+/// communication points and between the runs of a sweep), and returns what `f` returned
+/// and whether `ask` reported an interrupt. That interrupt ends `f` only: the flag is
+/// cleared again before this returns.
+pub fn with_asker<R>(ask: fn() -> bool, f: impl FnOnce() -> R) -> (R, bool) {
+    struct Restore(Option<fn() -> bool>);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            ASKER.with(|a| a.set(self.0));
+        }
+    }
+    let _restore = Restore(ASKER.with(|a| a.replace(Some(ask))));
+    let before = INTERRUPTED.load(Ordering::SeqCst);
+    let result = f();
+    let asked = !before && INTERRUPTED.load(Ordering::SeqCst);
+    if asked {
+        INTERRUPTED.store(false, Ordering::SeqCst);
+    }
+    (result, asked)
 }
 
 /// `Err("interrupted")` once a signal arrived.

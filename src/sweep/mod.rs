@@ -300,41 +300,39 @@ pub fn run_pool(
         );
         bar
     });
+    let work = || -> Result<()> {
+        let mut worker = Worker::new(plan)?;
+        loop {
+            let i = next.fetch_add(1, Ordering::Relaxed);
+            let Some(&k) = indices.get(i) else {
+                return Ok(());
+            };
+            let mut row = worker.run(k, keep_trajectories)?;
+            if let Trajectories::Files(dir) = keep
+                && let Some(t) = row.trajectory.take()
+            {
+                let header: Vec<&str> = t.header.iter().map(String::as_str).collect();
+                let path = dir.join(format!("run_{k}.csv"));
+                crate::output::write_csv(&path, &header, &t.rows)?;
+            }
+            rows.lock()
+                .map_err(|_| anyhow!("a sweep thread panicked"))?
+                .push(row);
+            if let Some(bar) = &bar {
+                bar.inc(1);
+            }
+        }
+    };
+    // The calling thread is one of the workers: its polls reach an embedding's asker
+    // (interrupt::with_asker), and one thread fewer is started.
     let results: Vec<Result<()>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads)
-            .map(|_| {
-                scope.spawn(|| -> Result<()> {
-                    let mut worker = Worker::new(plan)?;
-                    loop {
-                        let i = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(&k) = indices.get(i) else {
-                            return Ok(());
-                        };
-                        let mut row = worker.run(k, keep_trajectories)?;
-                        if let Trajectories::Files(dir) = keep
-                            && let Some(t) = row.trajectory.take()
-                        {
-                            let header: Vec<&str> = t.header.iter().map(String::as_str).collect();
-                            let path = dir.join(format!("run_{k}.csv"));
-                            crate::output::write_csv(&path, &header, &t.rows)?;
-                        }
-                        rows.lock()
-                            .map_err(|_| anyhow!("a sweep thread panicked"))?
-                            .push(row);
-                        if let Some(bar) = &bar {
-                            bar.inc(1);
-                        }
-                    }
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join()
-                    .unwrap_or_else(|_| Err(anyhow!("a sweep thread panicked")))
-            })
-            .collect()
+        let handles: Vec<_> = (1..threads).map(|_| scope.spawn(work)).collect();
+        let mut results = vec![work()];
+        results.extend(handles.into_iter().map(|h| {
+            h.join()
+                .unwrap_or_else(|_| Err(anyhow!("a sweep thread panicked")))
+        }));
+        results
     });
     if let Some(bar) = bar {
         bar.finish_and_clear();

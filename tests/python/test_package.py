@@ -254,6 +254,62 @@ SPEC = {
 }
 
 
+def interrupted_after(delay: float, call):
+    """Calls `call` with a SIGINT arriving (as Ctrl-C would) after `delay` seconds;
+    returns how long the call took to raise KeyboardInterrupt."""
+    import _thread
+
+    timer = threading.Timer(delay, _thread.interrupt_main)
+    start = time.perf_counter()
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            call()
+    finally:
+        timer.cancel()
+    return time.perf_counter() - start
+
+
+def test_ctrl_c_stops_a_run_and_the_simulation_runs_again():
+    # Seconds of computing uninterrupted: 20000 simulated seconds at 1 ms (rows are
+    # kept only up to the interrupt).
+    sim = diffdrive.Simulation(
+        str(diffdrive.ssp_path("pi_loop")), stop=20_000.0, record=["robot.x"]
+    )
+    tenth = diffdrive.Simulation(
+        str(diffdrive.ssp_path("pi_loop")), stop=2000.0, record=["robot.x"]
+    )
+    start = time.perf_counter()
+    tenth.run()
+    whole = 10 * (time.perf_counter() - start)
+    took = interrupted_after(0.5, sim.run)
+    # Stopped soon after the signal, not when the run would have ended.
+    assert took < min(0.5 + 1.0, 0.5 * whole), (took, whole)
+    # The interrupt ended that call only: the same object starts and is stopped again,
+    # and other simulations run whole.
+    assert interrupted_after(0.3, sim.run) < 5.0
+    short = diffdrive.Simulation(str(diffdrive.ssp_path("pi_loop")), stop=1.0, record=["robot.x"])
+    first = short.run()["robot.x"]
+    assert first.shape == (1001,)
+    assert_bits_equal(short.run()["robot.x"], first)
+
+
+def test_ctrl_c_stops_a_local_sweep_on_every_thread():
+    spec = {
+        "system": "pi_loop",
+        "stop": 10.0,
+        "metrics": ["final:robot.x"],
+        "parameters": [{"name": "robot.M", "grid": {"from": 0.3, "to": 0.7, "count": 20000}}],
+    }
+    # 20000 runs of about 10 ms each: minutes, uninterrupted.
+    took = interrupted_after(0.5, lambda: diffdrive.sweep(spec, threads=2))
+    assert took < 2.5, took
+    # Nothing is left set: the next sweep runs whole.
+    small = dict(spec, parameters=[{"name": "robot.M", "values": [0.5]}])
+    df = diffdrive.sweep(small)
+    assert len(df) == 1 and df["error"].isna().all()
+
+
 def write_toml(path: Path, spec: dict) -> Path:
     lines = [
         f'system = "{spec["system"]}"',
