@@ -35,7 +35,7 @@ fn an_asker_stops_runs_and_sweeps_and_leaves_nothing_set() {
     ASKED.store(0, Ordering::SeqCst);
     let (result, asked) = interrupt::with_asker(fifth, || sim.run_in_memory());
     assert!(asked);
-    let e = format!("{:#}", result.err().expect("the run was interrupted"));
+    let e = format!("{:#}", result.expect_err("the run was interrupted"));
     // The fifth poll: the start of the run, then every 1000 points from t = 0.
     assert!(e.contains("interrupted at t = 3 s"), "{e}");
     assert!(!interrupt::interrupted(), "the flag outlived the call");
