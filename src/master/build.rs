@@ -182,17 +182,8 @@ impl Simulation {
                     );
                 }
             }
-            let mut instance = fmu
-                .instantiate(&c.name, false)
-                .map_err(|e| anyhow!("{}: component '{}': {e}", at(c.line), c.name))?;
-            if fmu
-                .description
-                .log_categories
-                .iter()
-                .any(|n| n == "logStatusWarning")
-            {
-                instance.set_debug_logging(true, &["logStatusWarning"])?;
-            }
+            let mut instance = instantiate(&fmu, &c.name)
+                .map_err(|e| anyhow!("{}: component '{}': {e:#}", at(c.line), c.name))?;
             // The FMU's own hint of its period; the master reads no parameter for it.
             let period = fmu
                 .description
@@ -638,6 +629,21 @@ impl Simulation {
             stop_time,
         })
     }
+}
+
+/// An instance of `fmu` named `name`, with its warnings logged where the FMU has the
+/// category for them: what loading does, and a reset whose fmi2Reset failed.
+pub(super) fn instantiate(fmu: &Fmu, name: &str) -> Result<Slave> {
+    let mut instance = fmu.instantiate(name, false).map_err(|e| anyhow!(e))?;
+    if fmu
+        .description
+        .log_categories
+        .iter()
+        .any(|n| n == "logStatusWarning")
+    {
+        instance.set_debug_logging(true, &["logStatusWarning"])?;
+    }
+    Ok(instance)
 }
 
 /// Sets one parameter or start value of an instantiated component, checked against its

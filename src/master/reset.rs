@@ -2,7 +2,7 @@
 //! stay loaded and the instances stay allocated), the system file's bindings are set again,
 //! then the run's own parameter values ([`Setting`]).
 
-use super::build::{bind_value, check_value};
+use super::build::{bind_value, check_value, instantiate};
 use super::*;
 use crate::importer::description::{Causality, Variability};
 
@@ -17,19 +17,12 @@ pub struct Setting {
 }
 
 impl Simulation {
-    /// The component and the variable of a `component.variable` name: the longest component
-    /// name before a dot (components of nested systems have dotted names, and so may
-    /// variables).
-    pub(super) fn split_name<'a>(&self, full: &'a str) -> Option<(usize, &'a str)> {
-        split_name(&self.components, full)
-    }
-
     /// Checks a value for the variable `full` (`component.variable`) without calling any FMU:
     /// the variable must be a parameter or an input that no connection drives, not a
     /// constant, and the value of its type and in its declared range. An Integer value
     /// is taken for a Real variable, and an integral Real for an Integer one.
     pub fn setting(&self, full: &str, value: ParamValue) -> Result<Setting> {
-        let (u, var_name) = self.split_name(full).ok_or_else(|| {
+        let (u, var_name) = split_name(&self.components, full).ok_or_else(|| {
             anyhow!(
                 "'{full}': no component of that name (the system has {})",
                 self.components
@@ -57,7 +50,12 @@ impl Simulation {
         if var.variability == Variability::Constant {
             bail!("'{full}' is a constant");
         }
-        if var.causality == Causality::Input && self.connected_inputs.iter().any(|i| i == full) {
+        if var.causality == Causality::Input
+            && self
+                .connected_inputs
+                .binary_search_by(|i| i.as_str().cmp(full))
+                .is_ok()
+        {
             bail!("'{full}' is an input driven by a connection: its value comes from there");
         }
         let value = match (value, var.type_label()) {
@@ -87,18 +85,9 @@ impl Simulation {
         self.free_loop_states();
         for (u, c) in self.components.iter_mut().enumerate() {
             if c.instance.reset().is_err() {
-                let fresh = c.fmu.instantiate(&c.name, false).map_err(|e| {
-                    anyhow!("component '{}': after a failed fmi2Reset: {e}", c.name)
+                c.instance = instantiate(&c.fmu, &c.name).map_err(|e| {
+                    anyhow!("component '{}': after a failed fmi2Reset: {e:#}", c.name)
                 })?;
-                c.instance = fresh;
-                if c.fmu
-                    .description
-                    .log_categories
-                    .iter()
-                    .any(|n| n == "logStatusWarning")
-                {
-                    c.instance.set_debug_logging(true, &["logStatusWarning"])?;
-                }
             }
             for (name, value, line) in &self.desc.components[u].parameters {
                 bind_value(&mut c.instance, &c.fmu, &c.name, name, value)
@@ -126,6 +115,9 @@ impl Simulation {
     }
 }
 
+/// The component and the variable of a `component.variable` name: the longest component
+/// name before a dot (components of nested systems have dotted names, and so may
+/// variables).
 pub(super) fn split_name<'a>(components: &[Component], full: &'a str) -> Option<(usize, &'a str)> {
     components
         .iter()
