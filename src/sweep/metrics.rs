@@ -95,6 +95,52 @@ fn loop_signals(metric: &str) -> &'static [&'static str] {
 
 const GENERIC: [&str; 6] = ["final", "min", "max", "max_abs", "mean", "rms"];
 
+/// What a metric computes, read from its name once so that a row dispatches on it without
+/// comparing strings.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    FinalPosition,
+    FinalHeading,
+    Settling,
+    TurnAfterStop,
+    RmsV,
+    RmsOmega,
+    RmsWheel,
+    PeakCurrent,
+    RmsCurrent,
+    AtBounds,
+    Energy,
+    Final,
+    Min,
+    Max,
+    MaxAbs,
+    Mean,
+    Rms,
+}
+
+fn kind_of(name: &str) -> Option<Kind> {
+    Some(match name.split_once(':').map_or(name, |(k, _)| k) {
+        "final_position_error" => Kind::FinalPosition,
+        "final_heading_error" => Kind::FinalHeading,
+        "settling_time" => Kind::Settling,
+        "turn_after_stop" => Kind::TurnAfterStop,
+        "rms_v_error" => Kind::RmsV,
+        "rms_omega_error" => Kind::RmsOmega,
+        "rms_wheel_error" => Kind::RmsWheel,
+        "peak_current" => Kind::PeakCurrent,
+        "rms_current" => Kind::RmsCurrent,
+        "time_at_voltage_bounds" => Kind::AtBounds,
+        "energy" => Kind::Energy,
+        "final" => Kind::Final,
+        "min" => Kind::Min,
+        "max" => Kind::Max,
+        "max_abs" => Kind::MaxAbs,
+        "mean" => Kind::Mean,
+        "rms" => Kind::Rms,
+        _ => return None,
+    })
+}
+
 /// The metrics of a sweep and the variables they need recorded.
 #[derive(Clone, Debug)]
 pub struct MetricSet {
@@ -102,6 +148,10 @@ pub struct MetricSet {
     /// The variables to record, each once.
     pub record: Vec<String>,
     settle_threshold: f64,
+    /// Per metric: what it computes and the row columns of what it reads (its loop
+    /// signals in `loop_signals` order, or its one variable).
+    kinds: Vec<Kind>,
+    cols: Vec<Vec<usize>>,
 }
 
 impl MetricSet {
@@ -144,10 +194,23 @@ impl MetricSet {
                 );
             }
         }
+        // The row has time first, then `record`.
+        let col = |v: &str| 1 + record.iter().position(|r| r == v).expect("recorded above");
+        let mut kinds = Vec::with_capacity(names.len());
+        let mut cols = Vec::with_capacity(names.len());
+        for n in &names {
+            kinds.push(kind_of(n).expect("checked above"));
+            cols.push(match n.split_once(':') {
+                Some((_, var)) => vec![col(var)],
+                None => loop_signals(n).iter().map(|v| col(v)).collect(),
+            });
+        }
         Ok(MetricSet {
             names,
             record,
             settle_threshold,
+            kinds,
+            cols,
         })
     }
 
@@ -162,15 +225,6 @@ impl MetricSet {
             acc: Acc::default(),
             generic: vec![Stat::default(); self.names.len()],
         }
-    }
-
-    fn col(&self, name: &str) -> usize {
-        // `new` recorded every variable a metric reads; the row has time first.
-        1 + self
-            .record
-            .iter()
-            .position(|r| r == name)
-            .expect("a recorded variable")
     }
 }
 
@@ -230,7 +284,6 @@ impl RowSink for MetricSink<'_> {
             self.acc.settled_from = f64::NAN;
             self.acc.phi_at_stop = f64::NAN;
         }
-        let get = |name: &str| row[s.col(name)];
         // The interval since the previous row counts for the values of that row's
         // successor: a sample-and-hold view of each recorded signal.
         let dt = if self.n == 0 {
@@ -239,59 +292,48 @@ impl RowSink for MetricSink<'_> {
             row[0] - self.t_prev
         };
         let a = &mut self.acc;
-        for name in &s.names {
-            match name.as_str() {
-                "settling_time" => {
-                    if get("navigator.rho") >= s.settle_threshold {
+        for ((kind, cols), stat) in s.kinds.iter().zip(&s.cols).zip(&mut self.generic) {
+            // The j-th signal of the metric (see `loop_signals`).
+            let get = |j: usize| row[cols[j]];
+            match kind {
+                Kind::Settling => {
+                    if get(0) >= s.settle_threshold {
                         a.settled_from = f64::NAN;
                     } else if a.settled_from.is_nan() {
                         a.settled_from = row[0];
                     }
                 }
-                "turn_after_stop"
-                    if a.phi_at_stop.is_nan() && row[0] >= get("reference.duration") =>
-                {
-                    a.phi_at_stop = get("robot.phi");
+                Kind::TurnAfterStop if a.phi_at_stop.is_nan() && row[0] >= get(1) => {
+                    a.phi_at_stop = get(0);
                 }
-                "rms_v_error" => a.sq_v += (get("robot.v") - get("navigator.v_ref")).powi(2),
-                "rms_omega_error" => {
-                    a.sq_omega += (get("robot.omega") - get("navigator.omega_ref")).powi(2)
+                Kind::RmsV => a.sq_v += (get(0) - get(1)).powi(2),
+                Kind::RmsOmega => a.sq_omega += (get(0) - get(1)).powi(2),
+                Kind::RmsWheel => {
+                    a.sq_wheel += (get(0) - get(2)).powi(2) + (get(1) - get(3)).powi(2)
                 }
-                "rms_wheel_error" => {
-                    a.sq_wheel += (get("robot.omega_R") - get("navigator.omega_Rref")).powi(2)
-                        + (get("robot.omega_L") - get("navigator.omega_Lref")).powi(2)
-                }
-                "peak_current" => {
-                    a.peak_i = a
-                        .peak_i
-                        .max(get("robot.i_R").abs())
-                        .max(get("robot.i_L").abs())
-                }
-                "rms_current" => a.sq_i += get("robot.i_R").powi(2) + get("robot.i_L").powi(2),
-                "time_at_voltage_bounds" => {
-                    let (lo, hi) = (get("robot.U_min"), get("robot.U_max"));
+                Kind::PeakCurrent => a.peak_i = a.peak_i.max(get(0).abs()).max(get(1).abs()),
+                Kind::RmsCurrent => a.sq_i += get(0).powi(2) + get(1).powi(2),
+                Kind::AtBounds => {
+                    let (lo, hi) = (get(2), get(3));
                     let tol = 1e-9 * (1.0 + lo.abs().max(hi.abs()));
                     let at = |u: f64| u <= lo + tol || u >= hi - tol;
-                    if at(get("robot.u_R_applied")) || at(get("robot.u_L_applied")) {
+                    if at(get(0)) || at(get(1)) {
                         a.at_bounds += dt;
                     }
                 }
-                "energy" => {
-                    let p = (get("robot.u_R_applied") * get("robot.i_R")).max(0.0)
-                        + (get("robot.u_L_applied") * get("robot.i_L")).max(0.0);
+                Kind::Energy => {
+                    let p = (get(0) * get(2)).max(0.0) + (get(1) * get(3)).max(0.0);
                     a.energy += p * dt;
                 }
+                Kind::Min | Kind::Max | Kind::MaxAbs | Kind::Mean | Kind::Rms => {
+                    let x = get(0);
+                    stat.min = stat.min.min(x);
+                    stat.max = stat.max.max(x);
+                    stat.max_abs = stat.max_abs.max(x.abs());
+                    stat.sum += x;
+                    stat.sq += x * x;
+                }
                 _ => {}
-            }
-        }
-        for (stat, name) in self.generic.iter_mut().zip(&s.names) {
-            if let Some((_, var)) = name.split_once(':') {
-                let x = row[s.col(var)];
-                stat.min = stat.min.min(x);
-                stat.max = stat.max.max(x);
-                stat.max_abs = stat.max_abs.max(x.abs());
-                stat.sum += x;
-                stat.sq += x * x;
             }
         }
         self.t_prev = row[0];
@@ -310,50 +352,45 @@ impl MetricSink<'_> {
             return vec![f64::NAN; s.names.len()];
         }
         let (first, last) = (&self.first, &self.last);
-        let end = |name: &str| last[s.col(name)];
         let n = self.n as f64;
         let a = &self.acc;
-        let posture = || {
-            let (x, y, phi) = (end("robot.x"), end("robot.y"), end("robot.phi"));
-            let off = first[s.col("navigator.nav_offset")];
+        // Signals 0..6 of the posture metrics: x, y, phi, x_ref, y_ref, phi_ref at the
+        // end, nav_offset (a parameter) from the first row.
+        let posture = |c: &[usize]| {
+            let (x, y, phi) = (last[c[0]], last[c[1]], last[c[2]]);
+            let off = first[c[6]];
             posture_error(
                 (x + off * libm::cos(phi), y + off * libm::sin(phi), phi),
-                (
-                    end("reference.x_ref"),
-                    end("reference.y_ref"),
-                    end("reference.phi_ref"),
-                ),
+                (last[c[3]], last[c[4]], last[c[5]]),
             )
         };
-        s.names
+        s.kinds
             .iter()
+            .zip(&s.cols)
             .zip(&self.generic)
-            .map(|(name, stat)| match name.as_str() {
-                "final_position_error" => posture().2,
-                "final_heading_error" => posture().3.abs(),
-                "settling_time" => {
-                    let duration = first[s.col("reference.duration")];
+            .map(|((kind, c), stat)| match kind {
+                Kind::FinalPosition => posture(c).2,
+                Kind::FinalHeading => posture(c).3.abs(),
+                Kind::Settling => {
+                    let duration = first[c[1]];
                     // NaN (never settled) stays NaN: f64::max would drop it.
                     let t = a.settled_from - duration;
                     if t < 0.0 { 0.0 } else { t }
                 }
-                "turn_after_stop" => (end("robot.phi") - a.phi_at_stop).abs(),
-                "rms_v_error" => (a.sq_v / n).sqrt(),
-                "rms_omega_error" => (a.sq_omega / n).sqrt(),
-                "rms_wheel_error" => (a.sq_wheel / (2.0 * n)).sqrt(),
-                "peak_current" => a.peak_i,
-                "rms_current" => (a.sq_i / (2.0 * n)).sqrt(),
-                "time_at_voltage_bounds" => a.at_bounds,
-                "energy" => a.energy,
-                other => match other.split_once(':') {
-                    Some(("final", var)) => end(var),
-                    Some(("min", _)) => stat.min,
-                    Some(("max", _)) => stat.max,
-                    Some(("max_abs", _)) => stat.max_abs,
-                    Some(("mean", _)) => stat.sum / n,
-                    Some(("rms", _)) => (stat.sq / n).sqrt(),
-                    _ => f64::NAN,
-                },
+                Kind::TurnAfterStop => (last[c[0]] - a.phi_at_stop).abs(),
+                Kind::RmsV => (a.sq_v / n).sqrt(),
+                Kind::RmsOmega => (a.sq_omega / n).sqrt(),
+                Kind::RmsWheel => (a.sq_wheel / (2.0 * n)).sqrt(),
+                Kind::PeakCurrent => a.peak_i,
+                Kind::RmsCurrent => (a.sq_i / (2.0 * n)).sqrt(),
+                Kind::AtBounds => a.at_bounds,
+                Kind::Energy => a.energy,
+                Kind::Final => last[c[0]],
+                Kind::Min => stat.min,
+                Kind::Max => stat.max,
+                Kind::MaxAbs => stat.max_abs,
+                Kind::Mean => stat.sum / n,
+                Kind::Rms => (stat.sq / n).sqrt(),
             })
             .collect()
     }
