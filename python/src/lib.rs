@@ -320,7 +320,7 @@ impl PyPlan {
             || sweep::run_local(plan, &indices, threads, false, false),
             run_error,
         )?;
-        rows_to_py(py, plan.columns().len() - 1, table.rows)
+        rows_to_py(py, plan.width(), table.rows)
     }
 }
 
@@ -357,7 +357,7 @@ impl PySweepWorker {
             run_error,
         )?
         .0;
-        let width = self.worker.0.plan().columns().len() - 1;
+        let width = self.worker.0.plan().width();
         rows_to_py(py, width, rows)
     }
 }

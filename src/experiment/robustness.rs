@@ -198,6 +198,65 @@ fn failure_text(map: &Map, xs: &[f64], ys: &[f64], fail: &[Vec<bool>]) -> String
     text
 }
 
+/// The map's figure: per loop, the final position error (one log scale shared by the
+/// loops) and the settling time (one linear scale).
+fn map_figure(
+    png: &Path,
+    map: &Map,
+    tables: &[(&str, &str, Table)],
+    xs: &[f64],
+    ys: &[f64],
+    errors: &[Vec<Vec<f64>>],
+    settles: &[Vec<Vec<f64>>],
+) -> Result<()> {
+    let range = |sets: &[Vec<Vec<f64>>], floor: f64| {
+        let finite = sets
+            .iter()
+            .flatten()
+            .flatten()
+            .copied()
+            .filter(|v| v.is_finite());
+        let lo = finite.clone().fold(f64::INFINITY, f64::min).max(floor);
+        let hi = finite.fold(f64::NEG_INFINITY, f64::max);
+        (lo, hi.max(lo))
+    };
+    let err_range = range(errors, 1e-9);
+    let settle_range = range(settles, 0.0);
+    let titles: Vec<String> = tables
+        .iter()
+        .flat_map(|(label, _, _)| {
+            [
+                format!("{label}: final position error [m]"),
+                format!("{label}: settling time [s]"),
+            ]
+        })
+        .collect();
+    let mut panels = Vec::new();
+    for k in 0..tables.len() {
+        for (j, (values, log, range)) in [
+            (&errors[k], true, err_range),
+            (&settles[k], false, settle_range),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            panels.push(HeatPanel {
+                title: &titles[2 * k + j],
+                x_label: map.x.label,
+                y_label: map.y.label,
+                x: xs.to_vec(),
+                y: ys.to_vec(),
+                values: values.clone(),
+                log,
+                range: Some(range),
+                nan_label: "never settled",
+            });
+        }
+    }
+    let title = format!("Robustness: {}", map.title);
+    heatmaps(png, &title, &panels, 2, (1300, 1000))
+}
+
 /// Runs every map on both loops and writes `robustness_<map>.png`, `robustness_<map>.csv`
 /// and `robustness.md` into `out`.
 pub fn robustness(out: &Path) -> Result<Vec<PathBuf>> {
@@ -244,60 +303,31 @@ pub fn robustness_with(out: &Path, grid: u64) -> Result<Vec<PathBuf>> {
             .step_by(g)
             .copied()
             .collect();
-        // The figure: errors on one shared log scale, settling times on one linear scale.
         let mut errors = Vec::new();
         let mut settles = Vec::new();
+        // Each run's failure form ("" where it holds), in run order: the one judgement
+        // the table, the counts and the text all read.
+        let mut forms: Vec<Vec<&'static str>> = Vec::new();
         for (_, _, t) in &tables {
             errors.push(cells(t, "final_position_error", g)?);
             settles.push(cells(t, "settling_time", g)?);
-        }
-        let range = |sets: &[Vec<Vec<f64>>], floor: f64| {
-            let finite = sets
-                .iter()
-                .flatten()
-                .flatten()
-                .copied()
-                .filter(|v| v.is_finite());
-            let lo = finite.clone().fold(f64::INFINITY, f64::min).max(floor);
-            let hi = finite.fold(f64::NEG_INFINITY, f64::max);
-            (lo, hi.max(lo))
-        };
-        let err_range = range(&errors, 1e-9);
-        let settle_range = range(&settles, 0.0);
-        let titles: Vec<String> = tables
-            .iter()
-            .flat_map(|(label, _, _)| {
-                [
-                    format!("{label}: final position error [m]"),
-                    format!("{label}: settling time [s]"),
-                ]
-            })
-            .collect();
-        let mut panels = Vec::new();
-        for (k, _) in tables.iter().enumerate() {
-            for (j, (values, log, range)) in [
-                (&errors[k], true, err_range),
-                (&settles[k], false, settle_range),
-            ]
-            .into_iter()
-            .enumerate()
-            {
-                panels.push(HeatPanel {
-                    title: &titles[2 * k + j],
-                    x_label: map.x.label,
-                    y_label: map.y.label,
-                    x: xs.clone(),
-                    y: ys.clone(),
-                    values: values.clone(),
-                    log,
-                    range: Some(range),
-                    nan_label: "never settled",
-                });
-            }
+            let col = |name: &str| {
+                t.column(name)
+                    .with_context(|| format!("no column '{name}'"))
+            };
+            let (e, st, tu) = (
+                col("final_position_error")?,
+                col("settling_time")?,
+                col("turn_after_stop")?,
+            );
+            forms.push(
+                (0..e.len())
+                    .map(|i| failure_form(e[i], st[i], tu[i]))
+                    .collect(),
+            );
         }
         let png = out.join(format!("robustness_{}.png", map.name));
-        let title = format!("Robustness: {}", map.title);
-        heatmaps(&png, &title, &panels, 2, (1300, 1000))?;
+        map_figure(&png, map, &tables, &xs, &ys, &errors, &settles)?;
         written.push(png);
 
         // The table: one row per (loop, run).
@@ -306,17 +336,11 @@ pub fn robustness_with(out: &Path, grid: u64) -> Result<Vec<PathBuf>> {
         header.push("failure".into());
         header.push("error".into());
         let mut rows = Vec::new();
-        for (label, system, t) in &tables {
-            let at = |name: &str| t.columns.iter().position(|c| c == name).unwrap() - 1;
-            let (ie, is, it) = (
-                at("final_position_error"),
-                at("settling_time"),
-                at("turn_after_stop"),
-            );
-            for r in &t.rows {
+        for ((label, system, t), form) in tables.iter().zip(&forms) {
+            for (r, f) in t.rows.iter().zip(form) {
                 let mut row = vec![label.to_string(), system.to_string(), r.run.to_string()];
                 row.extend(r.values.iter().map(|v| crate::output::real_cell(*v)));
-                row.push(failure_form(r.values[ie], r.values[is], r.values[it]).to_string());
+                row.push(f.to_string());
                 row.push(r.error.clone().unwrap_or_default());
                 rows.push(row);
             }
@@ -327,12 +351,11 @@ pub fn robustness_with(out: &Path, grid: u64) -> Result<Vec<PathBuf>> {
         written.push(csv);
 
         // The text: counts, then where each loop fails.
-        let fails: Vec<Vec<Vec<bool>>> = (0..tables.len())
-            .map(|k| {
-                errors[k]
-                    .iter()
-                    .zip(&settles[k])
-                    .map(|(e, s)| e.iter().zip(s).map(|(e, s)| failed(*e, *s)).collect())
+        let fails: Vec<Vec<Vec<bool>>> = forms
+            .iter()
+            .map(|f| {
+                f.chunks(g)
+                    .map(|row| row.iter().map(|x| !x.is_empty()).collect())
                     .collect()
             })
             .collect();
@@ -357,28 +380,20 @@ pub fn robustness_with(out: &Path, grid: u64) -> Result<Vec<PathBuf>> {
             fmt_short(map.y.to),
             map.name
         );
-        let forms = ["circles the goal", "ends short of the goal", "not settled"];
+        let form_names = ["circles the goal", "ends short of the goal", "not settled"];
         let summary_rows: Vec<Vec<String>> = tables
             .iter()
             .enumerate()
-            .map(|(k, (label, _, t))| {
-                let turn = t.column("turn_after_stop").unwrap();
-                let form_of: Vec<&str> = errors[k]
-                    .iter()
-                    .flatten()
-                    .zip(settles[k].iter().flatten())
-                    .zip(&turn)
-                    .map(|((e, s), tu)| failure_form(*e, *s, *tu))
-                    .collect();
+            .map(|(k, (label, _, _))| {
                 let mut row = vec![
                     label.to_string(),
                     format!("{} of {}", count(&fails[k]), g * g),
                     format!("{}", only(k, 1 - k)),
                 ];
                 row.extend(
-                    forms
+                    form_names
                         .iter()
-                        .map(|f| form_of.iter().filter(|x| *x == f).count().to_string()),
+                        .map(|f| forms[k].iter().filter(|x| *x == f).count().to_string()),
                 );
                 row
             })

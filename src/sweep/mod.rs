@@ -132,6 +132,11 @@ impl Plan {
         c
     }
 
+    /// The numbers of a row after `run`: the parameters' values and the metrics.
+    pub fn width(&self) -> usize {
+        self.runs.columns.len() + self.metrics.names.len()
+    }
+
     /// Every run index.
     pub fn all_runs(&self) -> Vec<usize> {
         (0..self.runs.count).collect()
@@ -235,7 +240,7 @@ impl<'p> Worker<'p> {
                 }
             }
         }
-        row.resize(plan.columns().len() - 1, f64::NAN);
+        row.resize(plan.width(), f64::NAN);
         Ok(RunRow {
             run: k,
             values: row,
