@@ -73,10 +73,10 @@ impl Plan {
                 "system '{}': {} not found{}",
                 spec.system,
                 system.display(),
-                if spec.system.contains(['/', '\\', '.']) {
-                    ""
-                } else {
+                if spec.names_shipped_system() {
                     " (a shipped system: run `diffdrive package` first)"
+                } else {
+                    ""
                 }
             );
         }

@@ -320,15 +320,17 @@ impl Spec {
     /// The system file: a shipped system by name, else a path from the specification's
     /// directory.
     pub fn system_path(&self) -> PathBuf {
-        let shipped = crate::package::ssp_dir().join(format!("{}.ssp", self.system));
-        let is_name = !self.system.contains(['/', '\\', '.']);
-        if is_name {
-            if let Some(dir) = std::env::var_os("DIFFDRIVE_SSP_DIR") {
-                return PathBuf::from(dir).join(format!("{}.ssp", self.system));
-            }
-            return shipped;
+        if !self.names_shipped_system() {
+            return self.dir.join(&self.system);
         }
-        self.dir.join(&self.system)
+        let dir = std::env::var_os("DIFFDRIVE_SSP_DIR")
+            .map_or_else(crate::package::ssp_dir, PathBuf::from);
+        dir.join(format!("{}.ssp", self.system))
+    }
+
+    /// Whether `system` is a bare name (no separator, no extension): a shipped system.
+    pub fn names_shipped_system(&self) -> bool {
+        !self.system.contains(['/', '\\', '.'])
     }
 }
 
