@@ -167,14 +167,7 @@ impl NumberRows {
     }
 
     fn write<W: Write>(&mut self, w: &mut csv::Writer<W>, row: &[f64]) -> csv::Result<()> {
-        if self.digits.len() < row.len() {
-            self.digits.resize_with(row.len(), ryu::Buffer::new);
-        }
-        let fields = row
-            .iter()
-            .zip(self.digits.iter_mut())
-            .map(|(v, d)| d.format(*v).as_bytes());
-        w.write_record(fields)
+        self.write_with(w, row, &[])
     }
 
     /// A row of numbers, then text cells.
