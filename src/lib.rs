@@ -6,12 +6,18 @@
 pub mod fmi2;
 pub mod fmus;
 pub mod integrator;
+pub mod log;
 pub mod models;
+pub mod percent;
 
+#[cfg(feature = "tools")]
+pub mod cli;
 #[cfg(feature = "tools")]
 pub mod experiment;
 #[cfg(feature = "tools")]
 pub mod importer;
+#[cfg(feature = "tools")]
+pub mod interrupt;
 #[cfg(feature = "tools")]
 pub mod master;
 #[cfg(feature = "tools")]
@@ -20,6 +26,10 @@ pub mod output;
 pub mod package;
 #[cfg(feature = "tools")]
 pub mod plot;
+#[cfg(feature = "tools")]
+pub mod random;
+#[cfg(feature = "tools")]
+pub mod ssp;
 #[cfg(feature = "tools")]
 pub mod sweep;
 #[cfg(feature = "tools")]

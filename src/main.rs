@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use diffdrive::master::interrupt;
-use diffdrive::training::cli::values;
+use diffdrive::cli;
+use diffdrive::interrupt;
 
 #[derive(Parser)]
 #[command(
@@ -51,14 +51,14 @@ enum Cmd {
         /// The system: an .ssp archive (or a SystemStructure.ssd beside its resources/).
         system: PathBuf,
         /// Stop time [s], after the start; default: the system's DefaultExperiment.
-        #[arg(long, allow_negative_numbers = true, value_parser = values::finite)]
+        #[arg(long, allow_negative_numbers = true, value_parser = cli::finite)]
         stop: Option<f64>,
         /// Communication step [s], positive; default: the system's step annotation (OSP
         /// FixedStepAlgorithm baseStepSize, OMSimulator FixedStepMaster stepSize), else the
         /// largest step dividing every FMU's DefaultExperiment stepSize. A stop time off the
         /// step grid gets a shorter last step when every FMU can handle a variable step, and
         /// is refused otherwise. A run has at most 1e9 communication points.
-        #[arg(long, allow_negative_numbers = true, value_parser = values::positive)]
+        #[arg(long, allow_negative_numbers = true, value_parser = cli::positive)]
         step: Option<f64>,
         /// Variables to record, as component.variable, comma-separated; default: every output
         /// (Integers, Booleans as 0/1 and Enumerations as numbers; Strings as text, quoted
@@ -66,7 +66,7 @@ enum Cmd {
         #[arg(long, value_delimiter = ',')]
         record: Option<Vec<String>>,
         /// Record every n-th communication point (n >= 1; the last point is always recorded).
-        #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = values::at_least_one)]
+        #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = cli::at_least_one)]
         every: usize,
         /// The CSV file to write, streamed as the run goes; it replaces an old file only
         /// once the run is complete.
@@ -98,10 +98,10 @@ enum Cmd {
         loops: Loops,
         /// `--loops iterate`: the relative and absolute tolerance on the change of a loop
         /// variable between passes.
-        #[arg(long, default_value_t = 1e-10, value_parser = values::positive)]
+        #[arg(long, default_value_t = 1e-10, value_parser = cli::positive)]
         loop_tolerance: f64,
         /// `--loops iterate`: the most passes at one communication point.
-        #[arg(long, default_value_t = 50, value_parser = values::at_least_one)]
+        #[arg(long, default_value_t = 50, value_parser = cli::at_least_one)]
         loop_iterations: usize,
     },
     /// Generate training data on WheelDrive.fmu (Fig. 5) and train the inverse neural model

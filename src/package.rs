@@ -496,8 +496,8 @@ pub fn write_example_systems() -> Result<Vec<PathBuf>> {
     for dir in dirs {
         let ssd_path = dir.join("SystemStructure.ssd");
         let xml = std::fs::read_to_string(&ssd_path)?;
-        let desc = crate::master::ssd::SystemDesc::parse(&xml, &ssd_path)
-            .map_err(|e| anyhow::anyhow!(e))?;
+        let desc =
+            crate::ssp::SystemDesc::parse(&xml, &ssd_path).map_err(|e| anyhow::anyhow!(e))?;
         let name = dir.file_name().unwrap().to_string_lossy().into_owned();
         let out = ssp_dir().join(format!("{name}.ssp"));
         let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));

@@ -8,7 +8,8 @@ mod common;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use diffdrive::master::{Options, Simulation, interrupt};
+use diffdrive::interrupt;
+use diffdrive::master::{Options, Simulation};
 use diffdrive::sweep::{Plan, Spec, run_local};
 
 static ASKED: AtomicUsize = AtomicUsize::new(0);

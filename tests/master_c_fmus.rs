@@ -185,12 +185,12 @@ fn in_system(elements: &str, connections: &str, experiment: &str) -> String {
     )
 }
 
-fn run(sys: &System, options: Options) -> diffdrive::master::Recording {
+fn run(sys: &System, options: Options) -> diffdrive::output::Recording {
     let mut sim = Simulation::load(&sys.ssd, options).unwrap_or_else(|e| panic!("{e:#}"));
     sim.run_in_memory().unwrap_or_else(|e| panic!("{e:#}"))
 }
 
-fn last(rec: &diffdrive::master::Recording, column: &str) -> f64 {
+fn last(rec: &diffdrive::output::Recording, column: &str) -> f64 {
     *rec.column(column)
         .unwrap_or_else(|| panic!("no column {column} in {:?}", rec.header))
         .last()
@@ -660,7 +660,7 @@ struct TextSink {
     texts: Vec<Vec<String>>,
 }
 
-impl diffdrive::master::RowSink for TextSink {
+impl diffdrive::output::RowSink for TextSink {
     fn row(&mut self, row: &[f64]) -> anyhow::Result<()> {
         self.rows.push(row.to_vec());
         Ok(())

@@ -4,8 +4,9 @@
 
 mod common;
 
-use diffdrive::master::ssd::ParamValue;
-use diffdrive::master::{Options, Recording, Simulation};
+use diffdrive::master::{Options, Simulation};
+use diffdrive::output::Recording;
+use diffdrive::ssp::ParamValue;
 
 fn options() -> Options {
     Options {

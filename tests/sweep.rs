@@ -7,7 +7,7 @@ mod common;
 use std::path::PathBuf;
 
 use diffdrive::experiment::{Controller, run_loop, summarize_loop};
-use diffdrive::master::ssd::ParamValue;
+use diffdrive::ssp::ParamValue;
 use diffdrive::sweep::{Plan, Spec, run_local};
 
 fn spec(text: &str) -> Spec {

@@ -19,8 +19,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-use diffdrive::master::ssd::{ParamValue, SystemDesc};
 use diffdrive::package;
+use diffdrive::ssp::{ParamValue, SystemDesc};
 
 /// The DLLs a win64 FMU binary may import: parts of every Windows 10 and later, never a
 /// mingw runtime (libgcc_s_seh-1.dll, libwinpthread-1.dll, libstdc++-6.dll).

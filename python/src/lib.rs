@@ -16,9 +16,9 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
 
-use diffdrive::master::interrupt;
-use diffdrive::master::ssd::ParamValue;
+use diffdrive::interrupt;
 use diffdrive::master::{Options, Setting, Simulation};
+use diffdrive::ssp::ParamValue;
 use diffdrive::sweep::{self, Plan, RunRow, Spec, Worker};
 
 create_exception!(

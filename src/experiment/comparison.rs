@@ -10,10 +10,12 @@ use super::figures::comparison_figures;
 use super::pi_loop::PI_LOOP_SIGNALS;
 use super::report::{fmt_num, fmt_short, markdown_table, opt};
 use super::signals::{
-    Columns, high_frequency_rms, mean_between, peak_abs, posture_error, rms_difference,
-    settled_below, sign_changes, time_at_bounds, total_variation, value_at,
+    Columns, high_frequency_rms, mean_between, peak_abs, rms_difference, settled_below,
+    sign_changes, time_at_bounds, total_variation, value_at,
 };
-use crate::master::{Options, Recording, Simulation};
+use crate::master::{Options, Simulation};
+use crate::models::navigator::posture_error;
+use crate::output::Recording;
 use crate::output::{write_table, write_text};
 use crate::package::ssp_dir;
 

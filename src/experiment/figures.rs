@@ -11,7 +11,7 @@ use plotters::style::RGBColor;
 use super::pi_loop::StepComparison;
 use super::report::fmt_short;
 use super::signals::{Columns, settled_below, value_at, window};
-use crate::master::Recording;
+use crate::output::Recording;
 use crate::plot::{
     BLUE, DARK, Figure, GRAY, GREEN, Legend, Marker, MarkerShape, ORANGE, PURPLE, Panel, RED,
     Series, line_plot,

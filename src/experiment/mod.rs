@@ -18,7 +18,6 @@ pub mod pi_metrics;
 pub mod report;
 pub mod robustness;
 pub mod signals;
-pub mod ssd;
 pub mod uneven_load;
 
 pub use comparison::{Controller, neural_comparison, run_loop, summarize_loop};

@@ -13,11 +13,12 @@ use super::signals::{
     Columns, StepMetrics, peak_abs, pi_closed_loop, poles_only_overshoot, step_metrics,
     tf2_step_response, time_at_bounds,
 };
-use super::ssd::{ComponentSpec, ConnectionSpec, SystemSpec, system_ssd};
-use crate::master::ssd::ParamValue;
-use crate::master::{Options, Recording, Simulation};
+use crate::master::{Options, Simulation};
+use crate::output::Recording;
 use crate::output::{real_cell, write_csv, write_table, write_text};
 use crate::package::{fmu_path, ssp_dir};
+use crate::ssp::ParamValue;
+use crate::ssp::write::{ComponentSpec, ConnectionSpec, SystemSpec, system_ssd};
 
 /// The time-varying variables of the PI loop that go into `pi_loop.csv`.
 pub const PI_LOOP_SIGNALS: &[&str] = &[

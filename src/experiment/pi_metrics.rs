@@ -8,10 +8,11 @@ use anyhow::{Result, anyhow};
 use super::pi_loop::{EQ36_T1, EQ36_T2, EQ36_Z, StepComparison, TABLE2_R_1, TABLE2_R0, TABLE2_TS};
 use super::report::{Metric, fmt_num, fmt_short};
 use super::signals::{
-    Columns, mean_between, min_max_between, overshoot_undershoot, peak_abs, posture_error,
-    rms_difference, settled_below, time_at_bounds, value_at,
+    Columns, mean_between, min_max_between, overshoot_undershoot, peak_abs, rms_difference,
+    settled_below, time_at_bounds, value_at,
 };
-use crate::master::Recording;
+use crate::models::navigator::posture_error;
+use crate::output::Recording;
 
 /// The recorded PI-loop run the metrics are computed from.
 struct Run<'a> {

@@ -6,8 +6,7 @@ use std::f64::consts::PI;
 
 use anyhow::{Result, anyhow};
 
-use crate::master::Recording;
-use crate::models::navigator::wrap_angle;
+use crate::output::Recording;
 
 /// `y` at time `tq` by linear interpolation; `None` outside `[t[0], t[last]]`.
 pub fn value_at(t: &[f64], y: &[f64], tq: f64) -> Option<f64> {
@@ -215,16 +214,6 @@ pub fn overshoot_undershoot(e: &[f64]) -> Option<(usize, usize, usize)> {
     let over = (reach..e.len()).max_by(|&i, &j| e[i].total_cmp(&e[j]).then(j.cmp(&i)))?;
     let under = (over..e.len()).min_by(|&i, &j| e[i].total_cmp(&e[j]).then(j.cmp(&i)))?;
     Some((reach, over, under))
-}
-
-/// The error of the navigated point `(x_nav, y_nav)` with heading `phi` against the
-/// reference posture: (x error, y error, distance, heading error wrapped to (-pi, pi]).
-pub fn posture_error(
-    (x_nav, y_nav, phi): (f64, f64, f64),
-    (x_ref, y_ref, phi_ref): (f64, f64, f64),
-) -> (f64, f64, f64, f64) {
-    let (ex, ey) = (x_nav - x_ref, y_nav - y_ref);
-    (ex, ey, ex.hypot(ey), wrap_angle(phi - phi_ref))
 }
 
 /// The stored columns of a recording by name.
@@ -480,13 +469,5 @@ mod tests {
             .collect();
         assert!(high_frequency_rms(&ramp, 5) < 2e-3);
         assert!(high_frequency_rms(&alt, 5) > 0.9);
-    }
-
-    #[test]
-    fn posture_error_wraps_the_heading() {
-        let (ex, ey, d, eph) = posture_error((1.0, 2.0, PI - 0.1), (1.3, 1.6, -PI + 0.1));
-        assert!((ex + 0.3).abs() < 1e-12 && (ey - 0.4).abs() < 1e-12);
-        assert!((d - 0.5).abs() < 1e-12);
-        assert!((eph + 0.2).abs() < 1e-12, "{eph}");
     }
 }

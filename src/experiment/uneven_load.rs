@@ -8,10 +8,10 @@ use anyhow::{Context, Result};
 use super::comparison::{Controller, LoopSummary, run_loop, summarize_loop};
 use super::report::{fmt_num, fmt_short, markdown_table, opt};
 use super::signals::Columns;
-use super::ssd::bind_weights_file;
-use crate::master::Recording;
+use crate::output::Recording;
 use crate::output::{write_table, write_text};
 use crate::package::{fmu_path, ssp_dir};
+use crate::ssp::write::bind_weights_file;
 use crate::training::cli::{self, FitArgs, GenerateArgs};
 use crate::training::dataset::Dataset;
 

@@ -313,10 +313,7 @@ pub enum StepError {
 }
 
 /// Messages a model logs during a call; the layer filters them by category.
-pub trait Log {
-    fn event(&mut self, message: &str);
-    fn warning(&mut self, message: &str);
-}
+pub use crate::log::Log;
 
 /// A model that the export layer can turn into an FMI 2.0 co-simulation FMU.
 ///

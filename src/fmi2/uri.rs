@@ -39,8 +39,8 @@ fn parse(uri: &str, windows: bool) -> Result<String, String> {
         None if rest.starts_with('/') => ("", rest),
         None => return Err(bad("is not absolute (file:///...)")),
     };
-    let host = decode(host).map_err(|e| bad(&e))?;
-    let path = decode(path).map_err(|e| bad(&e))?;
+    let host = crate::percent::decode(host).map_err(|e| bad(&e))?;
+    let path = crate::percent::decode(path).map_err(|e| bad(&e))?;
     // `file://C:/x`, `file://C%3A%5Cx`: a drive letter where the host belongs (malformed
     // forms that importers write, this project's own on Windows among them).
     let (host, path) = if host.get(..2).is_some_and(is_drive)
@@ -91,31 +91,6 @@ fn parse(uri: &str, windows: bool) -> Result<String, String> {
 fn is_drive(s: &str) -> bool {
     let b = s.as_bytes();
     b.len() == 2 && b[0].is_ascii_alphabetic() && (b[1] == b':' || b[1] == b'|')
-}
-
-fn decode(s: &str) -> Result<String, String> {
-    let bytes = s.as_bytes();
-    let mut out = Vec::with_capacity(bytes.len());
-    let mut i = 0;
-    while i < bytes.len() {
-        if bytes[i] == b'%' {
-            let hex = bytes
-                .get(i + 1..i + 3)
-                .and_then(|h| std::str::from_utf8(h).ok())
-                .filter(|h| h.bytes().all(|c| c.is_ascii_hexdigit()))
-                .and_then(|h| u8::from_str_radix(h, 16).ok())
-                .ok_or_else(|| format!("has a bad %-escape at byte {i}"))?;
-            out.push(hex);
-            i += 3;
-        } else {
-            out.push(bytes[i]);
-            i += 1;
-        }
-    }
-    if out.contains(&0) {
-        return Err("holds a NUL (%00)".into());
-    }
-    String::from_utf8(out).map_err(|_| "is not UTF-8 after decoding its %-escapes".into())
 }
 
 #[cfg(test)]

@@ -121,7 +121,10 @@ impl Simulation {
             if components.iter().any(|u: &Component| u.name == c.name) {
                 bail!("{}: component name '{}' is used twice", at(c.line), c.name);
             }
-            let source: PathBuf = base.join(ssd::decode_uri(&c.source));
+            let source: PathBuf = base.join(
+                crate::percent::decode(&c.source)
+                    .map_err(|e| anyhow!("{}: source=\"{}\" {e}", at(c.line), c.source))?,
+            );
             if !source.is_file() {
                 bail!(
                     "{}: component '{}': FMU '{}' not found",

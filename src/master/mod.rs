@@ -8,11 +8,9 @@
 mod batch;
 mod build;
 mod connect;
-pub mod interrupt;
 mod iterate;
 mod plan;
 mod reset;
-pub mod ssd;
 mod time;
 
 use std::collections::{HashMap, HashSet};
@@ -24,14 +22,14 @@ use anyhow::{Context, Result, anyhow, bail};
 use crate::fmi2::types::{Status, fmi2Warning};
 use crate::importer::description::VarType;
 use crate::importer::{Fmu, Slave};
-use crate::output::number as num;
+use crate::interrupt::{self, Polling};
+use crate::output::{Recording, RowSink, number as num};
+use crate::ssp::{self as ssd, ParamValue, SystemDesc};
 use batch::*;
 use connect::with_article;
-use interrupt::Polling;
 pub use iterate::Iterate;
 use iterate::LoopSolver;
 pub use reset::Setting;
-use ssd::{ParamValue, SystemDesc};
 pub use time::common_step;
 
 /// The most communication points a run may have (at about 2 us each for the PI loop, over
@@ -187,39 +185,6 @@ impl std::fmt::Display for Stopped {
             write!(f, ": {}", self.messages.join("; "))?;
         }
         write!(f, "; the run ends at t = {} s", num(self.time))
-    }
-}
-
-/// Where [`Simulation::run`] puts each recorded row: time, then the recorded variables
-/// ([`Simulation::header`]). A file streams them ([`crate::output::CsvStream`]); a
-/// [`Recording`] keeps them in memory.
-pub trait RowSink {
-    fn row(&mut self, row: &[f64]) -> Result<()>;
-    /// The recorded Strings ([`Simulation::text_names`]) of the row just handed to
-    /// [`RowSink::row`]; called only when Strings are recorded. A sink of numbers ignores them.
-    fn text_row(&mut self, _texts: &[String]) -> Result<()> {
-        Ok(())
-    }
-}
-
-/// The rows of a run: time, then `record_names`.
-#[derive(Clone, Debug)]
-pub struct Recording {
-    pub header: Vec<String>,
-    pub rows: Vec<Vec<f64>>,
-}
-
-impl RowSink for Recording {
-    fn row(&mut self, row: &[f64]) -> Result<()> {
-        self.rows.push(row.to_vec());
-        Ok(())
-    }
-}
-
-impl Recording {
-    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
-        let i = self.header.iter().position(|h| h == name)?;
-        Some(self.rows.iter().map(|r| r[i]).collect())
     }
 }
 

@@ -3,9 +3,9 @@
 
 use anyhow::{Result, anyhow, bail};
 
-use super::ssd::SystemDesc;
 use super::{Component, MAX_POINTS, Options, Simulation};
 use crate::output::number as num;
+use crate::ssp::SystemDesc;
 
 fn gcd(a: u64, b: u64) -> u64 {
     if b == 0 { a } else { gcd(b, a % b) }

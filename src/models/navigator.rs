@@ -109,6 +109,16 @@ pub fn wrap_angle(a: f64) -> f64 {
     if r > PI { r - 2.0 * PI } else { r }
 }
 
+/// The error of the navigated point `(x_nav, y_nav)` with heading `phi` against the
+/// reference posture: (x error, y error, distance, heading error wrapped to (-pi, pi]).
+pub fn posture_error(
+    (x_nav, y_nav, phi): (f64, f64, f64),
+    (x_ref, y_ref, phi_ref): (f64, f64, f64),
+) -> (f64, f64, f64, f64) {
+    let (ex, ey) = (x_nav - x_ref, y_nav - y_ref);
+    (ex, ey, ex.hypot(ey), wrap_angle(phi - phi_ref))
+}
+
 /// Refuses gains that violate the local-stability conditions (35), naming each violated
 /// condition with the values.
 pub fn check_gains(k_rho: f64, k_alpha: f64, k_beta: f64) -> Result<(), String> {
@@ -193,6 +203,17 @@ pub fn navigate(p: &NavigatorParams, robot: &Posture, reference: &Posture) -> Na
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn posture_error_wraps_the_heading() {
+        let (ex, ey, d, eph) = posture_error(
+            (1.0, 2.0, std::f64::consts::PI - 0.1),
+            (1.3, 1.6, -std::f64::consts::PI + 0.1),
+        );
+        assert!((ex + 0.3).abs() < 1e-12 && (ey - 0.4).abs() < 1e-12);
+        assert!((d - 0.5).abs() < 1e-12);
+        assert!((eph + 0.2).abs() < 1e-12, "{eph}");
+    }
     use std::f64::consts::FRAC_PI_4;
 
     #[test]

@@ -15,7 +15,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::fmi2::model::Log;
+use crate::log::Log;
 
 /// The tolerance of a time comparison at `t`: 1e-9 relative (absolute below 1 s), as the
 /// export layer's clock uses, so a point the clock accepts is one the sampler accepts.

@@ -8,8 +8,8 @@
 
 use anyhow::{Result, bail};
 
-use crate::experiment::signals::posture_error;
-use crate::master::RowSink;
+use crate::models::navigator::posture_error;
+use crate::output::RowSink;
 
 /// The loop metrics: name, unit, what it is.
 pub const LOOP_METRICS: [(&str, &str, &str); 11] = [

@@ -16,8 +16,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::{Context, Result, anyhow, bail};
 
-use crate::master::ssd::ParamValue;
-use crate::master::{Options, Recording, RowSink, Setting, Simulation, interrupt};
+use crate::interrupt;
+use crate::master::{Options, Setting, Simulation};
+use crate::output::{Recording, RowSink};
+use crate::ssp::ParamValue;
 use metrics::MetricSet;
 pub use spec::Spec;
 use spec::{Axis, Runs};

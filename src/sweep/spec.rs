@@ -27,8 +27,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
 
-use crate::master::ssd::ParamValue;
-use crate::training::generate::{rng, uniform};
+use crate::random::{rng, uniform};
+use crate::ssp::ParamValue;
 
 /// The most runs one sweep may have.
 pub const MAX_RUNS: u64 = 100_000_000;

@@ -6,58 +6,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, anyhow};
 use clap::{Args, Command, FromArgMatches, Subcommand};
 
+use crate::cli;
 use crate::training::dataset::Dataset;
 use crate::training::generate::{self, GenerateOptions};
 use crate::training::train::{self, Fit, FitOptions};
-
-/// Parsers of the command line's numbers: each refuses, with the value, what the run
-/// cannot use (clap names the option: "invalid value 'nan' for '--stop <STOP>': ...").
-pub mod values {
-    fn number(s: &str) -> Result<f64, String> {
-        s.trim()
-            .parse::<f64>()
-            .map_err(|_| format!("'{s}' is not a number"))
-    }
-
-    /// A finite number.
-    pub fn finite(s: &str) -> Result<f64, String> {
-        let x = number(s)?;
-        if x.is_finite() {
-            Ok(x)
-        } else {
-            Err("must be a finite number".into())
-        }
-    }
-
-    /// A finite number above zero.
-    pub fn positive(s: &str) -> Result<f64, String> {
-        let x = finite(s)?;
-        if x > 0.0 {
-            Ok(x)
-        } else {
-            Err("must be a positive number".into())
-        }
-    }
-
-    /// A finite number, zero or above.
-    pub fn non_negative(s: &str) -> Result<f64, String> {
-        let x = finite(s)?;
-        if x >= 0.0 {
-            Ok(x)
-        } else {
-            Err("must not be negative".into())
-        }
-    }
-
-    /// A whole number, 1 or more.
-    pub fn at_least_one(s: &str) -> Result<usize, String> {
-        match s.trim().parse::<i128>() {
-            Ok(n) if n >= 1 => usize::try_from(n).map_err(|_| format!("{n} is too large")),
-            Ok(_) => Err("must be at least 1".into()),
-            Err(_) => Err(format!("'{s}' is not a whole number")),
-        }
-    }
-}
 
 /// Where the trained weights go by default: the InverseNeuralController's resources,
 /// which the packager ships in the FMU.
@@ -126,22 +78,22 @@ pub enum TrainStep {
 #[derive(Args, Debug, Clone)]
 pub struct GenerateArgs {
     /// Lowest voltage step [V] (Table 3: 0).
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = values::finite)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = cli::finite)]
     pub u_min: f64,
     /// Highest voltage step [V] (Table 3: 4).
-    #[arg(long, default_value_t = 4.0, allow_negative_numbers = true, value_parser = values::finite)]
+    #[arg(long, default_value_t = 4.0, allow_negative_numbers = true, value_parser = cli::finite)]
     pub u_max: f64,
     /// Shortest hold of a voltage step [s].
-    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true, value_parser = cli::positive)]
     pub hold_min: f64,
     /// Longest hold of a voltage step [s].
-    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true, value_parser = cli::positive)]
     pub hold_max: f64,
     /// Length of the run [s]; duration / dt is at most 1e7 samples.
-    #[arg(long, default_value_t = 60.0, allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, default_value_t = 60.0, allow_negative_numbers = true, value_parser = cli::positive)]
     pub duration: f64,
     /// Sample period dt_INN [s].
-    #[arg(long, default_value_t = 0.005, allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, default_value_t = 0.005, allow_negative_numbers = true, value_parser = cli::positive)]
     pub dt: f64,
     /// Seed of the random steps.
     #[arg(long, default_value_t = 1)]
@@ -150,11 +102,11 @@ pub struct GenerateArgs {
     #[arg(long)]
     pub fmu: Option<PathBuf>,
     /// The driver's current limit I_max for the run [A] [default: the FMU's, Table 3's 1 A].
-    #[arg(long, allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, allow_negative_numbers = true, value_parser = cli::positive)]
     pub i_max: Option<f64>,
     /// A constant disturbance torque on the wheel [N.m] (positive brakes): the data of a
     /// loaded wheel, to train a model for that wheel alone.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = values::finite)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = cli::finite)]
     pub tau_z: f64,
 }
 
@@ -207,19 +159,19 @@ impl GenerateArgs {
 pub struct FitArgs {
     /// Neurons per hidden layer, comma-separated (8: the 5-8-1 network; 10,6: two layers).
     /// The Levenberg-Marquardt matrices of the network and the data may take at most 4 GB.
-    #[arg(long, value_delimiter = ',', default_value = "8", allow_negative_numbers = true, value_parser = values::at_least_one)]
+    #[arg(long, value_delimiter = ',', default_value = "8", allow_negative_numbers = true, value_parser = cli::at_least_one)]
     pub hidden: Vec<usize>,
     /// Most Levenberg-Marquardt iterations.
-    #[arg(long, default_value_t = 1000, allow_negative_numbers = true, value_parser = values::at_least_one)]
+    #[arg(long, default_value_t = 1000, allow_negative_numbers = true, value_parser = cli::at_least_one)]
     pub max_iterations: usize,
     /// Seed of the initial weights.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Fractions of the contiguous training, validation and test blocks (Fig. 6).
-    #[arg(long, value_delimiter = ',', default_value = "0.7,0.15,0.15", allow_negative_numbers = true, value_parser = values::positive)]
+    #[arg(long, value_delimiter = ',', default_value = "0.7,0.15,0.15", allow_negative_numbers = true, value_parser = cli::positive)]
     pub split: Vec<f64>,
     /// Stop after this many iterations without a validation improvement.
-    #[arg(long, default_value_t = 6, allow_negative_numbers = true, value_parser = values::at_least_one)]
+    #[arg(long, default_value_t = 6, allow_negative_numbers = true, value_parser = cli::at_least_one)]
     pub patience: usize,
     /// Also write the scaled data, the initial weights and the trace of the fit (JSON) for
     /// benches/train_vs_scipy.py.

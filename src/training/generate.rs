@@ -10,11 +10,9 @@
 
 use std::path::{Path, PathBuf};
 
-use rand_chacha::ChaCha8Rng;
-use rand_chacha::rand_core::{Rng, SeedableRng};
-
 use crate::importer::Fmu;
 use crate::output::number;
+use crate::random::{rng, uniform};
 use crate::training::dataset::Dataset;
 
 /// How to excite the wheel.
@@ -33,16 +31,6 @@ pub struct GenerateOptions {
     /// A constant disturbance torque on the wheel for the run \[N m\] (positive brakes):
     /// data of a loaded wheel, for a model trained per wheel.
     pub tau_z: f64,
-}
-
-/// A uniform number in `[0, 1)` from the top 53 bits of the stream.
-pub fn uniform(rng: &mut ChaCha8Rng) -> f64 {
-    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-}
-
-/// The generator of a seed.
-pub fn rng(seed: u64) -> ChaCha8Rng {
-    ChaCha8Rng::seed_from_u64(seed)
 }
 
 /// The most samples a run may take (a dataset of 1e7 rows is 240 MB in memory, 14 hours
@@ -111,7 +99,7 @@ impl GenerateOptions {
 pub fn generate(opts: &GenerateOptions, name: &str) -> Result<Dataset, String> {
     opts.check()?;
     // A signal sets the interrupt flag while the FMU is unpacked; the loop polls it.
-    let _polling = crate::master::interrupt::Polling::new();
+    let _polling = crate::interrupt::Polling::new();
     let fmu = Fmu::open(&opts.fmu).map_err(|e| {
         format!("{e} (run `cargo run --release -- package` to build the FMUs first)")
     })?;
@@ -166,7 +154,7 @@ pub fn generate(opts: &GenerateOptions, name: &str) -> Result<Dataset, String> {
     let mut hold_left = 0usize;
     for k in 0..n {
         let t = k as f64 * opts.dt;
-        if k % 1000 == 0 && crate::master::interrupt::interrupted() {
+        if k % 1000 == 0 && crate::interrupt::interrupted() {
             return Err(format!("interrupted at t = {t} s"));
         }
         if hold_left == 0 {

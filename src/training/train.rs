@@ -17,8 +17,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::models::inverse_model::{Activation, Mlp, Scaling};
 use crate::models::weights::{DatasetInfo, SetMse, TrainingInfo, WeightsFile};
+use crate::random::{rng, uniform};
 use crate::training::dataset::Dataset;
-use crate::training::generate::{rng, uniform};
 use crate::training::lm::{Damping, MlpProblem, Outcome, Solver, sse_of};
 
 /// What to train.

@@ -11,7 +11,7 @@ use anyhow::{Context, Result, anyhow};
 use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, BytesText, Event};
 use quick_xml::{Reader, Writer};
 
-use crate::master::ssd::ParamValue;
+use crate::ssp::ParamValue;
 
 pub const SSD_NS: &str = "http://ssp-standard.org/SSP1/SystemStructureDescription";
 pub const SSC_NS: &str = "http://ssp-standard.org/SSP1/SystemStructureCommon";
@@ -326,7 +326,7 @@ pub fn bind_weights_file(ssd: &str, component: &str, weights: &Path) -> Result<S
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::master::ssd::SystemDesc;
+    use crate::ssp::SystemDesc;
 
     #[test]
     fn weights_file_binding_goes_into_the_named_component() {

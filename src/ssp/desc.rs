@@ -14,16 +14,8 @@
 
 use std::path::{Path, PathBuf};
 
-use quick_xml::NsReader;
-use quick_xml::events::Event;
-use quick_xml::name::ResolveResult;
-
-mod params;
-mod tree;
-
-pub use params::decode_uri;
-use params::*;
-use tree::*;
+use super::params::*;
+use super::tree::*;
 
 #[derive(Clone, Debug, PartialEq)]
 pub enum ParamValue {

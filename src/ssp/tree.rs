@@ -2,7 +2,11 @@
 //! inside of the annotations the master reads, each with its line; and the typed reads of
 //! attributes, with errors naming file and line.
 
-use super::*;
+use std::path::Path;
+
+use quick_xml::NsReader;
+use quick_xml::events::Event;
+use quick_xml::name::ResolveResult;
 
 /// The namespaces of SSP 1.0 whose elements are structure.
 pub(super) const SSP_NAMESPACES: [(&[u8], Ns); 5] = [

@@ -14,8 +14,10 @@ use std::thread::JoinHandle;
 
 use anyhow::{Context, Result, anyhow};
 
-use crate::master::RowSink;
-use crate::master::interrupt::Polling;
+use crate::interrupt::Polling;
+
+mod sink;
+pub use sink::{Recording, RowSink};
 
 enum Target {
     /// A temporary file beside the target, renamed into place by [`OutputFile::commit`].

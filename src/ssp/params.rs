@@ -1,7 +1,10 @@
 //! Parameter values: inline `ssv` values of every type, `.ssv` files, `.ssm` mappings and
 //! percent-encoded sources.
 
-use super::*;
+use std::path::Path;
+
+use super::ParamValue;
+use super::tree::*;
 
 pub(super) fn parameter_value(
     p: &Node,
@@ -52,29 +55,6 @@ pub(super) fn parameter_value(
     })
 }
 
-/// A relative URI reference as a path: `%XX` escapes decoded (`file:` URIs are not
-/// relative and are refused by the caller's lookup).
-pub fn decode_uri(uri: &str) -> String {
-    let bytes = uri.as_bytes();
-    let mut out = Vec::with_capacity(bytes.len());
-    let mut i = 0;
-    while i < bytes.len() {
-        if bytes[i] == b'%'
-            && i + 2 < bytes.len()
-            && bytes[i + 1].is_ascii_hexdigit()
-            && bytes[i + 2].is_ascii_hexdigit()
-            && let Ok(b) = u8::from_str_radix(&uri[i + 1..i + 3], 16)
-        {
-            out.push(b);
-            i += 3;
-            continue;
-        }
-        out.push(bytes[i]);
-        i += 1;
-    }
-    String::from_utf8_lossy(&out).into_owned()
-}
-
 /// The parameters of an `ssv:ParameterSet` node, in order.
 pub(super) fn parameter_set(
     set: &Node,
@@ -105,7 +85,7 @@ pub(super) fn read_file(
     node: &Node,
     at: &dyn Fn(usize) -> String,
 ) -> Result<(Node, impl Fn(usize) -> String + 'static), String> {
-    let path = dir.join(decode_uri(source));
+    let path = dir.join(decode_source(source, at(node.line))?);
     let xml = std::fs::read_to_string(&path).map_err(|e| {
         format!(
             "{}: source=\"{source}\": {}: {e}",
@@ -178,4 +158,10 @@ pub(super) fn apply_mapping(
         }
     }
     Ok(mapped)
+}
+
+/// A `source=` reference as a relative path: percent-decoded (a space is `%20`), a bad
+/// escape refused naming where it was written.
+pub(super) fn decode_source(source: &str, at: String) -> Result<String, String> {
+    crate::percent::decode(source).map_err(|e| format!("{at}: source=\"{source}\" {e}"))
 }
