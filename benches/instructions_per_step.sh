@@ -19,8 +19,11 @@ done
 out="$(mktemp -d)"
 trap 'rm -rf "$out"' EXIT
 # The difference of a 2 s and a 4 s run is 2000 communication points of the same loop.
+# Two spellings of the one method: the run in master/run.rs, and in master/mod.rs (builds
+# before the master took its layers), so older builds compare too.
 count() {
     valgrind --tool=callgrind "--toggle-collect=*master::Simulation::run" \
+        "--toggle-collect=*master::run::<impl diffdrive::master::Simulation>::run" \
         --callgrind-out-file="$out/cg.$1" "$binary" simulate "$ssp" --stop "$1" \
         --record "$record" -o /dev/null 2>&1 | awk '/Collected/ {print $4}'
 }

@@ -1,5 +1,6 @@
 //! Prints the cost of single FMI calls into the packaged FMUs (a quick profile, not a test).
 use diffdrive::importer::Fmu;
+use diffdrive::importer::description::Causality;
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -17,14 +18,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .description
             .variables
             .iter()
-            .filter(|v| v.causality == "input")
+            .filter(|v| v.causality == Causality::Input)
             .map(|v| v.value_reference)
             .collect();
         let outputs: Vec<u32> = fmu
             .description
             .variables
             .iter()
-            .filter(|v| v.causality == "output")
+            .filter(|v| v.causality == Causality::Output)
             .map(|v| v.value_reference)
             .collect();
         let vals = vec![0.1; inputs.len()];

@@ -215,10 +215,10 @@ fn run(cli: Cli) -> Result<()> {
             let loading = std::time::Instant::now();
             let mut sim = diffdrive::master::Simulation::load(&system, options)?;
             let loaded = loading.elapsed().as_secs_f64();
-            if !sim.unconnected.is_empty() {
+            if !sim.unconnected().is_empty() {
                 eprintln!(
                     "note: unconnected input(s) keep their start values: {} (--strict refuses them)",
-                    sim.unconnected.join(", ")
+                    sim.unconnected().join(", ")
                 );
             }
             if show_order {
@@ -228,7 +228,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             let header = sim.header();
             let header: Vec<&str> = header.iter().map(String::as_str).collect();
-            let text_header: Vec<&str> = sim.text_names.iter().map(String::as_str).collect();
+            let text_header: Vec<&str> = sim.text_names().iter().map(String::as_str).collect();
             // The rows go to the file as they are taken, through a temporary file that
             // replaces `out` only once the run is complete; recorded Strings are the last
             // columns.
@@ -240,35 +240,35 @@ fn run(cli: Cli) -> Result<()> {
             let writing = std::time::Instant::now();
             let rows = csv.finish()?;
             let written = writing.elapsed().as_secs_f64();
-            if !sim.delayed.is_empty() {
+            if !sim.delayed().is_empty() {
                 eprintln!(
                     "note: --loops delay: the connections from {} take the previous communication \
                      point's value",
-                    sim.delayed.join(", ")
+                    sim.delayed().join(", ")
                 );
             }
-            if !sim.iterated.is_empty() {
+            if !sim.iterated().is_empty() {
                 eprintln!(
                     "note: --loops iterate: the loop variables {} were iterated to \
                      --loop-tolerance at each communication point",
-                    sim.iterated.join(", ")
+                    sim.iterated().join(", ")
                 );
             }
             if let Some(stopped) = &sim.stopped {
                 eprintln!("note: {stopped}");
             }
-            let end = sim.stopped.as_ref().map_or(sim.stop_time, |s| s.time);
-            let simulated = end - sim.start_time;
+            let end = sim.stopped.as_ref().map_or(sim.stop_time(), |s| s.time);
+            let simulated = end - sim.start_time();
             println!(
                 "{}: {simulated} s at h = {} s in {wall:.5} s ({:.0} x real time); wrote {} ({rows} \
                  rows, streamed; {written:.3} s more to finish); loading the system ({} FMUs for \
                  {} components) took {loaded:.3} s",
                 system.display(),
-                sim.step,
+                sim.step(),
                 simulated / wall,
                 out.display(),
                 sim.loaded_fmus(),
-                sim.components()
+                sim.component_count()
             );
         }
         Cmd::Train(args) => diffdrive::training::cli::run(*args)?,

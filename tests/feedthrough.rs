@@ -6,6 +6,7 @@
 mod common;
 
 use diffdrive::fmus::ALL;
+use diffdrive::importer::description::{Causality, VarType};
 use diffdrive::importer::{Fmu, Slave};
 
 const H: f64 = 1e-3;
@@ -27,12 +28,14 @@ struct Ports {
 
 fn ports(fmu: &Fmu) -> Ports {
     let md = &fmu.description;
-    let real = |c: &str| {
+    let real = |c: Causality| {
         (0..md.variables.len())
-            .filter(|&i| md.variables[i].causality == c && md.variables[i].type_name == "Real")
+            .filter(|&i| {
+                md.variables[i].causality == c && md.variables[i].type_name == VarType::Real
+            })
             .collect::<Vec<_>>()
     };
-    let (inputs, outputs) = (real("input"), real("output"));
+    let (inputs, outputs) = (real(Causality::Input), real(Causality::Output));
     let declared = outputs
         .iter()
         .map(|&o| inputs.iter().map(|&i| md.depends_on(o, i)).collect())

@@ -22,7 +22,7 @@ use std::time::{Duration, Instant};
 
 use diffdrive::fmi2::types::Status;
 use diffdrive::fmus::ALL;
-use diffdrive::importer::description::ScalarVariable;
+use diffdrive::importer::description::{Causality, ScalarVariable, VarType, Variability};
 use diffdrive::importer::{CallError, Fmu, Slave};
 
 const CHILD_ENV: &str = "DIFFDRIVE_FUZZ_CHILD";
@@ -112,10 +112,13 @@ struct Ports {
 impl Ports {
     fn of(fmu: &Fmu) -> Self {
         let vars = &fmu.description.variables;
-        let (reals, others) = vars.iter().cloned().partition(|v| v.type_name == "Real");
+        let (reals, others) = vars
+            .iter()
+            .cloned()
+            .partition(|v| v.type_name == VarType::Real);
         let outputs = vars
             .iter()
-            .filter(|v| v.causality == "output" && v.type_name == "Real")
+            .filter(|v| v.causality == Causality::Output && v.type_name == VarType::Real)
             .map(|v| v.value_reference)
             .collect();
         Ports {
@@ -128,11 +131,11 @@ impl Ports {
 
 /// Whether fmi2Set* may write `v` in `state` (FMI 2.0 section 3.2.3 / 4.2.4).
 fn settable(v: &ScalarVariable, state: State) -> bool {
-    let writable =
-        matches!(v.causality.as_str(), "input" | "parameter") && v.variability != "constant";
+    let writable = matches!(v.causality, Causality::Input | Causality::Parameter)
+        && v.variability != Variability::Constant;
     match state {
         Instantiated | Initialization => writable,
-        StepComplete => v.causality == "input" || v.variability == "tunable",
+        StepComplete => v.causality == Causality::Input || v.variability == Variability::Tunable,
         _ => false,
     }
 }

@@ -314,7 +314,7 @@ fn multi_rate_controllers_sample_on_their_own_grids() {
         ..Options::default()
     };
     let mut sim = Simulation::load(&pi_loop(), options).unwrap();
-    assert_eq!(sim.step, 1e-3, "the gcd of 1, 2 and 10 ms");
+    assert_eq!(sim.step(), 1e-3, "the gcd of 1, 2 and 10 ms");
     let rec = sim.run_in_memory().unwrap();
     let (u, nav, omega) = (
         rec.column("pi_R.u").unwrap(),

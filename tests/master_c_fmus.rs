@@ -323,7 +323,7 @@ fn step_annotations_of_osp_and_omsimulator_are_read() {
         let sys = system_with(EX_NS, &two_components("", annotation), &Declared::default());
         let sim =
             Simulation::load(&sys.ssd, Options::default()).unwrap_or_else(|e| panic!("{e:#}"));
-        assert_eq!(sim.step, h);
+        assert_eq!(sim.step(), h);
     }
     // The same element in an annotation of another type is not read.
     let other = osp.replace("com.opensimulationplatform", "com.example");
@@ -359,7 +359,7 @@ fn the_step_comes_from_the_option_then_the_annotation_then_the_fmus() {
         let sys = system_with(EX_NS, &two_components("", annotation), &hinted);
         Simulation::load(&sys.ssd, options)
             .unwrap_or_else(|e| panic!("{e:#}"))
-            .step
+            .step()
     };
     assert_eq!(step_of(osp, step(0.1)), 0.1);
     assert_eq!(
@@ -375,7 +375,7 @@ fn the_step_comes_from_the_option_then_the_annotation_then_the_fmus() {
     );
     let sys = system_with(EX_NS, &body, &hinted);
     let sim = Simulation::load(&sys.ssd, Options::default()).unwrap_or_else(|e| panic!("{e:#}"));
-    assert_eq!(sim.step, 0.05);
+    assert_eq!(sim.step(), 0.05);
 }
 
 #[test]
@@ -388,7 +388,7 @@ fn the_shipped_systems_step_at_one_millisecond_with_or_without_their_annotation(
         .unwrap();
     let ssd = dir.path().join("SystemStructure.ssd");
     let with = Simulation::load(&ssd, Options::default()).unwrap();
-    assert_eq!(with.step, 1e-3);
+    assert_eq!(with.step(), 1e-3);
     drop(with);
     // Every annotation block: OSP's and OpenModelica's each carry the step.
     let mut stripped = std::fs::read_to_string(&ssd).unwrap();
@@ -402,7 +402,7 @@ fn the_shipped_systems_step_at_one_millisecond_with_or_without_their_annotation(
     std::fs::write(&ssd, stripped).unwrap();
     // The robot's 1 ms, the PIs' 2 ms and the navigator's 10 ms.
     let without = Simulation::load(&ssd, Options::default()).unwrap();
-    assert_eq!(without.step, 1e-3);
+    assert_eq!(without.step(), 1e-3);
 }
 
 #[test]
@@ -461,7 +461,7 @@ fn unconnected_inputs_keep_their_start_values_unless_strict() {
     );
     let sys = system(&body);
     let mut sim = Simulation::load(&sys.ssd, step(0.1)).unwrap_or_else(|e| panic!("{e:#}"));
-    assert_eq!(sim.unconnected, vec!["b.u", "b.k"]);
+    assert_eq!(sim.unconnected(), vec!["b.u", "b.k"]);
     let rec = sim.run_in_memory().unwrap();
     assert!((last(&rec, "b.x") - 1.0).abs() < 1e-12);
     let tmp = tempfile::tempdir().unwrap();
@@ -635,10 +635,10 @@ fn integer_and_boolean_values_cross_connections_and_are_recorded() {
     assert_eq!(rec.column("b.k").unwrap()[0], 5.0, "without delay at t = 0");
     // By default every output is recorded; Strings as text columns of their own.
     let sim = Simulation::load(&sys.ssd, step(0.1)).unwrap();
-    assert!(sim.record_names.contains(&"a.n".to_string()));
-    assert!(sim.record_names.contains(&"a.nb".to_string()));
-    assert!(!sim.record_names.contains(&"a.s_out".to_string()));
-    assert_eq!(sim.text_names, vec!["a.s_out", "b.s_out"]);
+    assert!(sim.record_names().contains(&"a.n".to_string()));
+    assert!(sim.record_names().contains(&"a.nb".to_string()));
+    assert!(!sim.record_names().contains(&"a.s_out".to_string()));
+    assert_eq!(sim.text_names(), vec!["a.s_out", "b.s_out"]);
     // Types must agree; Strings are refused with the reason.
     let mixed = two_components(
         r#"<ssd:Connection startElement="a" startConnector="n" endElement="b" endConnector="u"/>"#,
@@ -696,7 +696,7 @@ fn strings_cross_connections_and_are_recorded_as_quoted_text() {
     };
     let mut sim = Simulation::load(&sys.ssd, options).unwrap_or_else(|e| panic!("{e:#}"));
     assert_eq!(sim.header(), vec!["time", "a.y", "b.string_sets"]);
-    assert_eq!(sim.text_names, vec!["b.s", "b.s_out"]);
+    assert_eq!(sim.text_names(), vec!["b.s", "b.s_out"]);
     let mut sink = TextSink::default();
     sim.run(&mut sink).unwrap_or_else(|e| panic!("{e:#}"));
     assert_eq!(sink.rows.len(), 11);
@@ -853,7 +853,7 @@ fn algebraic_loops_are_refused_naming_their_variables_or_delayed_on_request() {
         ..Options::default()
     };
     let mut sim = Simulation::load(&sys.ssd, options).unwrap_or_else(|e| panic!("{e:#}"));
-    assert_eq!(sim.delayed, vec!["a.y", "b.y"]);
+    assert_eq!(sim.delayed(), vec!["a.y", "b.y"]);
     let rec = sim.run_in_memory().unwrap_or_else(|e| panic!("{e:#}"));
     let col = |n: &str| rec.column(n).unwrap();
     let (au, ay, bu, by, cu) = (col("a.u"), col("a.y"), col("b.u"), col("b.y"), col("c.u"));
@@ -930,8 +930,8 @@ fn iterated_loops_reach_the_fixed_point_that_delayed_ones_lag_behind() {
         ..Options::default()
     };
     let mut sim = Simulation::load(&sys.ssd, iterate).unwrap_or_else(|e| panic!("{e:#}"));
-    assert_eq!(sim.iterated, vec!["a.y", "b.y"]);
-    assert!(sim.delayed.is_empty());
+    assert_eq!(sim.iterated(), vec!["a.y", "b.y"]);
+    assert!(sim.delayed().is_empty());
     let rec = sim.run_in_memory().unwrap_or_else(|e| panic!("{e:#}"));
     for name in ["a.u", "a.y", "b.u", "b.y"] {
         for (k, v) in rec.column(name).unwrap().iter().enumerate() {
@@ -1089,7 +1089,7 @@ fn nested_systems_and_system_connectors_are_flattened() {
         ..Options::default()
     };
     let mut sim = Simulation::load(&sys.ssd, options).unwrap_or_else(|e| panic!("{e:#}"));
-    assert_eq!(sim.unconnected, vec!["sub.c.u"]);
+    assert_eq!(sim.unconnected(), vec!["sub.c.u"]);
     let rec = sim.run_in_memory().unwrap_or_else(|e| panic!("{e:#}"));
     assert_eq!(last(&rec, "sub.b.u"), 12.0, "a.y = 6, doubled");
     assert!((last(&rec, "sub.b.x") - 12.0).abs() < 1e-12);

@@ -15,6 +15,27 @@ from ._diffdrive import Plan, SweepWorker
 # process id guards against a forked child reusing its parent's entries.
 _LOCAL = threading.local()
 _MAX_CACHED = 4
+# The checked specifications of this process, shared by its threads: a Plan holds the
+# system checked and unpacked once, and each thread's SweepWorker loads only the binaries.
+_PLANS: dict = {}
+_PLANS_LOCK = threading.Lock()
+_PLANS_PID = os.getpid()
+
+
+def _shared_plan(spec_json: str, spec_dir: str) -> Plan:
+    global _PLANS_PID
+    with _PLANS_LOCK:
+        if _PLANS_PID != os.getpid():
+            _PLANS.clear()
+            _PLANS_PID = os.getpid()
+        key = (spec_json, spec_dir)
+        p = _PLANS.pop(key, None)
+        if p is None:
+            p = Plan(spec_json, spec_dir)
+            while len(_PLANS) >= _MAX_CACHED:
+                _PLANS.pop(next(iter(_PLANS)))
+        _PLANS[key] = p  # most recently used last
+        return p
 
 
 def plan(spec) -> Plan:
@@ -46,7 +67,7 @@ def run_chunk(spec_json: str, spec_dir: str, indices) -> tuple:
     key = (spec_json, spec_dir)
     worker = cache.pop(key, None)
     if worker is None:
-        worker = SweepWorker(Plan(spec_json, spec_dir))
+        worker = SweepWorker(_shared_plan(spec_json, spec_dir))
         while len(cache) >= _MAX_CACHED:
             cache.pop(next(iter(cache)))
     cache[key] = worker  # most recently used last

@@ -189,17 +189,17 @@ impl PySimulation {
 
     #[getter]
     fn step(&self) -> f64 {
-        self.sim.0.step
+        self.sim.0.step()
     }
 
     #[getter]
     fn stop_time(&self) -> f64 {
-        self.sim.0.stop_time
+        self.sim.0.stop_time()
     }
 
     #[getter]
     fn start_time(&self) -> f64 {
-        self.sim.0.start_time
+        self.sim.0.start_time()
     }
 
     /// Why the last run ended before the stop time (an FMU asked to), or None.

@@ -25,33 +25,39 @@ pub struct ScalarVariable {
     pub declared_type: Option<String>,
 }
 
-impl ScalarVariable {
-    /// The declared type's name: Real, Integer, Boolean, String or Enumeration.
-    pub fn type_label(&self) -> &'static str {
-        if self.enumeration {
-            "Enumeration"
-        } else {
-            self.type_name.as_str()
+/// The type of a variable as its description declares it: the C API's types, and an
+/// Enumeration (an Integer at the C API).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ValueType {
+    Real,
+    Integer,
+    Boolean,
+    String,
+    Enumeration,
+}
+
+impl ValueType {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ValueType::Real => "Real",
+            ValueType::Integer => "Integer",
+            ValueType::Boolean => "Boolean",
+            ValueType::String => "String",
+            ValueType::Enumeration => "Enumeration",
         }
     }
 }
 
-// Comparisons with the names of the XML, for readable filters (`v.causality == "input"`).
-impl PartialEq<&str> for Causality {
-    fn eq(&self, other: &&str) -> bool {
-        self.as_str() == *other
-    }
-}
-
-impl PartialEq<&str> for Variability {
-    fn eq(&self, other: &&str) -> bool {
-        self.as_str() == *other
-    }
-}
-
-impl PartialEq<&str> for VarType {
-    fn eq(&self, other: &&str) -> bool {
-        self.as_str() == *other
+impl ScalarVariable {
+    /// The declared type: Real, Integer, Boolean, String or Enumeration.
+    pub fn type_label(&self) -> ValueType {
+        match (self.enumeration, self.type_name) {
+            (true, _) => ValueType::Enumeration,
+            (false, VarType::Real) => ValueType::Real,
+            (false, VarType::Integer) => ValueType::Integer,
+            (false, VarType::Boolean) => ValueType::Boolean,
+            (false, VarType::String) => ValueType::String,
+        }
     }
 }
 

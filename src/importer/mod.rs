@@ -44,12 +44,69 @@ unsafe extern "C" fn free_memory(obj: *mut c_void) {
     unsafe { free(obj) }
 }
 
+/// An FMU unpacked and its description read, its binary not loaded: what a system's
+/// structure needs to check its connectors and bindings. Shared by every [`Fmu`] loaded
+/// from it, so the files outlive each of them.
+pub struct Unpacked {
+    pub description: ModelDescription,
+    pub dir: PathBuf,
+    /// The archive it came from; `None` for a directory given as it is.
+    pub archive: Option<PathBuf>,
+    _temp: Option<tempfile::TempDir>,
+}
+
+impl Unpacked {
+    /// Unpacks a .fmu into a temporary directory (removed on drop) and reads its description.
+    pub fn open(path: &Path) -> Result<Unpacked, String> {
+        let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let mut archive = zip::ZipArchive::new(file)
+            .map_err(|e| format!("{}: not a ZIP archive: {e}", path.display()))?;
+        let dir = tempfile::Builder::new()
+            .prefix("diffdrive-fmu-")
+            .tempdir()
+            .map_err(|e| {
+                format!(
+                    "cannot create a directory to unpack {}: {e}",
+                    path.display()
+                )
+            })?;
+        archive
+            .extract(dir.path())
+            .map_err(|e| format!("{}: cannot unpack: {e}", path.display()))?;
+        let mut unpacked = Unpacked::from_dir(dir.path())?;
+        unpacked.archive = Some(path.to_path_buf());
+        unpacked._temp = Some(dir);
+        Ok(unpacked)
+    }
+
+    /// An already unpacked FMU.
+    pub fn from_dir(dir: &Path) -> Result<Unpacked, String> {
+        let md_path = dir.join("modelDescription.xml");
+        let xml =
+            std::fs::read_to_string(&md_path).map_err(|e| format!("{}: {e}", md_path.display()))?;
+        let description =
+            ModelDescription::parse(&xml).map_err(|e| format!("{}: {e}", md_path.display()))?;
+        if description.model_identifier.is_none() {
+            return Err(format!(
+                "{}: the FMU does not support co-simulation",
+                md_path.display()
+            ));
+        }
+        Ok(Unpacked {
+            description,
+            dir: dir.to_path_buf(),
+            archive: None,
+            _temp: None,
+        })
+    }
+}
+
 /// A loaded FMU: its unpacked files, its description and its binary.
 pub struct Fmu {
     pub description: ModelDescription,
     pub dir: PathBuf,
     pub api: Arc<Api>,
-    _unpacked: Option<tempfile::TempDir>,
+    _unpacked: Arc<Unpacked>,
 }
 
 /// The binary of this platform in an unpacked FMU: `binaries/linux64/<id>.so` on Linux,
@@ -70,45 +127,25 @@ fn binary_path(dir: &Path, id: &str) -> std::path::PathBuf {
 impl Fmu {
     /// Unpacks a .fmu into a temporary directory (removed on drop) and loads it.
     pub fn open(path: &Path) -> Result<Fmu, String> {
-        let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let mut archive = zip::ZipArchive::new(file)
-            .map_err(|e| format!("{}: not a ZIP archive: {e}", path.display()))?;
-        let dir = tempfile::Builder::new()
-            .prefix("diffdrive-fmu-")
-            .tempdir()
-            .map_err(|e| {
-                format!(
-                    "cannot create a directory to unpack {}: {e}",
-                    path.display()
-                )
-            })?;
-        archive
-            .extract(dir.path())
-            .map_err(|e| format!("{}: cannot unpack: {e}", path.display()))?;
-        let mut fmu = Fmu::from_dir(dir.path())?;
-        fmu._unpacked = Some(dir);
-        Ok(fmu)
+        Fmu::load(Arc::new(Unpacked::open(path)?))
     }
 
     /// Loads an already unpacked FMU.
     pub fn from_dir(dir: &Path) -> Result<Fmu, String> {
-        let md_path = dir.join("modelDescription.xml");
-        let xml =
-            std::fs::read_to_string(&md_path).map_err(|e| format!("{}: {e}", md_path.display()))?;
-        let description =
-            ModelDescription::parse(&xml).map_err(|e| format!("{}: {e}", md_path.display()))?;
-        let id = description.model_identifier.clone().ok_or_else(|| {
-            format!(
-                "{}: the FMU does not support co-simulation",
-                md_path.display()
-            )
-        })?;
-        let api = Api::load(&binary_path(dir, &id))?;
+        Fmu::load(Arc::new(Unpacked::from_dir(dir)?))
+    }
+
+    /// Loads the binary of this platform from an unpacked FMU.
+    pub fn load(unpacked: Arc<Unpacked>) -> Result<Fmu, String> {
+        let md = &unpacked.description;
+        // Unpacked::from_dir refuses a description without co-simulation.
+        let id = md.model_identifier.as_deref().unwrap_or_default();
+        let api = Api::load(&binary_path(&unpacked.dir, id))?;
         Ok(Fmu {
-            description,
-            dir: dir.to_path_buf(),
+            description: md.clone(),
+            dir: unpacked.dir.clone(),
             api: Arc::new(api),
-            _unpacked: None,
+            _unpacked: unpacked,
         })
     }
 

@@ -1,7 +1,13 @@
 //! The Get and Set batches of a communication point: values of each FMI type into and
 //! out of the value slots, one call per component and type.
 
-use super::*;
+use std::collections::HashMap;
+
+use anyhow::{Context, Result};
+
+use super::{Action, Component, RecordGet};
+use crate::importer::description::VarType;
+use crate::ssp::System;
 
 /// The Get batches of `gets` (a run's initial reads or its recorded reads), in order.
 #[inline]
@@ -167,8 +173,8 @@ pub(super) fn write_discrete(
 /// one type each, Real first: (type, value references, slots, scales).
 pub(super) type Batch = (VarType, Vec<u32>, Vec<usize>, Vec<(f64, f64)>);
 
-pub(super) fn by_type(component: &Component, indices: &[u32], slots: &[usize]) -> Vec<Batch> {
-    let vars = &component.fmu.description.variables;
+pub(super) fn by_type(system: &System, u: usize, indices: &[u32], slots: &[usize]) -> Vec<Batch> {
+    let vars = &system.description(u).variables;
     [
         VarType::Real,
         VarType::Integer,
@@ -190,14 +196,14 @@ pub(super) fn by_type(component: &Component, indices: &[u32], slots: &[usize]) -
 }
 
 /// An action of the plan on variable indices as actions on value references, one per type.
-pub(super) fn typed(components: &[Component], action: Action, map_of: &MapOf) -> Vec<Action> {
+pub(super) fn typed(system: &System, action: Action, map_of: &MapOf) -> Vec<Action> {
     match action {
         Action::Get {
             component,
             vrs,
             slots,
             ..
-        } => by_type(&components[component], &vrs, &slots)
+        } => by_type(system, component, &vrs, &slots)
             .into_iter()
             .map(|(kind, vrs, slots, _)| Action::Get {
                 kind,
@@ -213,8 +219,8 @@ pub(super) fn typed(components: &[Component], action: Action, map_of: &MapOf) ->
             scale,
             ..
         } => {
-            let vars = &components[component].fmu.description.variables;
-            by_type(&components[component], &vrs, &slots)
+            let vars = &system.description(component).variables;
+            by_type(system, component, &vrs, &slots)
                 .into_iter()
                 .map(|(kind, typed_vrs, slots, _)| {
                     // Only Real connections convert; their scales in the batch's order.

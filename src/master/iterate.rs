@@ -15,8 +15,15 @@
 //! taken once, from the converged inputs: no step is redone. The same iteration runs in
 //! Initialization Mode, before the first point.
 
-use super::*;
+use std::collections::HashMap;
+
+use anyhow::{Context, Result, bail};
+
+use super::{Action, Simulation, plan};
 use crate::importer::FmuState;
+use crate::importer::description::VarType;
+use crate::output::number as num;
+use crate::ssp::System;
 
 /// The settings of the iteration: how close successive passes must be, and how many passes
 /// a communication point may take.
@@ -55,7 +62,7 @@ impl LoopSolver {
     /// an FMU on a loop cannot get and set its state.
     pub(super) fn new(
         settings: Iterate,
-        components: &[Component],
+        system: &System,
         cut: &plan::Delayed,
         slot_of: &HashMap<(usize, u32), usize>,
     ) -> Result<LoopSolver> {
@@ -65,17 +72,10 @@ impl LoopSolver {
         let mut outputs: Vec<(usize, u32)> = cut.iter().map(|(from, _)| *from).collect();
         outputs.sort();
         outputs.dedup();
-        let name = |&(u, i): &(usize, u32)| {
-            let c = &components[u];
-            format!(
-                "{}.{}",
-                c.name, c.fmu.description.variables[i as usize].name
-            )
-        };
-        let names: Vec<String> = outputs.iter().map(name).collect();
+        let names: Vec<String> = outputs.iter().map(|&v| system.name_of(v)).collect();
         for &u in &on {
-            let c = &components[u];
-            if !c.fmu.description.can_get_and_set_fmu_state {
+            let c = &system.components[u];
+            if !system.description(u).can_get_and_set_fmu_state {
                 bail!(
                     "--loops iterate: component '{}' is on the algebraic loop through {}, but its \
                      FMU cannot get and set its state (canGetAndSetFMUstate is not true), which \
@@ -88,7 +88,7 @@ impl LoopSolver {
         let vars: Vec<(usize, bool)> = outputs
             .iter()
             .map(|&(u, i)| {
-                let var = &components[u].fmu.description.variables[i as usize];
+                let var = system.variable((u, i));
                 (slot_of[&(u, i)], var.type_name == VarType::String)
             })
             .collect();
@@ -108,11 +108,11 @@ impl Simulation {
     /// One communication point: the plan once, or with loops to iterate, passes of it until
     /// the loop variables settle (see the module's documentation).
     pub(super) fn settle(&mut self, t: f64) -> Result<()> {
-        let Some(mut solver) = self.loops.take() else {
-            return self.evaluate();
+        let Some(mut solver) = self.eval.loops.take() else {
+            return self.eval.evaluate(&mut self.components);
         };
         let result = self.iterate(&mut solver, t);
-        self.loops = Some(solver);
+        self.eval.loops = Some(solver);
         result
     }
 
@@ -125,9 +125,9 @@ impl Simulation {
             *state = Some(saved);
         }
         for (k, &(s, text)) in solver.vars.iter().enumerate() {
-            solver.previous[k] = self.slots[s];
+            solver.previous[k] = self.eval.slots[s];
             if text {
-                solver.previous_text[k].clone_from(&self.texts[s]);
+                solver.previous_text[k].clone_from(&self.eval.texts[s]);
             }
         }
         let Iterate {
@@ -148,7 +148,7 @@ impl Simulation {
                     })?;
                 }
                 // The restored FMUs have the inputs of the saved state: send every Set again.
-                for action in &mut self.plan {
+                for action in &mut self.eval.actions {
                     if let Action::Set {
                         component,
                         last,
@@ -162,16 +162,16 @@ impl Simulation {
                     }
                 }
             }
-            self.evaluate()?;
+            self.eval.evaluate(&mut self.components)?;
             let mut settled = true;
             worst = (0.0, 0);
             for (k, &(s, text)) in solver.vars.iter().enumerate() {
                 let change = if text {
-                    let same = self.texts[s] == solver.previous_text[k];
-                    solver.previous_text[k].clone_from(&self.texts[s]);
+                    let same = self.eval.texts[s] == solver.previous_text[k];
+                    solver.previous_text[k].clone_from(&self.eval.texts[s]);
                     if same { 0.0 } else { f64::INFINITY }
                 } else {
-                    let (new, old) = (self.slots[s], solver.previous[k]);
+                    let (new, old) = (self.eval.slots[s], solver.previous[k]);
                     solver.previous[k] = new;
                     let change = (new - old).abs();
                     // A NaN is never settled.
@@ -205,7 +205,7 @@ impl Simulation {
 
     /// Frees the states the iteration saved.
     pub(super) fn free_loop_states(&mut self) {
-        if let Some(solver) = &mut self.loops {
+        if let Some(solver) = &mut self.eval.loops {
             for (state, &u) in solver.states.iter_mut().zip(&solver.components) {
                 if let Some(s) = state.take() {
                     // A state that cannot be freed is the FMU's to reclaim with its instance.

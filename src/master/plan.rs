@@ -7,50 +7,105 @@ use std::collections::{HashMap, HashSet};
 
 use anyhow::{Result, bail};
 
-use super::{Action, Component, Simulation};
-use crate::importer::description::VarType;
+use super::Action;
+use super::evaluation::Wiring;
+use crate::importer::ModelDescription;
+use crate::importer::description::{Causality, VarType};
+use crate::ssp::System;
+use crate::ssp::system::VarRef;
 
-impl Simulation {
-    /// The first Get of `component` in the plan after which no Set of `component` changes
-    /// an input that `vr` depends on (every input, unless it is an output with declared
-    /// dependencies), so the value read there is the one at the end of the evaluation.
-    pub(super) fn settled_get<'p>(
-        plan: &'p mut [Action],
-        of: &Component,
-        component: usize,
-        vr: u32,
-    ) -> Option<&'p mut Action> {
-        let md = &of.fmu.description;
-        let index = vr as usize;
-        let depends_on = |input: u32| {
-            let input = input as usize;
-            md.variables
-                .get(input)
-                .is_none_or(|v| v.causality != "input" || md.depends_on(index, input))
-        };
-        let relevant_set = |a: &Action| match a {
-            Action::Set {
-                component: u, vrs, ..
-            } => *u == component && vrs.iter().any(|&v| depends_on(v)),
-            _ => false,
-        };
-        let last_relevant_set = plan.iter().rposition(relevant_set);
-        let first = last_relevant_set.map_or(0, |i| i + 1);
-        plan[first..]
-            .iter_mut()
-            .find(|a| matches!(a, Action::Get { component: u, .. } if *u == component))
+/// Connections (output, input) that take the previous point's value.
+pub(super) type Delayed = Vec<(VarRef, VarRef)>;
+
+#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
+enum Node {
+    Out(usize, u32),
+    In(usize, u32),
+}
+
+impl Node {
+    fn component(&self) -> usize {
+        match *self {
+            Node::Out(u, _) | Node::In(u, _) => u,
+        }
     }
+}
 
-    /// Orders the connected variables by feedthrough; batches consecutive calls per component.
-    /// With `delay`, an algebraic loop is broken: every connection inside it takes the
-    /// value of the previous communication point; those connections (output, input) are
-    /// returned beside the plan.
-    pub(super) fn plan(
-        components: &[Component],
-        source_of: &HashMap<(usize, u32), (usize, u32)>,
-        outputs: &[(usize, u32)],
-        delay: bool,
-    ) -> Result<(Vec<Action>, Delayed)> {
+/// The dependency graph of a communication point: each connected output before the inputs
+/// it drives, and each connected input before the outputs of its component that depend on
+/// it.
+struct Graph {
+    nodes: Vec<Node>,
+    edges: HashMap<Node, Vec<Node>>,
+}
+
+/// The first Get of `component` in the plan after which no Set of `component` changes
+/// an input that `vr` depends on (every input, unless it is an output with declared
+/// dependencies), so the value read there is the one at the end of the evaluation.
+pub(super) fn settled_get<'p>(
+    plan: &'p mut [Action],
+    md: &ModelDescription,
+    component: usize,
+    vr: u32,
+) -> Option<&'p mut Action> {
+    let index = vr as usize;
+    let depends_on = |input: u32| {
+        let input = input as usize;
+        md.variables
+            .get(input)
+            .is_none_or(|v| v.causality != Causality::Input || md.depends_on(index, input))
+    };
+    let relevant_set = |a: &Action| match a {
+        Action::Set {
+            component: u, vrs, ..
+        } => *u == component && vrs.iter().any(|&v| depends_on(v)),
+        _ => false,
+    };
+    let last_relevant_set = plan.iter().rposition(relevant_set);
+    let first = last_relevant_set.map_or(0, |i| i + 1);
+    plan[first..]
+        .iter_mut()
+        .find(|a| matches!(a, Action::Get { component: u, .. } if *u == component))
+}
+
+/// Orders the connected variables by feedthrough; batches consecutive calls per component.
+/// With `delay`, an algebraic loop is broken: every connection inside it takes the
+/// value of the previous communication point; those connections (output, input) are
+/// returned beside the plan.
+pub(super) fn plan(
+    system: &System,
+    wiring: &Wiring,
+    delay: bool,
+) -> Result<(Vec<Action>, Delayed)> {
+    let mut graph = Graph::of(system, wiring);
+    let mut order = graph.order();
+    let mut delayed = Vec::new();
+    if order.len() < graph.nodes.len() {
+        let done: HashSet<Node> = order.iter().copied().collect();
+        // The loops: strongly connected groups of the nodes left over; nodes only
+        // downstream of a loop are not on it.
+        let left: Vec<Node> = graph
+            .nodes
+            .iter()
+            .filter(|n| !done.contains(n))
+            .copied()
+            .collect();
+        let groups = strongly_connected(&left, &graph.edges);
+        if !delay {
+            refuse_loops(system, &groups)?;
+        }
+        delayed = graph.cut(&groups);
+        order = graph.order();
+        debug_assert_eq!(order.len(), graph.nodes.len());
+    }
+    Ok((batches(order), delayed))
+}
+
+impl Graph {
+    fn of(system: &System, wiring: &Wiring) -> Graph {
+        let Wiring {
+            source_of, outputs, ..
+        } = wiring;
         let mut edges: HashMap<Node, Vec<Node>> = HashMap::new();
         let mut nodes: Vec<Node> = outputs.iter().map(|&(u, v)| Node::Out(u, v)).collect();
         let mut inputs: Vec<&(usize, u32)> = source_of.keys().collect();
@@ -61,168 +116,166 @@ impl Simulation {
             add(Node::Out(from.0, from.1), Node::In(to.0, to.1));
         }
         for &(u, out_vr) in outputs {
-            let md = &components[u].fmu.description;
+            let md = system.description(u);
             let out_index = out_vr as usize;
-            if md.variables[out_index].causality != "output" {
+            if md.variables[out_index].causality != Causality::Output {
                 continue;
             }
-            for i in (0..md.variables.len()).filter(|&i| md.variables[i].causality == "input") {
+            let inputs =
+                (0..md.variables.len()).filter(|&i| md.variables[i].causality == Causality::Input);
+            for i in inputs {
                 if md.depends_on(out_index, i) && source_of.contains_key(&(u, i as u32)) {
                     add(Node::In(u, i as u32), Node::Out(u, out_vr));
                 }
             }
         }
-        // A topological order that makes few FMI calls: outputs are read as soon as they
-        // are ready (one Get per component), and a component's inputs are set once all of them are
-        // ready (one Set per component) unless feedthrough forces a partial set.
-        let component_of = |n: &Node| match *n {
-            Node::Out(u, _) | Node::In(u, _) => u,
-        };
-        let order_of = |edges: &HashMap<Node, Vec<Node>>| {
-            let mut indegree: HashMap<Node, usize> = nodes.iter().map(|n| (*n, 0)).collect();
-            for m in edges.values().flatten() {
-                *indegree.get_mut(m).unwrap() += 1;
-            }
-            let mut ready: Vec<Node> = nodes.iter().filter(|n| indegree[n] == 0).copied().collect();
-            let mut order = Vec::new();
-            while !ready.is_empty() {
-                let pick: Vec<Node> =
-                    if let Some(out) = ready.iter().find(|n| matches!(n, Node::Out(..))) {
-                        let u = component_of(out);
-                        ready
-                            .iter()
-                            .filter(|n| matches!(n, Node::Out(..)) && component_of(n) == u)
-                            .copied()
-                            .collect()
-                    } else {
-                        // Every input of `u` is ready or set already: none still waits.
-                        let complete = |u: usize| {
-                            nodes
-                                .iter()
-                                .filter(|n| matches!(n, Node::In(..)) && component_of(n) == u)
-                                .all(|n| indegree[n] == 0)
-                        };
-                        let u = ready
-                            .iter()
-                            .map(component_of)
-                            .find(|&u| complete(u))
-                            .unwrap_or_else(|| component_of(&ready[0]));
-                        ready
-                            .iter()
-                            .filter(|n| component_of(n) == u)
-                            .copied()
-                            .collect()
-                    };
-                ready.retain(|n| !pick.contains(n));
-                for n in pick {
-                    order.push(n);
-                    for m in edges.get(&n).into_iter().flatten() {
-                        let d = indegree.get_mut(m).unwrap();
-                        *d -= 1;
-                        if *d == 0 {
-                            ready.push(*m);
-                        }
+        Graph { nodes, edges }
+    }
+
+    /// A topological order that makes few FMI calls: outputs are read as soon as they
+    /// are ready (one Get per component), and a component's inputs are set once all of
+    /// them are ready (one Set per component) unless feedthrough forces a partial set. The
+    /// nodes on loops are left out.
+    fn order(&self) -> Vec<Node> {
+        let mut indegree: HashMap<Node, usize> = self.nodes.iter().map(|n| (*n, 0)).collect();
+        for m in self.edges.values().flatten() {
+            *indegree.get_mut(m).unwrap() += 1;
+        }
+        let mut ready: Vec<Node> = self
+            .nodes
+            .iter()
+            .filter(|n| indegree[n] == 0)
+            .copied()
+            .collect();
+        let mut order = Vec::new();
+        while !ready.is_empty() {
+            let pick = self.pick(&ready, &indegree);
+            ready.retain(|n| !pick.contains(n));
+            for n in pick {
+                order.push(n);
+                for m in self.edges.get(&n).into_iter().flatten() {
+                    let d = indegree.get_mut(m).unwrap();
+                    *d -= 1;
+                    if *d == 0 {
+                        ready.push(*m);
                     }
                 }
             }
-            order
-        };
-        let mut order = order_of(&edges);
-        let mut delayed = Vec::new();
-        if order.len() < nodes.len() {
-            let done: HashSet<Node> = order.iter().copied().collect();
-            let name = |n: &Node| match *n {
-                Node::Out(u, vr) | Node::In(u, vr) => {
-                    let v = components[u]
-                        .fmu
-                        .description
-                        .variables
-                        .get(vr as usize)
-                        .map(|v| v.name.as_str())
-                        .unwrap_or("?");
-                    format!("{}.{v}", components[u].name)
-                }
-            };
-            // The loops: strongly connected groups of the nodes left over; nodes only
-            // downstream of a loop are not on it.
-            let left: Vec<Node> = nodes
+        }
+        order
+    }
+
+    /// The ready nodes taken next: every ready output of the first component with one,
+    /// else the ready inputs of a component none of whose inputs still waits.
+    fn pick(&self, ready: &[Node], indegree: &HashMap<Node, usize>) -> Vec<Node> {
+        if let Some(out) = ready.iter().find(|n| matches!(n, Node::Out(..))) {
+            let u = out.component();
+            return ready
                 .iter()
-                .filter(|n| !done.contains(n))
+                .filter(|n| matches!(n, Node::Out(..)) && n.component() == u)
                 .copied()
                 .collect();
-            let groups = strongly_connected(&left, &edges);
-            if !delay {
-                let on_loops: Vec<String> = groups
-                    .iter()
-                    .map(|g| g.iter().map(name).collect::<Vec<_>>().join(", "))
-                    .collect();
-                bail!(
-                    "algebraic loop: these variables depend on each other without delay: {} \
-                     (--loops delay breaks each loop with one communication step of delay; \
-                     --loops iterate solves it by fixed-point iteration when its FMUs can get \
-                     and set their state)",
-                    on_loops.join("; and ")
-                );
-            }
-            // Every connection inside a loop takes the value of the previous point.
-            for g in &groups {
-                let members: HashSet<Node> = g.iter().copied().collect();
-                for (from, tos) in edges.iter_mut() {
-                    if let Node::Out(u, vr) = *from
-                        && members.contains(from)
-                    {
-                        tos.retain(|t| match *t {
-                            Node::In(v, input) if members.contains(t) => {
-                                delayed.push(((u, vr), (v, input)));
-                                false
-                            }
-                            _ => true,
-                        });
-                    }
-                }
-            }
-            delayed.sort();
-            order = order_of(&edges);
-            debug_assert_eq!(order.len(), nodes.len());
         }
-        let mut plan: Vec<Action> = Vec::new();
-        for n in order {
-            match (n, plan.last_mut()) {
-                (Node::Out(u, vr), Some(Action::Get { component, vrs, .. })) if *component == u => {
-                    vrs.push(vr)
+        // Every input of `u` is ready or set already: none still waits.
+        let complete = |u: usize| {
+            self.nodes
+                .iter()
+                .filter(|n| matches!(n, Node::In(..)) && n.component() == u)
+                .all(|n| indegree[n] == 0)
+        };
+        let u = ready
+            .iter()
+            .map(Node::component)
+            .find(|&u| complete(u))
+            .unwrap_or_else(|| ready[0].component());
+        ready
+            .iter()
+            .filter(|n| n.component() == u)
+            .copied()
+            .collect()
+    }
+
+    /// Cuts every connection inside a loop (it takes the value of the previous point) and
+    /// returns them, sorted.
+    fn cut(&mut self, groups: &[Vec<Node>]) -> Delayed {
+        let mut delayed = Vec::new();
+        for g in groups {
+            let members: HashSet<Node> = g.iter().copied().collect();
+            for (from, tos) in self.edges.iter_mut() {
+                if let Node::Out(u, vr) = *from
+                    && members.contains(from)
+                {
+                    tos.retain(|t| match *t {
+                        Node::In(v, input) if members.contains(t) => {
+                            delayed.push(((u, vr), (v, input)));
+                            false
+                        }
+                        _ => true,
+                    });
                 }
-                (Node::In(u, vr), Some(Action::Set { component, vrs, .. })) if *component == u => {
-                    vrs.push(vr)
-                }
-                (Node::Out(u, vr), _) => plan.push(Action::Get {
-                    kind: VarType::Real,
-                    component: u,
-                    vrs: vec![vr],
-                    slots: vec![],
-                }),
-                (Node::In(u, vr), _) => plan.push(Action::Set {
-                    kind: VarType::Real,
-                    component: u,
-                    vrs: vec![vr],
-                    slots: vec![],
-                    last: vec![],
-                    scale: None,
-                    maps: vec![],
-                    last_text: vec![],
-                }),
             }
         }
-        Ok((plan, delayed))
+        delayed.sort();
+        delayed
     }
 }
 
-/// Connections (output, input) that take the previous point's value.
-pub(super) type Delayed = Vec<((usize, u32), (usize, u32))>;
+/// The error for algebraic loops that no option breaks, naming their variables.
+fn refuse_loops(system: &System, groups: &[Vec<Node>]) -> Result<()> {
+    let name = |n: &Node| match *n {
+        Node::Out(u, vr) | Node::In(u, vr) => {
+            let v = system
+                .description(u)
+                .variables
+                .get(vr as usize)
+                .map(|v| v.name.as_str())
+                .unwrap_or("?");
+            format!("{}.{v}", system.components[u].name)
+        }
+    };
+    let on_loops: Vec<String> = groups
+        .iter()
+        .map(|g| g.iter().map(name).collect::<Vec<_>>().join(", "))
+        .collect();
+    bail!(
+        "algebraic loop: these variables depend on each other without delay: {} \
+         (--loops delay breaks each loop with one communication step of delay; \
+         --loops iterate solves it by fixed-point iteration when its FMUs can get \
+         and set their state)",
+        on_loops.join("; and ")
+    )
+}
 
-#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
-enum Node {
-    Out(usize, u32),
-    In(usize, u32),
+/// The order as batches: consecutive Gets (Sets) of one component in one action.
+fn batches(order: Vec<Node>) -> Vec<Action> {
+    let mut plan: Vec<Action> = Vec::new();
+    for n in order {
+        match (n, plan.last_mut()) {
+            (Node::Out(u, vr), Some(Action::Get { component, vrs, .. })) if *component == u => {
+                vrs.push(vr)
+            }
+            (Node::In(u, vr), Some(Action::Set { component, vrs, .. })) if *component == u => {
+                vrs.push(vr)
+            }
+            (Node::Out(u, vr), _) => plan.push(Action::Get {
+                kind: VarType::Real,
+                component: u,
+                vrs: vec![vr],
+                slots: vec![],
+            }),
+            (Node::In(u, vr), _) => plan.push(Action::Set {
+                kind: VarType::Real,
+                component: u,
+                vrs: vec![vr],
+                slots: vec![],
+                last: vec![],
+                scale: None,
+                maps: vec![],
+                last_text: vec![],
+            }),
+        }
+    }
+    plan
 }
 
 /// The strongly connected groups of more than one node among `nodes` (Tarjan's algorithm,

@@ -2,16 +2,21 @@
 //! stay loaded and the instances stay allocated), the system file's bindings are set again,
 //! then the run's own parameter values ([`Setting`]).
 
-use super::build::{bind_value, check_value, instantiate};
-use super::*;
-use crate::importer::description::{Causality, Variability};
+use anyhow::{Result, anyhow, bail};
+
+use super::Simulation;
+use super::load::{bind, instantiate};
+use crate::importer::description::{Causality, ValueType, Variability};
+use crate::interrupt;
+use crate::ssp::ParamValue;
+use crate::ssp::system::{Binding, with_article};
 
 /// A value for one variable of one component, checked against its FMU's description by
 /// [`Simulation::setting`]: set after the system file's bindings at each [`Simulation::reset`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct Setting {
     component: usize,
-    variable: String,
+    binding: Binding,
     pub name: String,
     pub value: ParamValue,
 }
@@ -22,19 +27,20 @@ impl Simulation {
     /// constant, and the value of its type and in its declared range. An Integer value
     /// is taken for a Real variable, and an integral Real for an Integer one.
     pub fn setting(&self, full: &str, value: ParamValue) -> Result<Setting> {
-        let (u, var_name) = split_name(&self.components, full).ok_or_else(|| {
+        let system = &self.system;
+        let (u, var_name) = system.split_name(full).ok_or_else(|| {
             anyhow!(
                 "'{full}': no component of that name (the system has {})",
-                self.components
+                system
+                    .components
                     .iter()
                     .map(|c| c.name.as_str())
                     .collect::<Vec<_>>()
                     .join(", ")
             )
         })?;
-        let c = &self.components[u];
-        let md = &c.fmu.description;
-        let var = md.variable(var_name).ok_or_else(|| {
+        let c = &system.components[u];
+        let var = system.description(u).variable(var_name).ok_or_else(|| {
             anyhow!(
                 "'{full}': component '{}' has no variable '{var_name}'",
                 c.name
@@ -51,7 +57,7 @@ impl Simulation {
             bail!("'{full}' is a constant");
         }
         if var.causality == Causality::Input
-            && self
+            && system
                 .connected_inputs
                 .binary_search_by(|i| i.as_str().cmp(full))
                 .is_ok()
@@ -59,18 +65,20 @@ impl Simulation {
             bail!("'{full}' is an input driven by a connection: its value comes from there");
         }
         let value = match (value, var.type_label()) {
-            (ParamValue::Integer(i), "Real") => ParamValue::Real(f64::from(i)),
-            (ParamValue::Real(x), "Integer" | "Enumeration")
+            (ParamValue::Integer(i), ValueType::Real) => ParamValue::Real(f64::from(i)),
+            (ParamValue::Real(x), ValueType::Integer | ValueType::Enumeration)
                 if x.fract() == 0.0 && x.abs() <= f64::from(i32::MAX) =>
             {
                 ParamValue::Integer(x as i32)
             }
             (v, _) => v,
         };
-        check_value(&c.fmu, &c.name, var_name, &value).map_err(|e| anyhow!("'{full}': {e}"))?;
+        let binding = system
+            .binding(u, var_name, &value)
+            .map_err(|e| anyhow!("'{full}': {e}"))?;
         Ok(Setting {
             component: u,
-            variable: var_name.to_string(),
+            binding,
             name: full.to_string(),
             value,
         })
@@ -83,50 +91,23 @@ impl Simulation {
         interrupt::check()?;
         // States saved by --loops iterate belong to the instances being reset or replaced.
         self.free_loop_states();
-        for (u, c) in self.components.iter_mut().enumerate() {
+        for (c, structure) in self.components.iter_mut().zip(&self.system.components) {
             if c.instance.reset().is_err() {
                 c.instance = instantiate(&c.fmu, &c.name).map_err(|e| {
                     anyhow!("component '{}': after a failed fmi2Reset: {e:#}", c.name)
                 })?;
             }
-            for (name, value, line) in &self.desc.components[u].parameters {
-                bind_value(&mut c.instance, &c.fmu, &c.name, name, value)
-                    .map_err(|e| anyhow!("{}:{line}: {e}", self.desc.file.display()))?;
+            for b in &structure.bindings {
+                bind(&mut c.instance, &c.fmu, &c.name, b)
+                    .map_err(|e| anyhow!("{}: {e}", self.system.desc.at(b.line)))?;
             }
         }
         for s in settings {
             let c = &mut self.components[s.component];
-            bind_value(&mut c.instance, &c.fmu, &c.name, &s.variable, &s.value)?;
+            bind(&mut c.instance, &c.fmu, &c.name, &s.binding)?;
         }
-        // Nothing of the previous run may decide what the next one sends or reads.
-        for action in &mut self.plan {
-            if let Action::Set {
-                last, last_text, ..
-            } = action
-            {
-                last.fill(f64::NAN);
-                last_text.fill(None);
-            }
-        }
-        self.slots.fill(0.0);
-        self.texts.fill(String::new());
+        self.eval.clear();
         self.stopped = None;
         Ok(())
     }
-}
-
-/// The component and the variable of a `component.variable` name: the longest component
-/// name before a dot (components of nested systems have dotted names, and so may
-/// variables).
-pub(super) fn split_name<'a>(components: &[Component], full: &'a str) -> Option<(usize, &'a str)> {
-    components
-        .iter()
-        .enumerate()
-        .filter(|(_, k)| {
-            full.len() > k.name.len() + 1
-                && full.starts_with(&k.name)
-                && full.as_bytes()[k.name.len()] == b'.'
-        })
-        .max_by_key(|(_, k)| k.name.len())
-        .map(|(u, k)| (u, &full[k.name.len() + 1..]))
 }

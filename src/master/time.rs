@@ -3,9 +3,9 @@
 
 use anyhow::{Result, anyhow, bail};
 
-use super::{Component, MAX_POINTS, Options, Simulation};
+use super::{MAX_POINTS, Options};
 use crate::output::number as num;
-use crate::ssp::SystemDesc;
+use crate::ssp::{System, SystemDesc};
 
 fn gcd(a: u64, b: u64) -> u64 {
     if b == 0 { a } else { gcd(b, a % b) }
@@ -21,7 +21,66 @@ pub fn common_step(periods: &[f64]) -> Option<f64> {
     ns.into_iter().reduce(gcd).map(|g| g as f64 * 1e-9)
 }
 
-impl Simulation {
+/// The times of a run.
+pub(super) struct Times {
+    pub(super) step: f64,
+    /// The steps of size `step` from the start, then `last_step` when the stop time is not
+    /// on the step grid (every FMU can handle a variable step then).
+    pub(super) full_steps: u64,
+    pub(super) last_step: Option<f64>,
+    pub(super) start_time: f64,
+    pub(super) stop_time: f64,
+}
+
+impl Times {
+    /// The step (`--step`, the system's annotation, else the components' common step), the
+    /// start and stop checked, and the steps of the run.
+    pub(super) fn of(system: &System, options: &Options) -> Result<Times> {
+        let desc = &system.desc;
+        let periods: Vec<f64> = (0..system.components.len())
+            .map(|u| {
+                // The FMU's own hint of its period; the master reads no parameter for it.
+                let experiment = &system.description(u).default_experiment;
+                experiment.step_size.unwrap_or(f64::NAN)
+            })
+            .collect();
+        // The step and where it came from, for the errors.
+        let (step, step_is) = if let Some(h) = options.step {
+            (h, format!("--step {}", num(h)))
+        } else if let Some(h) = desc.step_size {
+            let at = format!("{}:{}", desc.file.display(), desc.step_line);
+            (h, format!("{at}: {} {}", desc.step_from, num(h)))
+        } else if let Some(h) = common_step(&periods) {
+            (
+                h,
+                format!(
+                    "the components' common step {} s (from their DefaultExperiment stepSize)",
+                    num(h)
+                ),
+            )
+        } else {
+            bail!(
+                "no communication step: give --step, a step annotation in the system file, or \
+                 FMUs with a DefaultExperiment stepSize"
+            );
+        };
+        let (start_time, stop_time) = Self::check_times(desc, options, step, &step_is)?;
+        let (full_steps, last_step) =
+            Self::last_step(system, start_time, stop_time, step, &step_is)?;
+        Ok(Times {
+            step,
+            full_steps,
+            last_step,
+            start_time,
+            stop_time,
+        })
+    }
+
+    /// The communication points after the start.
+    pub(super) fn steps(&self) -> u64 {
+        self.full_steps + u64::from(self.last_step.is_some())
+    }
+
     /// The start and stop time, once the step, the stop and the number of communication
     /// points are known to be sound; the errors name the option or the file and line.
     pub(super) fn check_times(
@@ -88,7 +147,7 @@ impl Simulation {
     /// step is taken only when every FMU declares canHandleVariableCommunicationStepSize;
     /// otherwise the run is refused, with the grid's nearest stop times.
     pub(super) fn last_step(
-        components: &[Component],
+        system: &System,
         start: f64,
         stop: f64,
         step: f64,
@@ -99,10 +158,12 @@ impl Simulation {
             return Ok((q.round() as u64, None));
         }
         let full = q.floor();
-        let rigid: Vec<&str> = components
+        let rigid: Vec<&str> = system
+            .components
             .iter()
-            .filter(|u| !u.fmu.description.can_handle_variable_step)
-            .map(|u| u.name.as_str())
+            .enumerate()
+            .filter(|(u, _)| !system.description(*u).can_handle_variable_step)
+            .map(|(_, c)| c.name.as_str())
             .collect();
         if !rigid.is_empty() {
             bail!(

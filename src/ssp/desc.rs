@@ -437,6 +437,11 @@ fn flatten(
 }
 
 impl SystemDesc {
+    /// `file:line`, the place an error names.
+    pub fn at(&self, line: usize) -> String {
+        format!("{}:{line}", self.file.display())
+    }
+
     pub fn parse(xml: &str, file: &Path) -> Result<SystemDesc, String> {
         Self::parse_in(xml, file, file.parent().unwrap_or(Path::new(".")))
     }

@@ -1,10 +1,13 @@
 //! SSP 1.0 systems as files: reading a `SystemStructure.ssd` with its parameter files into
-//! a [`SystemDesc`] (desc.rs, tree.rs, params.rs), and writing one (write.rs). Nothing here
-//! loads an FMU; the master's `System` checks a description against its FMUs'.
+//! a [`SystemDesc`] (desc.rs, tree.rs, params.rs), and writing one (write.rs). A [`System`] is a
+//! description checked against its FMUs' model descriptions (system.rs). Nothing here
+//! loads an FMU binary: the master does, for a `System`.
 
 mod desc;
 mod params;
+pub mod system;
 mod tree;
 pub mod write;
 
 pub use desc::*;
+pub use system::System;

@@ -1,4 +1,5 @@
-//! Many runs of one system: a sweep loads the system once per thread, and each run starts
+//! Many runs of one system: a sweep checks the system once, loads its FMU binaries once per
+//! thread, and each run starts
 //! from `fmi2Reset` with its own parameter values ([`crate::master::Simulation::reset`]).
 //! Each run gives one row of figures ([`metrics`]); trajectories are kept only when asked.
 //!
@@ -11,15 +12,15 @@ pub mod spec;
 
 use std::borrow::Cow;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
 use anyhow::{Context, Result, anyhow, bail};
 
 use crate::interrupt;
 use crate::master::{Options, Setting, Simulation};
 use crate::output::{Recording, RowSink};
-use crate::ssp::ParamValue;
+use crate::ssp::{ParamValue, System};
 use metrics::MetricSet;
 pub use spec::Spec;
 use spec::{Axis, Runs};
@@ -31,6 +32,8 @@ pub struct Plan {
     pub runs: Runs,
     pub metrics: MetricSet,
     pub system: PathBuf,
+    /// The system checked once, shared by every worker: each loads its binaries only.
+    structure: Arc<System>,
     options: Options,
 }
 
@@ -62,6 +65,16 @@ fn number(v: &ParamValue) -> f64 {
     }
 }
 
+/// What a failure to load the system names: the system and what the metrics need of it.
+fn load_context(system: &Path, metrics: &MetricSet) -> String {
+    format!(
+        "system {} (the metrics {} record {})",
+        system.display(),
+        metrics.names.join(", "),
+        metrics.record.join(", ")
+    )
+}
+
 impl Plan {
     /// Checks a specification: its runs and metrics, then, on the system loaded once,
     /// every parameter name and every grid or listed value (a random parameter: the
@@ -88,11 +101,15 @@ impl Plan {
             record: Some(metrics.record.clone()),
             ..Options::default()
         };
+        let structure = System::open(&system)
+            .map(Arc::new)
+            .with_context(|| load_context(&system, &metrics))?;
         let plan = Plan {
             spec,
             runs,
             metrics,
             system,
+            structure,
             options,
         };
         let sim = plan.load()?;
@@ -114,16 +131,11 @@ impl Plan {
         Ok(plan)
     }
 
-    /// Loads the system with what the metrics record.
+    /// Loads the checked system with what the metrics record: its FMU binaries and
+    /// instances, no unpacking or checking again.
     fn load(&self) -> Result<Simulation> {
-        Simulation::load(&self.system, self.options.clone()).with_context(|| {
-            format!(
-                "system {} (the metrics {} record {})",
-                self.system.display(),
-                self.metrics.names.join(", "),
-                self.metrics.record.join(", ")
-            )
-        })
+        Simulation::new(Arc::clone(&self.structure), self.options.clone())
+            .with_context(|| load_context(&self.system, &self.metrics))
     }
 
     /// `run`, the parameters' columns, the metrics.

@@ -1,0 +1,196 @@
+//! A run: Initialization Mode with the first evaluation, then at each communication point
+//! the plan, the row to the sink and a DoStep of every FMU, then fmi2Terminate.
+
+use anyhow::{Context, Result, anyhow, bail};
+
+use super::{MAX_IN_MEMORY_BYTES, Simulation, Stopped};
+use crate::fmi2::types::{Status, fmi2Warning};
+use crate::interrupt;
+use crate::output::{Recording, RowSink};
+
+impl Simulation {
+    /// Runs from the start to the stop time and keeps what was recorded in memory (at
+    /// most [`MAX_IN_MEMORY_BYTES`]).
+    pub fn run_in_memory(&mut self) -> Result<Recording> {
+        let rows = self.recorded_rows();
+        let width = self.recorder.names.len() + 1;
+        // Each row: its values, the Vec and the allocator's overhead.
+        let bytes = rows as f64 * (width as f64 * 8.0 + 40.0);
+        if bytes > MAX_IN_MEMORY_BYTES {
+            bail!(
+                "recording {rows} rows of {width} values in memory needs {:.1} GB; at most {} GB \
+                 are allowed: record fewer variables or every n-th point",
+                bytes / 1e9,
+                MAX_IN_MEMORY_BYTES / 1e9
+            );
+        }
+        let mut rec = Recording {
+            header: self.header(),
+            rows: Vec::with_capacity(rows as usize),
+        };
+        self.run(&mut rec)?;
+        Ok(rec)
+    }
+
+    /// Runs from the start to the stop time, handing each recorded row to `sink` as it is
+    /// taken. Returns `Err("interrupted")` soon after Ctrl-C or SIGTERM.
+    pub fn run(&mut self, sink: &mut dyn RowSink) -> Result<()> {
+        interrupt::check()?;
+        let (t0, h) = (self.times.start_time, self.times.step);
+        let n = self.steps();
+        let stop = match self.times.last_step {
+            Some(_) => self.times.stop_time,
+            None => t0 + n as f64 * h,
+        };
+        self.initialize(t0, stop)?;
+        let bar = self.progress_bar(n);
+        let every = self.options.record_every.max(1) as u64;
+        let full = self.times.full_steps;
+        self.stopped = None;
+        let mut stopped_index = None;
+        for k in 0..=n {
+            // The grid t0 + k h, then the stop time itself after a shorter last step.
+            let t = if k <= full { t0 + k as f64 * h } else { stop };
+            // The loop-free case without the call: it is every point of most systems.
+            if self.eval.loops.is_none() {
+                self.eval.evaluate(&mut self.components)?;
+            } else {
+                self.settle(t)?;
+            }
+            if k % every == 0 || k == n {
+                self.sample(t, sink)?;
+            }
+            if k == n {
+                break;
+            }
+            let h = if k < full { h } else { stop - t };
+            stopped_index = self.step_all(t, h)?;
+            if stopped_index.is_some() {
+                break;
+            }
+            if k % 1000 == 0 {
+                if interrupt::interrupted() {
+                    bail!("interrupted at t = {t} s");
+                }
+                self.drain_log();
+                if let Some(bar) = &bar {
+                    bar.set_position(k);
+                }
+            }
+        }
+        if let Some(bar) = bar {
+            bar.finish_and_clear();
+        }
+        self.terminate(stopped_index)
+    }
+
+    /// Setup and Initialization Mode, with the first evaluation (iterated where loops are).
+    fn initialize(&mut self, t0: f64, stop: f64) -> Result<()> {
+        for u in &mut self.components {
+            u.instance
+                .setup_experiment(t0, Some(stop))
+                .with_context(|| format!("component '{}'", u.name))?;
+            u.instance
+                .enter_initialization_mode()
+                .with_context(|| format!("component '{}'", u.name))?;
+        }
+        let eval = &mut self.eval;
+        super::batch::read_gets(
+            &eval.seed_gets,
+            &mut self.components,
+            &mut eval.batch,
+            &mut eval.slots,
+            &mut eval.texts,
+        )?;
+        self.settle(t0)?;
+        for u in &mut self.components {
+            u.instance
+                .exit_initialization_mode()
+                .with_context(|| format!("component '{}'", u.name))?;
+        }
+        Ok(())
+    }
+
+    /// The recorded row at `t` to the sink.
+    #[inline]
+    fn sample(&mut self, t: f64, sink: &mut dyn RowSink) -> Result<()> {
+        let eval = &mut self.eval;
+        self.recorder.sample(
+            t,
+            &mut self.components,
+            &mut eval.batch,
+            &mut eval.slots,
+            &mut eval.texts,
+            sink,
+        )
+    }
+
+    /// A DoStep of every FMU from `t`; the index of the component that asked to end the
+    /// run (its Discard or Error with fmi2Terminated), if one did.
+    fn step_all(&mut self, t: f64, h: f64) -> Result<Option<usize>> {
+        for (i, u) in self.components.iter_mut().enumerate() {
+            if let Err(e) = u.instance.do_step(t, h) {
+                let asks_to_end = matches!(e.status, Status::Discard | Status::Error)
+                    && u.instance.terminated().unwrap_or(false);
+                if !asks_to_end {
+                    return Err(anyhow!(e))
+                        .with_context(|| format!("component '{}' at t = {t}", u.name));
+                }
+                self.stopped = Some(Stopped {
+                    component: u.name.clone(),
+                    time: t,
+                    status: e.status,
+                    messages: e.messages,
+                });
+                return Ok(Some(i));
+            }
+        }
+        Ok(None)
+    }
+
+    /// fmi2Terminate of every FMU but one that ended the run with fmi2Error (it takes no
+    /// more calls but fmi2FreeInstance).
+    fn terminate(&mut self, stopped_index: Option<usize>) -> Result<()> {
+        self.free_loop_states();
+        let failed = self
+            .stopped
+            .as_ref()
+            .is_some_and(|s| s.status == Status::Error);
+        for (i, u) in self.components.iter_mut().enumerate() {
+            if failed && stopped_index == Some(i) {
+                continue;
+            }
+            u.instance
+                .terminate()
+                .with_context(|| format!("component '{}'", u.name))?;
+        }
+        self.drain_log();
+        Ok(())
+    }
+
+    fn progress_bar(&self, n: u64) -> Option<indicatif::ProgressBar> {
+        if !(self.options.progress && n > 10_000) {
+            return None;
+        }
+        let bar = indicatif::ProgressBar::new(n);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} steps, {elapsed} ({eta} left)",
+            )
+            .unwrap(),
+        );
+        Some(bar)
+    }
+
+    /// Prints what the FMUs logged at warning level or worse, with their names.
+    fn drain_log(&mut self) {
+        for u in &self.components {
+            for m in u.instance.take_messages() {
+                if m.status >= fmi2Warning {
+                    let status = Status::from_c(m.status).unwrap_or(Status::Fatal);
+                    eprintln!("{}: {status:?}: {}", u.name, m.message);
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,599 @@
+//! A system's structure: its description ([`SystemDesc`]) checked against the model
+//! descriptions of its FMUs, everything resolved to variable indices, and no FMU binary
+//! loaded. The master's execution loads the binaries for a [`System`], as many times as it
+//! runs it (a sweep's threads share one).
+//!
+//! What is checked here: component names, FMU sources, each SSD connector against its
+//! variable (causality and type), each binding's variable, type and range, each
+//! connection's ends (an output to an input of one type, each input driven once) with its
+//! transformation, mapping or unit conversion.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{Context, Result, anyhow, bail};
+
+use super::{ConnectionDesc, ConnectorDesc, MappingDesc, ParamValue, SystemDesc};
+use crate::importer::Unpacked;
+use crate::importer::description::{Causality, ModelDescription, ScalarVariable, ValueType};
+use crate::interrupt::{self, Polling};
+use crate::output::number as num;
+
+/// A variable of a component: (component index, index of the variable in its FMU's
+/// ModelVariables). Value references are unique only within a type; indices are unique.
+pub type VarRef = (usize, u32);
+
+/// A value as the FMU's C API takes it: an Enumeration item is its Integer.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Value {
+    Real(f64),
+    Integer(i32),
+    Boolean(bool),
+    String(String),
+}
+
+/// A checked parameter or start value of one component's variable.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Binding {
+    /// The variable's index in its FMU's ModelVariables.
+    pub variable: usize,
+    /// The variable's name, for messages.
+    pub name: String,
+    pub value: Value,
+    /// The line of the system file that gave it (0: not from the file).
+    pub line: usize,
+}
+
+/// A component: an FMU source and the values its bindings give.
+#[derive(Clone, Debug)]
+pub struct Component {
+    pub name: String,
+    /// Its FMU in [`System::fmus`]: components of one source share it.
+    pub fmu: usize,
+    pub bindings: Vec<Binding>,
+    pub line: usize,
+}
+
+/// A connection from an output to an input of one type.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Connection {
+    pub from: VarRef,
+    pub to: VarRef,
+    /// end = factor * start + offset (a LinearTransformation or a unit conversion); None
+    /// when the value passes unchanged.
+    pub scale: Option<(f64, f64)>,
+    /// An Integer, Boolean or Enumeration mapping: (source, target) values.
+    pub map: Option<Vec<(f64, f64)>>,
+}
+
+/// A checked system, ready to be loaded and run.
+pub struct System {
+    pub desc: SystemDesc,
+    /// Each distinct FMU source, unpacked once, its description read.
+    pub fmus: Vec<Arc<Unpacked>>,
+    pub components: Vec<Component>,
+    pub connections: Vec<Connection>,
+    /// The inputs (`component.variable`) neither connected nor bound: they keep their
+    /// start values.
+    pub unconnected: Vec<String>,
+    /// The inputs a connection drives (`component.variable`), sorted.
+    pub connected_inputs: Vec<String>,
+    /// Dropped after `fmus` (fields drop in order): the unpacked archive they live in.
+    _unpacked: Option<tempfile::TempDir>,
+    /// A signal while the system is unpacked sets the interrupt flag that the runs poll, so
+    /// the unpacked files are removed before the process ends.
+    _polling: Polling,
+}
+
+impl std::fmt::Debug for System {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let names: Vec<&str> = self.components.iter().map(|c| c.name.as_str()).collect();
+        f.debug_struct("System")
+            .field("file", &self.desc.file)
+            .field("components", &names)
+            .finish()
+    }
+}
+
+impl System {
+    /// Reads an `.ssp` archive (or a `SystemStructure.ssd` beside its `resources/`) and
+    /// checks it against its FMUs.
+    pub fn open(path: &Path) -> Result<System> {
+        let polling = Polling::new();
+        let (ssd_path, unpacked) = if path.extension().is_some_and(|e| e == "ssd") {
+            (path.to_path_buf(), None)
+        } else {
+            let file = std::fs::File::open(path).with_context(|| format!("{}", path.display()))?;
+            let mut zip = zip::ZipArchive::new(file)
+                .with_context(|| format!("{}: not an SSP archive (ZIP)", path.display()))?;
+            let dir = tempfile::Builder::new()
+                .prefix("diffdrive-ssp-")
+                .tempdir()?;
+            zip.extract(dir.path())
+                .with_context(|| format!("{}: cannot unpack", path.display()))?;
+            interrupt::check()?;
+            (dir.path().join("SystemStructure.ssd"), Some(dir))
+        };
+        let xml = std::fs::read_to_string(&ssd_path)
+            .with_context(|| format!("{}: no SystemStructure.ssd", path.display()))?;
+        let display = if unpacked.is_some() {
+            path.join("SystemStructure.ssd")
+        } else {
+            ssd_path.clone()
+        };
+        let base = ssd_path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let desc = SystemDesc::parse_in(&xml, &display, &base).map_err(|e| anyhow!(e))?;
+        let mut system = Self::from_desc(desc, &base)?;
+        system._unpacked = unpacked;
+        system._polling = polling;
+        Ok(system)
+    }
+
+    /// Checks a parsed description whose FMU sources resolve in `base`.
+    pub fn from_desc(desc: SystemDesc, base: &Path) -> Result<System> {
+        let mut fmus: Vec<Arc<Unpacked>> = Vec::new();
+        let mut components: Vec<Component> = Vec::new();
+        let mut sources: HashMap<PathBuf, usize> = HashMap::new();
+        for c in &desc.components {
+            let at = desc.at(c.line);
+            if components.iter().any(|u| u.name == c.name) {
+                bail!("{at}: component name '{}' is used twice", c.name);
+            }
+            let fmu = open_source(&c.source, &c.name, &at, base, &mut sources, &mut fmus)?;
+            let md = &fmus[fmu].description;
+            for con in &c.connectors {
+                check_connector(md, &c.name, &c.source, con, &desc.at(con.line))?;
+            }
+            let mut bindings = Vec::with_capacity(c.parameters.len());
+            for (name, value, line) in &c.parameters {
+                let binding = binding(md, &c.name, name, value, *line)
+                    .map_err(|e| anyhow!("{}: {e}", desc.at(*line)))?;
+                bindings.push(binding);
+            }
+            components.push(Component {
+                name: c.name.clone(),
+                fmu,
+                bindings,
+                line: c.line,
+            });
+        }
+        let mut system = System {
+            desc,
+            fmus,
+            components,
+            connections: Vec::new(),
+            unconnected: Vec::new(),
+            connected_inputs: Vec::new(),
+            _unpacked: None,
+            _polling: Polling::new(),
+        };
+        system.connect()?;
+        Ok(system)
+    }
+
+    /// The model description of component `u`'s FMU.
+    pub fn description(&self, u: usize) -> &ModelDescription {
+        &self.fmus[self.components[u].fmu].description
+    }
+
+    pub fn variable(&self, (u, i): VarRef) -> &ScalarVariable {
+        &self.description(u).variables[i as usize]
+    }
+
+    /// `component.variable` of a variable.
+    pub fn name_of(&self, var: VarRef) -> String {
+        format!(
+            "{}.{}",
+            self.components[var.0].name,
+            self.variable(var).name
+        )
+    }
+
+    pub fn component_index(&self, name: &str) -> Option<usize> {
+        self.components.iter().position(|u| u.name == name)
+    }
+
+    /// The component and the variable of a `component.variable` name: the longest
+    /// component name before a dot (components of nested systems have dotted names, and
+    /// so may variables).
+    pub fn split_name<'a>(&self, full: &'a str) -> Option<(usize, &'a str)> {
+        self.components
+            .iter()
+            .enumerate()
+            .filter(|(_, k)| {
+                full.len() > k.name.len() + 1
+                    && full.starts_with(&k.name)
+                    && full.as_bytes()[k.name.len()] == b'.'
+            })
+            .max_by_key(|(_, k)| k.name.len())
+            .map(|(u, k)| (u, &full[k.name.len() + 1..]))
+    }
+
+    /// A value for variable `name` of component `u` checked as a binding is (see
+    /// [`binding`]), with no line of the system file.
+    pub fn binding(&self, u: usize, name: &str, value: &ParamValue) -> Result<Binding> {
+        binding(
+            self.description(u),
+            &self.components[u].name,
+            name,
+            value,
+            0,
+        )
+    }
+
+    /// Connect: each connection's ends checked and typed, its scale or mapping, and the
+    /// inputs left unconnected.
+    fn connect(&mut self) -> Result<()> {
+        let mut driven: HashMap<VarRef, ()> = HashMap::new();
+        for con in &self.desc.connections {
+            let connection = self.connection(con)?;
+            if driven.insert(connection.to, ()).is_some() {
+                bail!(
+                    "{}: input '{}.{}' is connected twice",
+                    self.desc.at(con.line),
+                    con.end_element,
+                    con.end_connector
+                );
+            }
+            self.connections.push(connection);
+        }
+        // Inputs neither connected nor given a value keep their start values.
+        for (u, c) in self.components.iter().enumerate() {
+            let vars = &self.fmus[c.fmu].description.variables;
+            for (i, v) in vars.iter().enumerate() {
+                let bound = || c.bindings.iter().any(|b| b.variable == i);
+                if v.causality == Causality::Input
+                    && !driven.contains_key(&(u, i as u32))
+                    && !bound()
+                {
+                    self.unconnected.push(format!("{}.{}", c.name, v.name));
+                }
+            }
+        }
+        let mut connected: Vec<String> = driven.keys().map(|&v| self.name_of(v)).collect();
+        connected.sort();
+        self.connected_inputs = connected;
+        Ok(())
+    }
+
+    /// One connection: its ends (an output and an input of one type), its mapping and its
+    /// scale.
+    fn connection(&self, con: &ConnectionDesc) -> Result<Connection> {
+        let at = self.desc.at(con.line);
+        let from = self.end(
+            &con.start_element,
+            &con.start_connector,
+            Causality::Output,
+            &at,
+        )?;
+        let to = self.end(&con.end_element, &con.end_connector, Causality::Input, &at)?;
+        let (a, b) = (self.variable(from), self.variable(to));
+        if a.type_label() != b.type_label() {
+            bail!(
+                "{at}: '{}.{}' is {} but '{}.{}' is {}: a connection joins variables of one type",
+                con.start_element,
+                con.start_connector,
+                with_article(a.type_label().as_str()),
+                con.end_element,
+                con.end_connector,
+                with_article(b.type_label().as_str())
+            );
+        }
+        let map = match &con.mapping {
+            Some(m) => Some(self.mapping(con, m, (from, to))?),
+            None => None,
+        };
+        let scale = if a.type_label() == ValueType::Real {
+            self.conversion(con)?
+        } else if con.transformation.is_some() {
+            bail!(
+                "{at}: an ssc:LinearTransformation applies to Real connections; '{}.{}' is {}",
+                con.start_element,
+                con.start_connector,
+                with_article(a.type_label().as_str())
+            );
+        } else {
+            (1.0, 0.0)
+        };
+        Ok(Connection {
+            from,
+            to,
+            scale: (scale != (1.0, 0.0)).then_some(scale),
+            map,
+        })
+    }
+
+    /// The variable a connection starts (`want` Output) or ends (Input) at.
+    fn end(&self, element: &str, connector: &str, want: Causality, at: &str) -> Result<VarRef> {
+        let u = self
+            .component_index(element)
+            .ok_or_else(|| anyhow!("{at}: connection names unknown component '{element}'"))?;
+        let md = self.description(u);
+        let index = md
+            .variables
+            .iter()
+            .position(|v| v.name == connector)
+            .ok_or_else(|| anyhow!("{at}: component '{element}' has no connector '{connector}'"))?;
+        let causality = md.variables[index].causality;
+        if causality != want {
+            let end = if want == Causality::Output {
+                "start"
+            } else {
+                "end"
+            };
+            bail!(
+                "{at}: a connection must {end} at {}, but '{element}.{connector}' is {}",
+                with_article(want.as_str()),
+                with_article(causality.as_str())
+            );
+        }
+        Ok((u, index as u32))
+    }
+
+    /// The (source, target) values of a connection's mapping transformation, checked
+    /// against the type of its ends; Enumeration items by name in each end's type.
+    fn mapping(
+        &self,
+        con: &ConnectionDesc,
+        m: &MappingDesc,
+        (from, to): (VarRef, VarRef),
+    ) -> Result<Vec<(f64, f64)>> {
+        let at = self.desc.at(m.line);
+        let kind = self.variable(from).type_label().as_str();
+        if m.kind != kind {
+            bail!(
+                "{at}: ssc:{}MappingTransformation on a connection of {kind} variables",
+                m.kind,
+            );
+        }
+        let value = |text: &str, var: VarRef, element: &str| -> Result<f64> {
+            let v = match m.kind.as_str() {
+                "Integer" => text.trim().parse::<i32>().ok(),
+                "Boolean" => match text.trim() {
+                    "true" | "1" => Some(1),
+                    "false" | "0" => Some(0),
+                    _ => None,
+                },
+                _ => self
+                    .description(var.0)
+                    .enumeration_value(self.variable(var), text.trim()),
+            };
+            v.map(f64::from).ok_or_else(|| {
+                anyhow!(
+                    "{at}: map entry value '{text}' is not {} of '{element}.{}'",
+                    if m.kind == "Enumeration" {
+                        "an item of the type"
+                    } else {
+                        "a valid value"
+                    },
+                    self.variable(var).name
+                )
+            })
+        };
+        m.entries
+            .iter()
+            .map(|(s, t)| {
+                Ok((
+                    value(s, from, &con.start_element)?,
+                    value(t, to, &con.end_element)?,
+                ))
+            })
+            .collect()
+    }
+
+    /// The unit of a connection's end, and whether the system file declares it (else the
+    /// FMU does).
+    fn unit_of(&self, element: &str, connector: &str) -> Option<(String, bool)> {
+        let declared = self
+            .desc
+            .components
+            .iter()
+            .find(|c| c.name == element)
+            .and_then(|c| c.connectors.iter().find(|k| k.name == connector))
+            .and_then(|k| k.unit.clone());
+        match declared {
+            Some(d) => Some((d, true)),
+            None => {
+                let u = self.component_index(element)?;
+                let var = self.description(u).variable(connector)?;
+                var.unit.clone().map(|d| (d, false))
+            }
+        }
+    }
+
+    /// What a connection does to its value: (factor, offset) from its LinearTransformation,
+    /// else from the units of its two ends (the SSD connector's unit, else the FMU
+    /// variable's), converted through the system's `ssd:Units` unless suppressed. Units of
+    /// other base units are refused by name.
+    fn conversion(&self, con: &ConnectionDesc) -> Result<(f64, f64)> {
+        if let Some(t) = con.transformation {
+            return Ok(t);
+        }
+        if con.suppress_unit_conversion {
+            return Ok((1.0, 0.0));
+        }
+        let (Some((from, from_ssd)), Some((to, to_ssd))) = (
+            self.unit_of(&con.start_element, &con.start_connector),
+            self.unit_of(&con.end_element, &con.end_connector),
+        ) else {
+            return Ok((1.0, 0.0));
+        };
+        if from == to {
+            return Ok((1.0, 0.0));
+        }
+        let units = &self.desc.units;
+        let known = |name: &str| units.iter().any(|u| u.name == name);
+        // Units only the FMUs name, and the system does not define, are taken as they are.
+        if !(from_ssd || to_ssd || known(&from) && known(&to)) {
+            return Ok((1.0, 0.0));
+        }
+        let at = self.desc.at(con.line);
+        let ends = format!(
+            "'{}.{}' [{from}] -> '{}.{}' [{to}]",
+            con.start_element, con.start_connector, con.end_element, con.end_connector
+        );
+        let defined = |name: &str| {
+            units.iter().find(|u| u.name == name).ok_or_else(|| {
+                anyhow!(
+                    "{at}: {ends}: unit '{name}' is not defined in the system's ssd:Units, so \
+                     it cannot be converted"
+                )
+            })
+        };
+        let (a, b) = (defined(&from)?, defined(&to)?);
+        if a.exponents != b.exponents {
+            bail!(
+                "{at}: {ends}: the units '{from}' and '{to}' are incompatible (other base units)"
+            );
+        }
+        // SI = f_a x + o_a = f_b y + o_b.
+        Ok((a.factor / b.factor, (a.offset - b.offset) / b.factor))
+    }
+}
+
+/// The FMU of a component's `source`: unpacked once per distinct source path, unless it
+/// can be instantiated only once per process (the execution then loads a copy per
+/// component).
+fn open_source(
+    source: &str,
+    component: &str,
+    at: &str,
+    base: &Path,
+    sources: &mut HashMap<PathBuf, usize>,
+    fmus: &mut Vec<Arc<Unpacked>>,
+) -> Result<usize> {
+    let decoded = crate::percent::decode(source)
+        .map_err(|e| anyhow!("{at}: component '{component}': source=\"{source}\" {e}"))?;
+    let path = base.join(decoded);
+    if !path.is_file() {
+        bail!("{at}: component '{component}': FMU '{source}' not found");
+    }
+    if let Some(&i) = sources.get(&path) {
+        return Ok(i);
+    }
+    let unpacked =
+        Unpacked::open(&path).map_err(|e| anyhow!("{at}: component '{component}': {e}"))?;
+    interrupt::check()?;
+    fmus.push(Arc::new(unpacked));
+    sources.insert(path, fmus.len() - 1);
+    Ok(fmus.len() - 1)
+}
+
+/// An SSD connector against its FMU's variable: it exists, and its kind and type agree.
+fn check_connector(
+    md: &ModelDescription,
+    component: &str,
+    source: &str,
+    con: &ConnectorDesc,
+    at: &str,
+) -> Result<()> {
+    let var = md.variable(&con.name).ok_or_else(|| {
+        anyhow!(
+            "{at}: component '{component}' has no variable '{}' (its FMU is {source})",
+            con.name
+        )
+    })?;
+    let kind_ok = match con.kind.as_str() {
+        "input" => var.causality == Causality::Input,
+        "output" => var.causality == Causality::Output,
+        "parameter" => matches!(var.causality, Causality::Parameter | Causality::Input),
+        "calculatedParameter" => var.causality == Causality::CalculatedParameter,
+        _ => true,
+    };
+    if !kind_ok {
+        bail!(
+            "{at}: connector '{component}.{}' is declared {} but the FMU's variable is a {}",
+            con.name,
+            con.kind,
+            var.causality.as_str()
+        );
+    }
+    if let Some(t) = &con.type_name
+        && t != var.type_label().as_str()
+    {
+        bail!(
+            "{at}: connector '{component}.{}' is declared {t} but the FMU's variable is {}",
+            con.name,
+            var.type_label().as_str()
+        );
+    }
+    Ok(())
+}
+
+/// A value for the variable `name` of an FMU, checked without calling it: the variable
+/// exists, the value has its type (an Enumeration item by name) and lies in its declared
+/// range.
+pub fn binding(
+    md: &ModelDescription,
+    component: &str,
+    name: &str,
+    value: &ParamValue,
+    line: usize,
+) -> Result<Binding> {
+    let variable = md
+        .variables
+        .iter()
+        .position(|v| v.name == name)
+        .ok_or_else(|| anyhow!("component '{component}' has no parameter '{name}'"))?;
+    let var = &md.variables[variable];
+    let number = match value {
+        ParamValue::Real(v) => Some(*v),
+        ParamValue::Integer(v) => Some(f64::from(*v)),
+        _ => None,
+    };
+    if let Some(x) = number
+        && (var.min.is_some_and(|m| x < m) || var.max.is_some_and(|m| x > m))
+    {
+        let bound = |b: Option<f64>, none: &str| b.map_or(none.to_string(), num);
+        bail!(
+            "parameter '{component}.{name}' = {} is outside its declared range [{}, {}]",
+            num(x),
+            bound(var.min, "-inf"),
+            bound(var.max, "inf")
+        );
+    }
+    let value = match (value, var.type_label()) {
+        (ParamValue::Real(v), ValueType::Real) => Value::Real(*v),
+        (ParamValue::Integer(v), ValueType::Integer | ValueType::Enumeration) => Value::Integer(*v),
+        (ParamValue::Boolean(v), ValueType::Boolean) => Value::Boolean(*v),
+        (ParamValue::String(v), ValueType::String) => Value::String(v.clone()),
+        (ParamValue::String(item), ValueType::Enumeration) => match md.enumeration_value(var, item)
+        {
+            Some(v) => Value::Integer(v),
+            None => bail!(
+                "parameter '{component}.{name}': '{item}' is no item of its Enumeration type {}",
+                var.declared_type.as_deref().unwrap_or("(undeclared)")
+            ),
+        },
+        (v, t) => {
+            let (given, text) = match v {
+                ParamValue::Real(x) => ("Real", num(*x)),
+                ParamValue::Integer(x) => ("Integer", x.to_string()),
+                ParamValue::Boolean(x) => ("Boolean", x.to_string()),
+                ParamValue::String(x) => ("String", format!("{x:?}")),
+            };
+            bail!(
+                "parameter '{component}.{name}' is {}, but the binding gives {} {text}",
+                with_article(t.as_str()),
+                with_article(given)
+            )
+        }
+    };
+    Ok(Binding {
+        variable,
+        name: name.to_string(),
+        value,
+        line,
+    })
+}
+
+/// "a word" or "an word", for messages.
+pub fn with_article(word: &str) -> String {
+    let article = if word.starts_with(['a', 'e', 'i', 'o', 'u', 'A', 'E', 'I', 'O', 'U']) {
+        "an"
+    } else {
+        "a"
+    };
+    format!("{article} {word}")
+}
