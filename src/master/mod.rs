@@ -27,7 +27,7 @@ use std::path::Path;
 use std::rc::Rc;
 use std::sync::Arc;
 
-use anyhow::Result;
+use anyhow::{Result, bail};
 
 use crate::fmi2::types::Status;
 use crate::importer::description::VarType;
@@ -168,6 +168,14 @@ impl Simulation {
     /// and plans its run. Many simulations can share one system (a sweep's threads do).
     pub fn new(system: Arc<System>, options: Options) -> Result<Simulation> {
         let _polling = Polling::new();
+        if options.strict && !system.unconnected.is_empty() {
+            bail!(
+                "{}: unconnected input(s) {} (--strict): connect them or bind a value in the \
+                 component's ParameterBindings",
+                system.desc.file.display(),
+                system.unconnected.join(", ")
+            );
+        }
         let components = load::components(&system)?;
         let (eval, recorder) = Evaluation::build(&system, &options)?;
         let times = Times::of(&system, &options)?;
