@@ -1,6 +1,6 @@
 //! The sweep engine: a specification's runs and errors, runs on several threads equal to
-//! runs on one, the metrics against the experiment's own measures, and a failing run that
-//! loses no other.
+//! runs on one, every loop metric equal through the sweep and through the experiment, and
+//! a failing run that loses no other.
 
 mod common;
 
@@ -8,6 +8,7 @@ use std::path::PathBuf;
 
 use diffdrive::experiment::{Controller, run_loop, summarize_loop};
 use diffdrive::master::ssd::ParamValue;
+use diffdrive::sweep::metrics::{LOOP_METRICS, Rule, measure_figures};
 use diffdrive::sweep::{Plan, Spec, run_local};
 
 fn spec(text: &str) -> Spec {
@@ -154,43 +155,48 @@ uniform = {{ low = 3.0, high = 5.0 }}
 }
 
 #[test]
-fn loop_metrics_agree_with_the_experiments_own_measures() {
+fn every_loop_metric_is_the_same_figure_through_the_sweep_and_the_experiment() {
     let ssp = common::ssp_file("uneven_pi");
     let s = spec(&format!(
         "system = '{}'\nstop = 10.0\nstep = 0.001\n",
         ssp.display()
     ));
+    // The experiment's settling figure below is the 1 cm one.
+    assert_eq!(s.settle_threshold, 0.01);
     let plan = Plan::new(s).unwrap();
     let table = run_local(&plan, &[0], 1, false, false).unwrap();
-    let m = |name: &str| table.column(name).unwrap()[0];
+    let sweep = |name: &str| table.column(name).unwrap()[0];
+    // The experiment's own run of the system: its recording has other columns in another
+    // order, and its figures come from the recording after the run.
     let rec = run_loop(&ssp, Controller::Pi).unwrap();
+    let rules: Vec<Rule> = LOOP_METRICS.iter().map(|m| m.rule).collect();
+    let experiment = measure_figures(&rec, &rules, 0.01).unwrap();
+    let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
+    for (m, &e) in LOOP_METRICS.iter().zip(&experiment) {
+        let w = sweep(m.name);
+        assert!(same(w, e), "{}: sweep {w}, experiment {e}", m.name);
+    }
+    // The figures the experiment's tables report, from its summary of the run.
     let summary = summarize_loop(&rec, Controller::Pi, "uneven_pi").unwrap();
-    let close = |a: f64, b: f64, what: &str| {
+    let reported = [
+        ("final_position_error", summary.final_position_error),
+        ("final_heading_error", summary.final_heading_error.abs()),
+        ("settling_time", summary.settle_1cm.unwrap()),
+        ("rms_v_error", summary.rms_v),
+        ("rms_omega_error", summary.rms_omega),
+        ("peak_current", summary.peak_i.0.max(summary.peak_i.1)),
+    ];
+    for (name, e) in reported {
         assert!(
-            (a - b).abs() <= 1e-12 + 1e-9 * b.abs(),
-            "{what}: sweep {a}, experiment {b}"
+            same(sweep(name), e),
+            "{name}: sweep {}, experiment {e}",
+            sweep(name)
         );
-    };
-    close(
-        m("final_position_error"),
-        summary.final_position_error,
-        "final position error",
-    );
-    close(
-        m("final_heading_error"),
-        summary.final_heading_error.abs(),
-        "heading",
-    );
-    close(m("rms_v_error"), summary.rms_v, "rms v");
-    close(m("rms_omega_error"), summary.rms_omega, "rms omega");
-    close(
-        m("peak_current"),
-        summary.peak_i.0.max(summary.peak_i.1),
-        "peak current",
-    );
-    let settle = summary.settle_1cm.unwrap();
-    close(m("settling_time"), settle, "settling time");
-    assert!(m("energy") > 0.0);
+    }
+    // Not vacuous: the run moves, turns, draws current and energy.
+    for name in ["settling_time", "turn_after_stop", "rms_current", "energy"] {
+        assert!(sweep(name) > 0.0, "{name} = {}", sweep(name));
+    }
 }
 
 #[test]

@@ -10,12 +10,15 @@ use super::figures::comparison_figures;
 use super::pi_loop::PI_LOOP_SIGNALS;
 use super::report::{fmt_num, fmt_short, markdown_table, opt};
 use super::signals::{
-    Columns, high_frequency_rms, mean_between, peak_abs, posture_error, rms_difference,
-    settled_below, sign_changes, time_at_bounds, total_variation, value_at,
+    Columns, high_frequency_rms, mean_between, sign_changes, total_variation, value_at,
 };
 use crate::master::{Options, Recording, Simulation};
 use crate::output::{write_table, write_text};
 use crate::package::ssp_dir;
+use crate::sweep::metrics::{
+    FINAL_POSITION_ERROR, LOOP_METRICS, LOOP_POSTURE, PostureFigure, RMS_OMEGA_ERROR, RMS_V_ERROR,
+    Rule, SETTLING_TIME, Side, measure_figures,
+};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Controller {
@@ -32,9 +35,31 @@ impl Controller {
             Controller::Neural => "nn",
         }
     }
+
+    /// The time the (right, left) wheel controller's output `u` is at a bound `U_min`,
+    /// `U_max` of its own (the sweep's rule on the command rather than on the applied
+    /// voltage).
+    pub fn at_bounds(self, side: Side) -> [Rule<'static>; 2] {
+        let wheel = |u, lo, hi| Rule::AtBounds { u, lo, hi, side };
+        match self {
+            Controller::Pi => [
+                wheel(&["pi_R.u"], "pi_R.U_min", "pi_R.U_max"),
+                wheel(&["pi_L.u"], "pi_L.U_min", "pi_L.U_max"),
+            ],
+            Controller::Neural => [
+                wheel(&["nn_R.u"], "nn_R.U_min", "nn_R.U_max"),
+                wheel(&["nn_L.u"], "nn_L.U_min", "nn_L.U_max"),
+            ],
+        }
+    }
 }
 
-/// The signals and parameters a loop comparison records for a controller.
+/// The peak |current| of the right and of the left motor.
+pub const PEAK_CURRENTS: [Rule<'static>; 2] =
+    [Rule::PeakAbs(&["robot.i_R"]), Rule::PeakAbs(&["robot.i_L"])];
+
+/// The signals and parameters a loop comparison records for a controller (every loop
+/// metric's among them).
 pub fn loop_record(ctrl: Controller) -> Vec<String> {
     let p = ctrl.prefix();
     let mut names: Vec<String> = PI_LOOP_SIGNALS
@@ -59,6 +84,12 @@ pub fn loop_record(ctrl: Controller) -> Vec<String> {
         ]
         .map(String::from),
     );
+    // What the sweep's loop metrics read, so that they measure these runs too.
+    for v in LOOP_METRICS.iter().flat_map(|m| m.rule.signals()) {
+        if !names.iter().any(|n| n == v) {
+            names.push(v.to_string());
+        }
+    }
     names
 }
 
@@ -111,47 +142,51 @@ pub struct LoopSummary {
 
 pub const OMEGA_DEADBAND: f64 = 0.01;
 
+/// A figure that may be missing (NaN: never reached) as an option.
+pub fn not_nan(v: f64) -> Option<f64> {
+    (!v.is_nan()).then_some(v)
+}
+
 pub fn summarize_loop(rec: &Recording, ctrl: Controller, source: &str) -> Result<LoopSummary> {
     let c = Columns::new(rec, source);
     let t = c.get("time")?;
     let t_end = *t.last().ok_or_else(|| anyhow!("{source}: empty"))?;
-    let last = |name: &str| -> Result<f64> {
-        c.get(name)?
-            .last()
-            .copied()
-            .ok_or_else(|| anyhow!("{source}: empty"))
+    let [bound_r, bound_l] = ctrl.at_bounds(Side::Either);
+    let rules = [
+        FINAL_POSITION_ERROR.rule,
+        // Signed: the experiment's tables show the side.
+        Rule::FinalPosture(LOOP_POSTURE, PostureFigure::Heading),
+        SETTLING_TIME.rule,
+        RMS_V_ERROR.rule,
+        RMS_OMEGA_ERROR.rule,
+        PEAK_CURRENTS[0],
+        PEAK_CURRENTS[1],
+        bound_r,
+        bound_l,
+    ];
+    let [
+        dist,
+        eph,
+        settle_1cm,
+        rms_v,
+        rms_omega,
+        peak_r,
+        peak_l,
+        at_r,
+        at_l,
+    ] = measure_figures(rec, &rules, 1e-2).with_context(|| source.to_string())?[..]
+    else {
+        unreachable!("one figure per rule")
     };
-    let (x, y, phi) = (last("robot.x")?, last("robot.y")?, last("robot.phi")?);
-    let a = c.first("navigator.nav_offset")?;
-    let (_, _, dist, eph) = posture_error(
-        (x + a * phi.cos(), y + a * phi.sin(), phi),
-        (
-            last("reference.x_ref")?,
-            last("reference.y_ref")?,
-            last("reference.phi_ref")?,
-        ),
-    );
+    let settle_1mm =
+        measure_figures(rec, &[SETTLING_TIME.rule], 1e-3).with_context(|| source.to_string())?[0];
     let rho = c.get("navigator.rho")?;
     let duration = c.first("reference.duration")?;
-    let settle = |thr: f64| settled_below(&t, &rho, duration, thr).map(|ts| ts - duration);
-    let (v, v_ref) = (c.get("robot.v")?, c.get("navigator.v_ref")?);
     let (om, om_ref) = (c.get("robot.omega")?, c.get("navigator.omega_ref")?);
     let e_om: Vec<f64> = om.iter().zip(&om_ref).map(|(a, b)| a - b).collect();
     let dt = if t.len() > 1 { t[1] - t[0] } else { 1e-3 };
     let half = ((0.025 / dt).round() as usize).max(1);
     let (i_r, i_l) = (c.get("robot.i_R")?, c.get("robot.i_L")?);
-    let p = ctrl.prefix();
-    let mut bound = [0.0; 2];
-    for (k, wheel) in ["R", "L"].iter().enumerate() {
-        let u = c.get(&format!("{p}_{wheel}.u"))?;
-        let (lo, hi) = (
-            c.first(&format!("{p}_{wheel}.U_min"))?,
-            c.first(&format!("{p}_{wheel}.U_max"))?,
-        );
-        let tol = 1e-9 * (1.0 + lo.abs().max(hi.abs()));
-        let (at_lo, at_hi) = time_at_bounds(&t, &u, lo, hi, tol);
-        bound[k] = at_lo + at_hi;
-    }
     Ok(LoopSummary {
         final_position_error: dist,
         final_heading_error: eph,
@@ -159,15 +194,15 @@ pub fn summarize_loop(rec: &Recording, ctrl: Controller, source: &str) -> Result
         rho_8: value_at(&t, &rho, 8.0),
         rho_10: value_at(&t, &rho, 10.0),
         line_rho: mean_between(&t, &rho, 1.5, duration),
-        settle_1cm: settle(1e-2),
-        settle_1mm: settle(1e-3),
-        rms_v: rms_difference(&v_ref, &v),
-        rms_omega: rms_difference(&om_ref, &om),
+        settle_1cm: not_nan(settle_1cm),
+        settle_1mm: not_nan(settle_1mm),
+        rms_v,
+        rms_omega,
         omega_sign_changes: sign_changes(&e_om, OMEGA_DEADBAND),
         omega_hf_rms: high_frequency_rms(&e_om, half),
-        peak_i: (peak_abs(&t, &i_r).0, peak_abs(&t, &i_l).0),
+        peak_i: (peak_r, peak_l),
         i_max: c.first("robot.I_max")?,
-        bound_time: (bound[0], bound[1]),
+        bound_time: (at_r, at_l),
         current_tv: (total_variation(&i_r), total_variation(&i_l)),
         t_end,
     })

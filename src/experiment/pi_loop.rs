@@ -10,14 +10,14 @@ use super::figures::{write_pi_loop_figures, write_step_figure};
 use super::pi_metrics::pi_loop_metrics;
 use super::report::{fmt_num, fmt_short, metrics_markdown, value_text, write_metrics_csv};
 use super::signals::{
-    Columns, StepMetrics, peak_abs, pi_closed_loop, poles_only_overshoot, step_metrics,
-    tf2_step_response, time_at_bounds,
+    Columns, StepMetrics, pi_closed_loop, poles_only_overshoot, step_metrics, tf2_step_response,
 };
 use super::ssd::{ComponentSpec, ConnectionSpec, SystemSpec, system_ssd};
 use crate::master::ssd::ParamValue;
 use crate::master::{Options, Recording, Simulation};
 use crate::output::{real_cell, write_csv, write_table, write_text};
 use crate::package::{fmu_path, ssp_dir};
+use crate::sweep::metrics::{Rule, Side, measure_figures};
 
 /// The time-varying variables of the PI loop that go into `pi_loop.csv`.
 pub const PI_LOOP_SIGNALS: &[&str] = &[
@@ -224,14 +224,28 @@ pub fn wheel_step_comparison(omega_ref: f64) -> Result<(StepComparison, Recordin
     let predicted = step_metrics(&tp, &yp, 0.0, 1.0, 0.02);
     let u = c.get("pi.u")?;
     let (u_min, u_max) = (c.first("pi.U_min")?, c.first("pi.U_max")?);
-    let (at_lo, at_hi) = time_at_bounds(&t, &u, u_min, u_max, 1e-9);
-    if at_lo + at_hi > 0.0 {
+    let [u_bounds_hit, peak_current] = measure_figures(
+        &rec,
+        &[
+            Rule::AtBounds {
+                u: &["pi.u"],
+                lo: "pi.U_min",
+                hi: "pi.U_max",
+                side: Side::Either,
+            },
+            Rule::PeakAbs(&["wheel.i"]),
+        ],
+        0.0,
+    )
+    .context("the step-response run")?[..] else {
+        unreachable!("one figure per rule")
+    };
+    if u_bounds_hit > 0.0 {
         eprintln!(
             "warning: the PI output reached a voltage bound in the step to {omega_ref} rad/s; \
              the response is not the linear one"
         );
     }
-    let i = c.get("wheel.i")?;
     let (pole_re, pole_im) = (c.first("pi.pole_re")?, c.first("pi.pole_im")?);
     let comparison = StepComparison {
         omega_ref,
@@ -248,8 +262,8 @@ pub fn wheel_step_comparison(omega_ref: f64) -> Result<(StepComparison, Recordin
             .collect(),
         voltage: t.iter().copied().zip(u.iter().copied()).collect(),
         u_bounds: (u_min, u_max),
-        u_bounds_hit: at_lo + at_hi,
-        peak_current: peak_abs(&t, &i).0,
+        u_bounds_hit,
+        peak_current,
         i_max: c.first("wheel.I_max")?,
     };
     Ok((comparison, rec))

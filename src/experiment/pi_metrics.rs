@@ -5,16 +5,21 @@
 
 use anyhow::{Result, anyhow};
 
+use super::comparison::{Controller, PEAK_CURRENTS, not_nan};
 use super::pi_loop::{EQ36_T1, EQ36_T2, EQ36_Z, StepComparison, TABLE2_R_1, TABLE2_R0, TABLE2_TS};
 use super::report::{Metric, fmt_num, fmt_short};
 use super::signals::{
-    Columns, mean_between, min_max_between, overshoot_undershoot, peak_abs, posture_error,
-    rms_difference, settled_below, time_at_bounds, value_at,
+    Columns, mean_between, min_max_between, navigated_point, overshoot_undershoot, posture_error,
+    value_at,
 };
 use crate::master::Recording;
+use crate::sweep::metrics::{
+    RMS_OMEGA_ERROR, RMS_V_ERROR, SETTLING_TIME, Side, measure, measure_figures,
+};
 
 /// The recorded PI-loop run the metrics are computed from.
 struct Run<'a> {
+    rec: &'a Recording,
     c: Columns<'a>,
     t: Vec<f64>,
     t_end: f64,
@@ -43,7 +48,7 @@ pub fn pi_loop_metrics(rec: &Recording, step: &StepComparison) -> Result<Vec<Met
     let t_end = *t
         .last()
         .ok_or_else(|| anyhow!("the PI-loop run is empty"))?;
-    let run = Run { c, t, t_end };
+    let run = Run { rec, c, t, t_end };
     let mut m = final_posture(&run)?;
     m.extend(polar_errors(&run)?);
     m.extend(line_following(&run)?);
@@ -63,7 +68,7 @@ fn final_posture(run: &Run) -> Result<Vec<Metric>> {
         run.last("robot.phi")?,
     );
     let a = run.c.first("navigator.nav_offset")?;
-    let (xn, yn) = (x + a * phi.cos(), y + a * phi.sin());
+    let (xn, yn) = navigated_point(x, y, phi, a);
     let (xr, yr, phr) = (
         run.last("reference.x_ref")?,
         run.last("reference.y_ref")?,
@@ -181,7 +186,7 @@ fn line_following(run: &Run) -> Result<Vec<Metric>> {
     let (lo, hi) = min_max_between(t, &rho, w0, w1).unwrap_or((f64::NAN, f64::NAN));
     let threshold = 1e-3;
     let mm = fmt_short(threshold * 1e3);
-    let settled = settled_below(t, &rho, duration, threshold);
+    let settled = not_nan(measure_figures(run.rec, &[SETTLING_TIME.rule], threshold)?[0]);
     Ok(vec![
         Metric {
             group: "line following",
@@ -200,12 +205,12 @@ fn line_following(run: &Run) -> Result<Vec<Metric>> {
         Metric {
             group: "line following",
             quantity: format!("settling after the reference stops (rho < {mm} mm)"),
-            value: settled.map(|ts| ts - duration),
+            value: settled,
             unit: "s",
             note: match settled {
-                Some(ts) => format!(
+                Some(after) => format!(
                     "rho < {mm} mm from t = {} s on; the reference stops at {} s",
-                    fmt_short(ts),
+                    fmt_short(duration + after),
                     fmt_short(duration)
                 ),
                 None => format!("rho is not below {mm} mm at t = {} s", fmt_short(run.t_end)),
@@ -221,13 +226,13 @@ fn velocity_tracking(run: &Run) -> Result<Vec<Metric>> {
     let (c, t) = (&run.c, &run.t);
     let group = "velocity tracking";
     let (v, v_ref) = (c.get("robot.v")?, c.get("navigator.v_ref")?);
-    let (om, om_ref) = (c.get("robot.omega")?, c.get("navigator.omega_ref")?);
+    let rms = measure_figures(run.rec, &[RMS_V_ERROR.rule, RMS_OMEGA_ERROR.rule], 0.0)?;
     let whole = format!("over 0 .. {} s", fmt_short(run.t_end));
     let mut m = vec![
         Metric {
             group,
             quantity: "RMS of v_ref - v".into(),
-            value: Some(rms_difference(&v_ref, &v)),
+            value: Some(rms[0]),
             unit: "m/s",
             note: whole.clone(),
             ..Metric::default()
@@ -235,7 +240,7 @@ fn velocity_tracking(run: &Run) -> Result<Vec<Metric>> {
         Metric {
             group,
             quantity: "RMS of omega_ref - omega".into(),
-            value: Some(rms_difference(&om_ref, &om)),
+            value: Some(rms[1]),
             unit: "rad/s",
             note: whole,
             ..Metric::default()
@@ -280,34 +285,34 @@ fn velocity_tracking(run: &Run) -> Result<Vec<Metric>> {
 /// The peak armature currents against the driver's limit.
 fn currents(run: &Run) -> Result<Vec<Metric>> {
     let i_max = run.c.first("robot.I_max")?;
-    [("|i_R|", "robot.i_R"), ("|i_L|", "robot.i_L")]
+    let peaks = measure(run.rec, &PEAK_CURRENTS, 0.0)?;
+    let values = peaks.finish();
+    Ok(["|i_R|", "|i_L|"]
         .into_iter()
-        .map(|(name, col)| {
-            let (peak, at) = peak_abs(&run.t, &run.c.get(col)?);
-            Ok(Metric {
-                group: "currents",
-                quantity: format!("peak {name}"),
-                value: Some(peak),
-                unit: "A",
-                reference: format!("I_max = {}", fmt_short(i_max)),
-                note: format!("first at t = {} s", fmt_short(at)),
-            })
+        .enumerate()
+        .map(|(k, name)| Metric {
+            group: "currents",
+            quantity: format!("peak {name}"),
+            value: Some(values[k]),
+            unit: "A",
+            reference: format!("I_max = {}", fmt_short(i_max)),
+            note: format!("first at t = {} s", fmt_short(peaks.peak_time(k))),
         })
-        .collect()
+        .collect())
 }
 
 /// Seconds each PI output spends at its lower and at its upper voltage bound.
 fn voltage_bounds(run: &Run) -> Result<Vec<Metric>> {
+    let [lo_r, lo_l] = Controller::Pi.at_bounds(Side::Lower);
+    let [hi_r, hi_l] = Controller::Pi.at_bounds(Side::Upper);
+    let times = measure_figures(run.rec, &[lo_r, hi_r, lo_l, hi_l], 0.0)?;
     let mut m = Vec::new();
-    for wheel in ["R", "L"] {
-        let u = run.c.get(&format!("pi_{wheel}.u"))?;
+    for (k, wheel) in ["R", "L"].into_iter().enumerate() {
         let (lo, hi) = (
             run.c.first(&format!("pi_{wheel}.U_min"))?,
             run.c.first(&format!("pi_{wheel}.U_max"))?,
         );
-        let tol = 1e-9 * (1.0 + lo.abs().max(hi.abs()));
-        let (at_lo, at_hi) = time_at_bounds(&run.t, &u, lo, hi, tol);
-        for (bound, level, time) in [("U_min", lo, at_lo), ("U_max", hi, at_hi)] {
+        for (bound, level, time) in [("U_min", lo, times[2 * k]), ("U_max", hi, times[2 * k + 1])] {
             m.push(Metric {
                 group: "voltage bounds",
                 quantity: format!("pi_{wheel}.u at {bound} = {} V", fmt_short(level)),

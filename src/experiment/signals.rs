@@ -1,5 +1,5 @@
 //! Measures on sampled signals (`t`, `y` slices of the same length, `t` increasing): values
-//! and means in windows, settling, RMS, peaks, step metrics, the second-order step response
+//! and means in windows, settling, step metrics, the second-order step response
 //! of the PI design, smoothness and oscillation; and the recorded columns by name.
 
 use std::f64::consts::PI;
@@ -56,27 +56,6 @@ pub fn min_max_between(t: &[f64], y: &[f64], t0: f64, t1: f64) -> Option<(f64, f
     })
 }
 
-/// Root mean square of `a - b` over the samples (equally weighted).
-pub fn rms_difference(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    if n == 0 {
-        return 0.0;
-    }
-    let sum: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
-    (sum / n as f64).sqrt()
-}
-
-/// The largest `|y|` and the time of its first occurrence.
-pub fn peak_abs(t: &[f64], y: &[f64]) -> (f64, f64) {
-    let mut best = (0.0, t.first().copied().unwrap_or(0.0));
-    for (&tk, &yk) in t.iter().zip(y) {
-        if yk.abs() > best.0 {
-            best = (yk.abs(), tk);
-        }
-    }
-    best
-}
-
 /// The first sample time `t_s >= after` from which `|y| < threshold` at every later
 /// sample; `None` when the last sample is not below the threshold.
 pub fn settled_below(t: &[f64], y: &[f64], after: f64, threshold: f64) -> Option<f64> {
@@ -90,22 +69,6 @@ pub fn settled_below(t: &[f64], y: &[f64], after: f64, threshold: f64) -> Option
         }
     }
     settled
-}
-
-/// Seconds a held (piecewise-constant) signal spends at its lower and at its upper bound:
-/// sample `k` counts for `t[k+1] - t[k]` when `u[k]` is within `tol` of the bound.
-pub fn time_at_bounds(t: &[f64], u: &[f64], lo: f64, hi: f64, tol: f64) -> (f64, f64) {
-    let (mut at_lo, mut at_hi) = (0.0, 0.0);
-    for k in 0..t.len().min(u.len()).saturating_sub(1) {
-        let dt = t[k + 1] - t[k];
-        if (u[k] - lo).abs() <= tol {
-            at_lo += dt;
-        }
-        if (u[k] - hi).abs() <= tol {
-            at_hi += dt;
-        }
-    }
-    (at_lo, at_hi)
 }
 
 /// What a step response shows.
@@ -215,6 +178,12 @@ pub fn overshoot_undershoot(e: &[f64]) -> Option<(usize, usize, usize)> {
     let over = (reach..e.len()).max_by(|&i, &j| e[i].total_cmp(&e[j]).then(j.cmp(&i)))?;
     let under = (over..e.len()).min_by(|&i, &j| e[i].total_cmp(&e[j]).then(j.cmp(&i)))?;
     Some((reach, over, under))
+}
+
+/// The navigated point: `offset` ahead of `(x, y)` along the heading `phi` (libm's cos
+/// and sin: the same figures on every platform).
+pub fn navigated_point(x: f64, y: f64, phi: f64, offset: f64) -> (f64, f64) {
+    (x + offset * libm::cos(phi), y + offset * libm::sin(phi))
 }
 
 /// The error of the navigated point `(x_nav, y_nav)` with heading `phi` against the
@@ -338,14 +307,6 @@ mod tests {
     }
 
     #[test]
-    fn rms_and_peak() {
-        assert!((rms_difference(&[3.0, 4.0], &[0.0, 0.0]) - 12.5f64.sqrt()).abs() < 1e-15);
-        assert_eq!(rms_difference(&[1.0, 2.0], &[1.0, 2.0]), 0.0);
-        let t = grid(1.0, 0.25);
-        assert_eq!(peak_abs(&t, &[0.0, -3.0, 2.0, 3.0, 1.0]), (3.0, 0.25));
-    }
-
-    #[test]
     fn settling_below_finds_the_last_entry_into_the_band() {
         let t = grid(10.0, 1e-3);
         let y: Vec<f64> = t.iter().map(|&t| (-t).exp()).collect();
@@ -364,25 +325,6 @@ mod tests {
         // A negative signal counts by its magnitude.
         let neg: Vec<f64> = y.iter().map(|v| -v).collect();
         assert!((settled_below(&t, &neg, 0.0, 0.01).unwrap() - 100f64.ln()).abs() < 1.5e-3);
-    }
-
-    #[test]
-    fn time_at_bounds_of_a_clamped_sine() {
-        let dt = 1e-5;
-        let t = grid(2.0, dt);
-        let u: Vec<f64> = t
-            .iter()
-            .map(|&t| (2.0 * (2.0 * PI * t).sin()).clamp(0.0, 1.5))
-            .collect();
-        let (lo, hi) = time_at_bounds(&t, &u, 0.0, 1.5, 1e-12);
-        // Two periods: half of each at 0; at 1.5 while sin >= 0.75.
-        let expected_hi = 2.0 * (PI - 2.0 * 0.75f64.asin()) / (2.0 * PI);
-        assert!((lo - 1.0).abs() < 1e-4, "{lo}");
-        assert!((hi - expected_hi).abs() < 1e-4, "{hi} vs {expected_hi}");
-        assert_eq!(
-            time_at_bounds(&t, &vec![0.7; t.len()], 0.0, 1.5, 1e-12),
-            (0.0, 0.0)
-        );
     }
 
     #[test]

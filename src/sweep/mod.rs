@@ -152,12 +152,12 @@ pub struct Worker<'p> {
 }
 
 /// Hands each row to the metrics and, when kept, to the trajectory.
-struct Tee<'a, 'b> {
-    metrics: &'a mut metrics::MetricSink<'b>,
+struct Tee<'a> {
+    metrics: &'a mut metrics::MetricSink,
     keep: Option<&'a mut Recording>,
 }
 
-impl RowSink for Tee<'_, '_> {
+impl RowSink for Tee<'_> {
     fn row(&mut self, row: &[f64]) -> Result<()> {
         self.metrics.row(row)?;
         if let Some(r) = &mut self.keep {
