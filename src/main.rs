@@ -120,11 +120,9 @@ enum Cmd {
     /// names set to one value) and one of `grid = { from, to, count }`, `values = [...]`,
     /// `uniform = { low, high }`, `log_uniform = { low, high }`, `normal = { mean, sd }`.
     /// Every name, type and range is checked before the first run. The system is loaded
-    /// once per thread and each run starts from fmi2Reset. The loop metrics:
-    /// final_position_error, final_heading_error, settling_time, turn_after_stop, rms_v_error,
-    /// rms_omega_error, rms_wheel_error, peak_current, rms_current, time_at_voltage_bounds,
-    /// energy; on any system: final:, min:, max:, max_abs:, mean:, rms: of a
-    /// component.variable. A run that fails gets its message in the `error` column.
+    /// once per thread and each run starts from fmi2Reset. A run that fails gets its
+    /// message in the `error` column.
+    #[command(after_long_help = diffdrive::sweep::metrics::help_text())]
     Sweep {
         spec: PathBuf,
         /// The table to write (one row per run).
