@@ -447,7 +447,7 @@ pub fn ensure_packaged() -> Result<()> {
     .map_err(|e| anyhow::anyhow!("packaging the FMUs for the tests failed: {e}"))
 }
 
-/// Builds the FMU binaries and writes every .fmu and example .ssp.
+/// Builds the FMU binaries and writes every .fmu and shipped .ssp.
 fn package_fmus(debug: bool, platforms: &[Platform]) -> Result<Vec<PathBuf>> {
     if platforms.is_empty() {
         bail!("no platform to build");
@@ -472,7 +472,7 @@ fn package_fmus(debug: bool, platforms: &[Platform]) -> Result<Vec<PathBuf>> {
         write_fmu(fmu, &binaries, &out)?;
         written.push(out);
     }
-    for ssp in write_example_systems()? {
+    for ssp in write_shipped_systems()? {
         written.push(ssp);
     }
     Ok(written)
@@ -482,13 +482,13 @@ pub fn ssp_dir() -> PathBuf {
     target_dir().join("ssp")
 }
 
-/// Every `examples/<name>/SystemStructure.ssd` as `target/ssp/<name>.ssp`, with the FMUs
+/// Every `systems/<name>/SystemStructure.ssd` as `target/ssp/<name>.ssp`, with the FMUs
 /// its components name (from `target/fmu`) under `resources/`.
-pub fn write_example_systems() -> Result<Vec<PathBuf>> {
-    let examples = workspace_root().join("examples");
+pub fn write_shipped_systems() -> Result<Vec<PathBuf>> {
+    let systems = workspace_root().join("systems");
     let mut written = Vec::new();
     std::fs::create_dir_all(ssp_dir())?;
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&examples)?
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&systems)?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.join("SystemStructure.ssd").is_file())
         .collect();

@@ -183,7 +183,7 @@ fn the_help_states_the_bounds() {
     assert!(help(&["train", "fit", "--help"]).contains("at most 4 GB"));
 }
 
-/// The example system unpacked into a folder: `SystemStructure.ssd` beside `resources/`.
+/// The shipped PI loop unpacked into a folder: `SystemStructure.ssd` beside `resources/`.
 fn unpacked_pi_loop(dir: &Path) -> PathBuf {
     let file = std::fs::File::open(pi_loop()).unwrap();
     zip::ZipArchive::new(file).unwrap().extract(dir).unwrap();

@@ -1,4 +1,4 @@
-//! The loops hold their goal: a simulated hour of each example system at h = 1 ms.
+//! The loops hold their goal: a simulated hour of each shipped system at h = 1 ms.
 //!
 //! The polar law (25)-(35) is singular at rho = 0: once the robot is on the goal, alpha =
 //! atan2(dy, dx) - phi is the direction of rounding noise, and a flip of it to -pi made
@@ -22,12 +22,12 @@ const GOAL: (f64, f64) = (1.5 * FRAC_1_SQRT_2, 1.5 * FRAC_1_SQRT_2);
 const D: f64 = 0.005;
 const HOUR: f64 = 3600.0;
 
-/// The example system `name` with the robot's axle midpoint on the goal, heading pi/4, and
+/// The shipped system `name` with the robot's axle midpoint on the goal, heading pi/4, and
 /// the reference standing there from the start (`duration = 0`): a directory with
 /// `SystemStructure.ssd` and `resources/`.
 fn started_on_the_goal(name: &str) -> (tempfile::TempDir, PathBuf) {
-    let examples = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
-    let mut ssd = std::fs::read_to_string(examples.join(name).join("SystemStructure.ssd")).unwrap();
+    let systems = Path::new(env!("CARGO_MANIFEST_DIR")).join("systems");
+    let mut ssd = std::fs::read_to_string(systems.join(name).join("SystemStructure.ssd")).unwrap();
     let (c, s) = (FRAC_PI_4.cos(), FRAC_PI_4.sin());
     for (param, from, to) in [
         ("x0", "0.5", GOAL.0 + D * c),

@@ -344,9 +344,9 @@ mod tests {
         assert!(out.contains("<ssv:String value=\"/a&quot;b\"/>"), "{out}");
     }
 
-    fn example(name: &str) -> String {
+    fn shipped(name: &str) -> String {
         let path = crate::package::workspace_root()
-            .join("examples")
+            .join("systems")
             .join(name)
             .join("SystemStructure.ssd");
         std::fs::read_to_string(&path).unwrap()
@@ -362,7 +362,7 @@ mod tests {
 
     #[test]
     fn bound_weights_read_back_through_the_master() {
-        let ssd = example("uneven_neural_shared");
+        let ssd = shipped("uneven_neural_shared");
         let right = "/w/<R> & \"R\".json";
         let out = bind_weights_file(&ssd, "nn_R", Path::new(right)).unwrap();
         let out = bind_weights_file(&out, "nn_L", Path::new("/w/L.json")).unwrap();

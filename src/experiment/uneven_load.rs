@@ -53,7 +53,7 @@ fn run_per_wheel_models(out: &Path, tau: (f64, f64)) -> Result<Recording> {
         weights.push(w);
     }
     let src = crate::package::workspace_root()
-        .join("examples")
+        .join("systems")
         .join("uneven_neural_shared")
         .join("SystemStructure.ssd");
     let ssd =
@@ -138,7 +138,7 @@ pub fn uneven_load(out: &Path) -> Result<Vec<PathBuf>> {
     let md = format!(
         "# Uneven load\n\nThe Section 5 experiment with a disturbance torque on one wheel \
          (the paper's Conclusions): tau_zR = {} N.m, tau_zL = {} N.m, bound in \
-         `examples/uneven_*/SystemStructure.ssd`. 10 s at a 1 ms communication step through \
+         `systems/uneven_*/SystemStructure.ssd`. 10 s at a 1 ms communication step through \
          the co-simulation master.\n\n{table}\n\
          The per-wheel models: the experiment generates the Fig. 5 data (random steps \
          0 .. 4 V, held 0.05 .. 0.5 s, 5 ms, 60 s, seed 1) on WheelDrive.fmu with each \

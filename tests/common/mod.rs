@@ -11,7 +11,7 @@ pub fn fmu_file(name: &str) -> PathBuf {
     diffdrive::package::fmu_path(name)
 }
 
-/// A packaged example system (`target/ssp/<name>.ssp`), packaged first like [`fmu_file`].
+/// A packaged shipped system (`target/ssp/<name>.ssp`), packaged first like [`fmu_file`].
 pub fn ssp_file(name: &str) -> PathBuf {
     diffdrive::package::ensure_packaged().unwrap_or_else(|e| panic!("{e:#}"));
     diffdrive::package::ssp_dir().join(format!("{name}.ssp"))

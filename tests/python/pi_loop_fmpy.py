@@ -1,5 +1,5 @@
 """The paper's PI loop (Fig. 3) wired by hand with FMPy's FMU2Slave, the way a user
-would: the same five FMUs, parameters and schedule as examples/pi_loop/SystemStructure.ssd
+would: the same five FMUs, parameters and schedule as systems/pi_loop/SystemStructure.ssd
 run by `diffdrive simulate`, so the two runs give the same numbers.
 
 At every communication point t = k h the loop is evaluated Gauss-Seidel, in the order
@@ -174,7 +174,7 @@ def run_loop(controller="PiWheelController", controllers=("pi_R", "pi_L"), fmu_d
 
 def run_pi_loop(fmu_dir=FMU_DIR, stop_time=10.0, step=1e-3, record=RECORD,
                 parameters=PARAMETERS, timings=None):
-    """The PI loop of `examples/pi_loop` (see `run_loop`)."""
+    """The PI loop of `systems/pi_loop` (see `run_loop`)."""
     return run_loop(fmu_dir=fmu_dir, stop_time=stop_time, step=step, record=record,
                     parameters=parameters, timings=timings)
 

@@ -1,4 +1,4 @@
-"""The inverse neural velocity loop (examples/neural_loop/SystemStructure.ssd, packaged as
+"""The inverse neural velocity loop (systems/neural_loop/SystemStructure.ssd, packaged as
 target/ssp/neural_loop.ssp) wired by hand with FMPy's FMU2Slave, against the project's
 Rust master on the same Gauss-Seidel schedule (1 ms communication step).
 

@@ -133,9 +133,9 @@ def test_simulation_run_is_the_cli_run_to_the_bit(pi_loop, pi_loop_csv):
 
 
 def ssd_with_mass(tmp_path: Path, mass: float) -> Path:
-    """examples/pi_loop with the robot's M bound to `mass` in the SSD, beside its FMUs."""
+    """systems/pi_loop with the robot's M bound to `mass` in the SSD, beside its FMUs."""
     repo = Path(__file__).resolve().parents[2]
-    ssd = (repo / "examples" / "pi_loop" / "SystemStructure.ssd").read_text()
+    ssd = (repo / "systems" / "pi_loop" / "SystemStructure.ssd").read_text()
     binding = '<ssv:Parameter name="tau_zL"><ssv:Real value="0"/></ssv:Parameter>'
     assert ssd.count(binding) == 1
     ssd = ssd.replace(

@@ -1,4 +1,4 @@
-"""The paper's PI loop (Fig. 3; examples/pi_loop/SystemStructure.ssd, packaged as
+"""The paper's PI loop (Fig. 3; systems/pi_loop/SystemStructure.ssd, packaged as
 target/ssp/pi_loop.ssp) in three importers, against the project's Rust master.
 
 - FMPy's FMU2Slave wired by hand (pi_loop_fmpy.py) on the master's schedule:

@@ -36,6 +36,6 @@ def test_ssd_is_valid_and_carries_the_openmodelica_annotation(ssp, tmp_path):
 
 
 def test_every_example_is_shipped():
-    examples = Path(__file__).resolve().parents[2] / "examples"
-    names = {p.parent.name for p in examples.glob("*/SystemStructure.ssd")}
+    systems = Path(__file__).resolve().parents[2] / "systems"
+    names = {p.parent.name for p in systems.glob("*/SystemStructure.ssd")}
     assert names and names == {p.stem for p in SYSTEMS}
