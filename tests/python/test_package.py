@@ -259,6 +259,9 @@ def interrupted_after(delay: float, call):
     returns how long the call took to raise KeyboardInterrupt."""
     import _thread
 
+    # Python's own SIGINT handler for the call: started with SIGINT ignored (`nohup`, a
+    # background job of a script), Python keeps SIG_IGN and `interrupt_main` does nothing.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(delay, _thread.interrupt_main)
     start = time.perf_counter()
     timer.start()
@@ -267,6 +270,9 @@ def interrupted_after(delay: float, call):
             call()
     finally:
         timer.cancel()
+        # None: a handler not set from Python, which signal.signal cannot put back.
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
     return time.perf_counter() - start
 
 
