@@ -1,4 +1,10 @@
 //! Shared helpers of the integration tests: the packaged FMUs and small run loops.
+//!
+//! The test files are named by subject: `ssp_*` the master's SSP features, `fmi_contract_*`
+//! the FMI 2.0 contract of the exported FMUs through their C ABI, `import_*` the FMUs in a
+//! third-party importer (the Python importers are in tests/python). The helpers of a few
+//! tests only are included with `#[path]` by those tests: `test_fmu.rs` (the C test FMU that
+//! most `ssp_*` tests run) and `scenario.rs` (the plant's accuracy scenario).
 #![allow(dead_code)]
 
 use std::path::PathBuf;

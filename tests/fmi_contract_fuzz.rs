@@ -10,8 +10,8 @@
 //! gives back the outputs it was saved with. Anything an FMU writes to stdout or stderr
 //! is a failure too: messages go through the logger callback only.
 //!
-//! `cargo test --release --test fmi_fuzz` runs `FUZZ_SEQUENCES` sequences per FMU (200 by
-//! default) from seed `FUZZ_SEED` (1); `scripts/fuzz.sh` runs a longer campaign.
+//! `cargo test --release --test fmi_contract_fuzz` runs `FUZZ_SEQUENCES` sequences per FMU
+//! (200 by default) from seed `FUZZ_SEED` (1); `scripts/fuzz.sh` runs a longer campaign.
 
 mod common;
 
@@ -671,7 +671,7 @@ fn main() {
     }
     // `cargo test -- --list` and filters: this binary has one test, the campaign.
     if std::env::args().any(|a| a == "--list") {
-        println!("fmi_fuzz: test");
+        println!("fmi_contract_fuzz: test");
         return;
     }
     let sequences = env_number("FUZZ_SEQUENCES", 200);
@@ -725,7 +725,10 @@ fn main() {
         + total.output_on_std_streams;
     assert!(total.calls > 0, "no call was made");
     if failures > 0 {
-        eprintln!("fmi_fuzz: {failures} findings ({} notes)", notes.len());
+        eprintln!(
+            "fmi_contract_fuzz: {failures} findings ({} notes)",
+            notes.len()
+        );
         std::process::exit(1);
     }
 }
