@@ -1,4 +1,10 @@
 //! Shared helpers of the integration tests: the packaged FMUs and small run loops.
+//!
+//! The test files are named by subject: `ssp_*` the master's SSP features, `fmi_contract_*`
+//! the FMI 2.0 contract of the exported FMUs through their C ABI, `import_*` the FMUs in a
+//! third-party importer (the Python importers are in tests/python). The helpers of a few
+//! tests only are included with `#[path]` by those tests: `test_fmu.rs` (the C test FMU that
+//! most `ssp_*` tests run) and `scenario.rs` (the plant's accuracy scenario).
 #![allow(dead_code)]
 
 use std::path::PathBuf;
@@ -11,7 +17,7 @@ pub fn fmu_file(name: &str) -> PathBuf {
     diffdrive::package::fmu_path(name)
 }
 
-/// A packaged example system (`target/ssp/<name>.ssp`), packaged first like [`fmu_file`].
+/// A packaged shipped system (`target/ssp/<name>.ssp`), packaged first like [`fmu_file`].
 pub fn ssp_file(name: &str) -> PathBuf {
     diffdrive::package::ensure_packaged().unwrap_or_else(|e| panic!("{e:#}"));
     diffdrive::package::ssp_dir().join(format!("{name}.ssp"))
