@@ -133,9 +133,9 @@ def test_simulation_run_is_the_cli_run_to_the_bit(pi_loop, pi_loop_csv):
 
 
 def ssd_with_mass(tmp_path: Path, mass: float) -> Path:
-    """examples/pi_loop with the robot's M bound to `mass` in the SSD, beside its FMUs."""
+    """systems/pi_loop with the robot's M bound to `mass` in the SSD, beside its FMUs."""
     repo = Path(__file__).resolve().parents[2]
-    ssd = (repo / "examples" / "pi_loop" / "SystemStructure.ssd").read_text()
+    ssd = (repo / "systems" / "pi_loop" / "SystemStructure.ssd").read_text()
     binding = '<ssv:Parameter name="tau_zL"><ssv:Real value="0"/></ssv:Parameter>'
     assert ssd.count(binding) == 1
     ssd = ssd.replace(
@@ -259,6 +259,9 @@ def interrupted_after(delay: float, call):
     returns how long the call took to raise KeyboardInterrupt."""
     import _thread
 
+    # Python's own SIGINT handler for the call: started with SIGINT ignored (`nohup`, a
+    # background job of a script), Python keeps SIG_IGN and `interrupt_main` does nothing.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(delay, _thread.interrupt_main)
     start = time.perf_counter()
     timer.start()
@@ -267,6 +270,9 @@ def interrupted_after(delay: float, call):
             call()
     finally:
         timer.cancel()
+        # None: a handler not set from Python, which signal.signal cannot put back.
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
     return time.perf_counter() - start
 
 
