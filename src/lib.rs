@@ -4,7 +4,7 @@
 #![deny(unsafe_code)]
 #![warn(clippy::undocumented_unsafe_blocks, clippy::missing_safety_doc)]
 pub mod fmi2;
-pub mod fmus;
+pub mod fmu_models;
 pub mod integrator;
 pub mod log;
 pub mod models;

@@ -278,13 +278,14 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let _polling = interrupt::Polling::new();
             let started = std::time::Instant::now();
-            let plan = diffdrive::sweep::Plan::new(diffdrive::sweep::Spec::from_file(&spec)?)
+            let study = diffdrive::sweep::Study::new(diffdrive::sweep::Spec::from_file(&spec)?)
                 .with_context(|| format!("{}", spec.display()))?;
             let keep = match trajectories {
                 Some(dir) => diffdrive::sweep::Trajectories::Files(dir),
                 None => diffdrive::sweep::Trajectories::Dropped,
             };
-            let table = diffdrive::sweep::run_pool(&plan, &plan.all_runs(), threads, true, &keep)?;
+            let table =
+                diffdrive::sweep::run_pool(&study, &study.all_runs(), threads, true, &keep)?;
             table.write_csv(&out)?;
             let failed = table.rows.iter().filter(|r| r.error.is_some()).count();
             let wall = started.elapsed().as_secs_f64();

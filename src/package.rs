@@ -7,7 +7,7 @@ use std::process::Command;
 
 use anyhow::{Context, Result, bail};
 
-use crate::fmus::{ALL, FmuEntry};
+use crate::fmu_models::{ALL, FmuEntry};
 
 /// The workspace this binary was built from.
 pub fn workspace_root() -> PathBuf {

@@ -1,11 +1,11 @@
-//! Declared feedthrough is true, for every FMU of `fmus::ALL` through its C ABI: an output
+//! Declared feedthrough is true, for every FMU of `fmu_models::ALL` through its C ABI: an output
 //! must not move when an input it does not declare in `ModelStructure/Outputs` moves. A
 //! master trusts that declaration to order its calls, so an undeclared dependency would be
 //! a silent one-step delay in every master.
 
 mod common;
 
-use diffdrive::fmus::ALL;
+use diffdrive::fmu_models::ALL;
 use diffdrive::importer::description::{Causality, VarType};
 use diffdrive::importer::{Fmu, Slave};
 

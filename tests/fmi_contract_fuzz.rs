@@ -1,4 +1,4 @@
-//! A seeded fuzzer of FMI 2.0 call sequences over every FMU of `fmus::ALL`, through the C
+//! A seeded fuzzer of FMI 2.0 call sequences over every FMU of `fmu_models::ALL`, through the C
 //! ABI of the packaged binaries, with an oracle of the co-simulation state machine.
 //!
 //! Each sequence runs in a child process (this test binary started again with
@@ -21,7 +21,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use diffdrive::fmi2::types::Status;
-use diffdrive::fmus::ALL;
+use diffdrive::fmu_models::ALL;
 use diffdrive::importer::description::{Causality, ScalarVariable, VarType, Variability};
 use diffdrive::importer::{CallError, Fmu, Slave};
 

@@ -3,7 +3,7 @@
 
 use fmi::fmi2::binding as sys;
 
-diffdrive::export_fmu!(diffdrive::fmus::wheel_drive::WheelDrive);
+diffdrive::export_fmu!(diffdrive::fmu_models::wheel_drive::WheelDrive);
 use __fmi2_exports::*;
 
 const _: sys::fmi2GetTypesPlatformTYPE = Some(fmi2GetTypesPlatform);

@@ -1,8 +1,8 @@
-//! Every `fmu/*` crate is an FMU of `fmus::ALL`, and exports the model type its entry names.
+//! Every `fmu/*` crate is an FMU of `fmu_models::ALL`, and exports the model type its entry names.
 
 use std::path::Path;
 
-use diffdrive::fmus::ALL;
+use diffdrive::fmu_models::ALL;
 
 /// The one item of `fmu/<crate>/src/lib.rs`: the path handed to `export_fmu!`.
 fn exported_type(lib_rs: &str) -> Option<&str> {
@@ -25,7 +25,7 @@ fn every_fmu_crate_pairs_with_its_entry_in_all() {
     listed.sort_unstable();
     assert_eq!(
         crates, listed,
-        "the crates under fmu/ and the entries of fmus::ALL differ"
+        "the crates under fmu/ and the entries of fmu_models::ALL differ"
     );
 
     for entry in ALL {
@@ -52,13 +52,13 @@ fn every_fmu_crate_pairs_with_its_entry_in_all() {
         assert_eq!(
             exported,
             (entry.type_name)(),
-            "fmu/{} exports another type than fmus::ALL pairs it with",
+            "fmu/{} exports another type than fmu_models::ALL pairs it with",
             entry.crate_name
         );
-        let module = format!("diffdrive::fmus::{}::", entry.crate_name);
+        let module = format!("diffdrive::fmu_models::{}::", entry.crate_name);
         assert!(
             exported.starts_with(&module),
-            "fmu/{}: the model should live in src/fmus/{}.rs",
+            "fmu/{}: the model should live in src/fmu_models/{}.rs",
             entry.crate_name,
             entry.crate_name
         );

@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use diffdrive::interrupt;
 use diffdrive::master::{Options, Simulation};
-use diffdrive::sweep::{Plan, Spec, run_local};
+use diffdrive::sweep::{Spec, Study, run_local};
 
 static ASKED: AtomicUsize = AtomicUsize::new(0);
 
@@ -51,18 +51,18 @@ fn an_asker_stops_runs_and_sweeps_and_leaves_nothing_set() {
         false,
     )
     .unwrap();
-    let plan = Plan::new(spec).unwrap();
+    let study = Study::new(spec).unwrap();
     ASKED.store(0, Ordering::SeqCst);
     let start = Instant::now();
     let (table, asked) = interrupt::with_asker(fifth, || {
-        run_local(&plan, &plan.all_runs(), 2, false, false)
+        run_local(&study, &study.all_runs(), 2, false, false)
     });
     assert!(asked && table.is_err());
     assert!(start.elapsed().as_secs_f64() < 1.0, "{:?}", start.elapsed());
 
     // An asker that reports nothing changes nothing.
     let (table, asked) =
-        interrupt::with_asker(never, || run_local(&plan, &[0, 1, 2], 2, false, false));
+        interrupt::with_asker(never, || run_local(&study, &[0, 1, 2], 2, false, false));
     assert!(!asked);
     assert_eq!(table.unwrap().rows.len(), 3);
 }

@@ -1,7 +1,7 @@
 //! The declarations behind every FMU: legal, current in git, and with a GUID that follows
 //! the description.
 
-use diffdrive::fmus::ALL;
+use diffdrive::fmu_models::ALL;
 
 #[test]
 fn every_declaration_is_legal() {

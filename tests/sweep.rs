@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use diffdrive::experiment::{Controller, run_loop, summarize_loop};
 use diffdrive::ssp::ParamValue;
 use diffdrive::sweep::metrics::{LOOP_METRICS, Rule, measure_figures};
-use diffdrive::sweep::{Plan, Spec, run_local};
+use diffdrive::sweep::{Spec, Study, run_local};
 
 fn spec(text: &str) -> Spec {
     Spec::parse(text, false).unwrap_or_else(|e| panic!("{e:#}"))
@@ -20,7 +20,7 @@ fn system(name: &str) -> String {
 }
 
 fn plan_err(text: &str) -> String {
-    match Spec::parse(text, false).and_then(Plan::new) {
+    match Spec::parse(text, false).and_then(Study::new) {
         Ok(_) => panic!("accepted:\n{text}"),
         Err(e) => format!("{e:#}"),
     }
@@ -129,10 +129,10 @@ uniform = {{ low = 3.0, high = 5.0 }}
 "#,
         system("uneven_pi")
     ));
-    let plan = Plan::new(s).unwrap();
-    let runs = plan.all_runs();
-    let one = run_local(&plan, &runs, 1, false, false).unwrap();
-    let two = run_local(&plan, &runs, 2, true, false).unwrap();
+    let study = Study::new(s).unwrap();
+    let runs = study.all_runs();
+    let one = run_local(&study, &runs, 1, false, false).unwrap();
+    let two = run_local(&study, &runs, 2, true, false).unwrap();
     assert_eq!(one.rows.len(), 3);
     for (a, b) in one.rows.iter().zip(&two.rows) {
         assert_eq!(a.run, b.run);
@@ -163,8 +163,8 @@ fn every_loop_metric_is_the_same_figure_through_the_sweep_and_the_experiment() {
     ));
     // The experiment's settling figure below is the 1 cm one.
     assert_eq!(s.settle_threshold, 0.01);
-    let plan = Plan::new(s).unwrap();
-    let table = run_local(&plan, &[0], 1, false, false).unwrap();
+    let study = Study::new(s).unwrap();
+    let table = run_local(&study, &[0], 1, false, false).unwrap();
     let sweep = |name: &str| table.column(name).unwrap()[0];
     // The experiment's own run of the system: its recording has other columns in another
     // order, and its figures come from the recording after the run.
@@ -206,8 +206,8 @@ fn a_run_that_fails_gets_its_message_and_the_others_go_on() {
         "system = '{}'\nstop = 0.5\nsamples = 12\nseed = 3\n[[parameters]]\nname = 'robot.M'\nnormal = {{ mean = 0.3, sd = 0.4 }}\n",
         system("pi_loop")
     ));
-    let plan = Plan::new(s).unwrap();
-    let table = run_local(&plan, &plan.all_runs(), 2, false, false).unwrap();
+    let study = Study::new(s).unwrap();
+    let table = run_local(&study, &study.all_runs(), 2, false, false).unwrap();
     assert_eq!(table.rows.len(), 12);
     let failed: Vec<_> = table.rows.iter().filter(|r| r.error.is_some()).collect();
     let ok: Vec<_> = table.rows.iter().filter(|r| r.error.is_none()).collect();

@@ -284,7 +284,7 @@ impl Description {
 }
 
 fn packaged_fmus() -> Vec<(String, Vec<u8>)> {
-    diffdrive::fmus::ALL
+    diffdrive::fmu_models::ALL
         .iter()
         .map(|f| {
             let name = (f.info)().model_name.to_string();

@@ -21,11 +21,11 @@ DATA_DIR = Path(__file__).resolve().parent / "data"
 if (DATA_DIR / "ssp").is_dir():
     os.environ.setdefault("DIFFDRIVE_SSP_DIR", str(DATA_DIR / "ssp"))
 
-from ._diffdrive import Plan, Simulation, SimulationError, SweepWorker, __version__  # noqa: E402
+from ._diffdrive import Simulation, SimulationError, Study, SweepWorker, __version__  # noqa: E402
 from ._sweep import sweep  # noqa: E402
 
 __all__ = [
-    "Plan",
+    "Study",
     "Simulation",
     "SimulationError",
     "SweepWorker",

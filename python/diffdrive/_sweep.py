@@ -8,48 +8,48 @@ import threading
 import numpy as np
 import pandas as pd
 
-from ._diffdrive import Plan, SweepWorker
+from ._diffdrive import Study, SweepWorker
 
 # The loaded systems of a worker thread, per specification. A SweepWorker holds FMU
 # instances that belong to the thread that made it, so the cache is per thread; the
 # process id guards against a forked child reusing its parent's entries.
 _LOCAL = threading.local()
 _MAX_CACHED = 4
-# The checked specifications of this process, shared by its threads: a Plan holds the
+# The checked specifications of this process, shared by its threads: a Study holds the
 # system checked and unpacked once, and each thread's SweepWorker loads only the binaries.
-_PLANS: dict = {}
-_PLANS_LOCK = threading.Lock()
-_PLANS_PID = os.getpid()
+_STUDIES: dict = {}
+_STUDIES_LOCK = threading.Lock()
+_STUDIES_PID = os.getpid()
 
 
-def _shared_plan(spec_json: str, spec_dir: str) -> Plan:
-    global _PLANS_PID
-    with _PLANS_LOCK:
-        if _PLANS_PID != os.getpid():
-            _PLANS.clear()
-            _PLANS_PID = os.getpid()
+def _shared_study(spec_json: str, spec_dir: str) -> Study:
+    global _STUDIES_PID
+    with _STUDIES_LOCK:
+        if _STUDIES_PID != os.getpid():
+            _STUDIES.clear()
+            _STUDIES_PID = os.getpid()
         key = (spec_json, spec_dir)
-        p = _PLANS.pop(key, None)
+        p = _STUDIES.pop(key, None)
         if p is None:
-            p = Plan(spec_json, spec_dir)
-            while len(_PLANS) >= _MAX_CACHED:
-                _PLANS.pop(next(iter(_PLANS)))
-        _PLANS[key] = p  # most recently used last
+            p = Study(spec_json, spec_dir)
+            while len(_STUDIES) >= _MAX_CACHED:
+                _STUDIES.pop(next(iter(_STUDIES)))
+        _STUDIES[key] = p  # most recently used last
         return p
 
 
-def plan(spec) -> Plan:
-    """A checked specification: a dict, a path to a TOML or JSON file, or a Plan.
+def study(spec) -> Study:
+    """A checked specification: a dict, a path to a TOML or JSON file, or a Study.
 
     Relative system paths start from the file's directory (from the current directory
     for a dict). Raises ValueError naming the field at fault.
     """
-    if isinstance(spec, Plan):
+    if isinstance(spec, Study):
         return spec
     if isinstance(spec, (str, os.PathLike)):
-        return Plan.from_file(os.path.abspath(os.fspath(spec)))
+        return Study.from_file(os.path.abspath(os.fspath(spec)))
     if isinstance(spec, dict):
-        return Plan(json.dumps(spec, allow_nan=False), os.getcwd())
+        return Study(json.dumps(spec, allow_nan=False), os.getcwd())
     raise TypeError(f"a sweep specification is a dict or a file path, not {type(spec).__name__}")
 
 
@@ -67,14 +67,14 @@ def run_chunk(spec_json: str, spec_dir: str, indices) -> tuple:
     key = (spec_json, spec_dir)
     worker = cache.pop(key, None)
     if worker is None:
-        worker = SweepWorker(_shared_plan(spec_json, spec_dir))
+        worker = SweepWorker(_shared_study(spec_json, spec_dir))
         while len(cache) >= _MAX_CACHED:
             cache.pop(next(iter(cache)))
     cache[key] = worker  # most recently used last
     return worker.run([int(k) for k in indices])
 
 
-def _frame(p: Plan, runs, values, errors) -> pd.DataFrame:
+def _frame(p: Study, runs, values, errors) -> pd.DataFrame:
     order = np.argsort(runs, kind="stable")
     data = {"run": np.asarray(runs, dtype=np.int64)[order]}
     for i, name in enumerate(p.columns[1:]):
@@ -94,7 +94,7 @@ def sweep(spec, client=None, chunk_size=None, threads=0, *, workers=None) -> pd.
     any); every worker needs this package installed (the same wheel), and the system
     file when it is given by path.
     """
-    p = plan(spec)
+    p = study(spec)
     if client is None:
         return _frame(p, *p.run_local(None, threads))
     count = p.count

@@ -19,7 +19,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
 use diffdrive::interrupt;
 use diffdrive::master::{Options, Setting, Simulation};
 use diffdrive::ssp::ParamValue;
-use diffdrive::sweep::{self, Plan, RunRow, Spec, Worker};
+use diffdrive::sweep::{self, RunRow, Spec, Study, Worker};
 
 create_exception!(
     _diffdrive,
@@ -210,9 +210,9 @@ impl PySimulation {
 }
 
 /// A checked sweep specification (every name, type and range, on the system loaded once).
-#[pyclass(frozen, module = "diffdrive._diffdrive", name = "Plan")]
-struct PyPlan {
-    plan: Plan,
+#[pyclass(frozen, module = "diffdrive._diffdrive", name = "Study")]
+struct PyStudy {
+    study: Study,
 }
 
 /// Rows as (run, values, errors): an int64 array, a float64 array of one row per run
@@ -241,67 +241,67 @@ fn rows_to_py<'py>(py: Python<'py>, width: usize, rows: Vec<RunRow>) -> PyResult
 }
 
 #[pymethods]
-impl PyPlan {
+impl PyStudy {
     /// A specification as JSON text; relative system paths start from `dir`.
     #[new]
-    fn new(py: Python<'_>, spec_json: &str, dir: PathBuf) -> PyResult<PyPlan> {
+    fn new(py: Python<'_>, spec_json: &str, dir: PathBuf) -> PyResult<PyStudy> {
         let mut spec = Spec::parse(spec_json, true).map_err(value_error)?;
         spec.dir = dir;
-        let plan = py.detach(|| Plan::new(spec)).map_err(value_error)?;
-        Ok(PyPlan { plan })
+        let study = py.detach(|| Study::new(spec)).map_err(value_error)?;
+        Ok(PyStudy { study })
     }
 
     /// A specification file (TOML, or JSON when it ends in .json).
     #[staticmethod]
-    fn from_file(py: Python<'_>, path: PathBuf) -> PyResult<PyPlan> {
-        let plan = py
+    fn from_file(py: Python<'_>, path: PathBuf) -> PyResult<PyStudy> {
+        let study = py
             .detach(|| {
                 Spec::from_file(&path)
-                    .and_then(Plan::new)
+                    .and_then(Study::new)
                     .map_err(|e| e.context(path.display().to_string()))
             })
             .map_err(value_error)?;
-        Ok(PyPlan { plan })
+        Ok(PyStudy { study })
     }
 
-    /// The specification as JSON (what a Dask worker rebuilds the plan from).
+    /// The specification as JSON (what a Dask worker rebuilds the study from).
     #[getter]
     fn spec_json(&self) -> String {
-        self.plan.spec.to_json()
+        self.study.spec.to_json()
     }
 
     /// Where relative system paths start.
     #[getter]
     fn dir(&self) -> PathBuf {
-        self.plan.spec.dir.clone()
+        self.study.spec.dir.clone()
     }
 
-    /// The system file the plan loads.
+    /// The system file the study loads.
     #[getter]
     fn system(&self) -> PathBuf {
-        self.plan.system.clone()
+        self.study.system.clone()
     }
 
     /// `run`, the parameters' columns, the metrics.
     #[getter]
     fn columns(&self) -> Vec<String> {
-        self.plan.columns()
+        self.study.columns()
     }
 
     /// The parameters' columns.
     #[getter]
     fn parameters(&self) -> Vec<String> {
-        self.plan.runs.columns.clone()
+        self.study.runs.columns.clone()
     }
 
     #[getter]
     fn metrics(&self) -> Vec<String> {
-        self.plan.metrics.names.clone()
+        self.study.metrics.names.clone()
     }
 
     #[getter]
     fn count(&self) -> usize {
-        self.plan.runs.count
+        self.study.runs.count
     }
 
     /// Runs `indices` (default: every run) on `threads` threads of this process (0: one
@@ -313,18 +313,18 @@ impl PyPlan {
         indices: Option<Vec<usize>>,
         threads: usize,
     ) -> PyResult<Rows<'py>> {
-        let plan = &self.plan;
-        let indices = indices.unwrap_or_else(|| plan.all_runs());
+        let study = &self.study;
+        let indices = indices.unwrap_or_else(|| study.all_runs());
         let table = detached(
             py,
-            || sweep::run_local(plan, &indices, threads, false, false),
+            || sweep::run_local(study, &indices, threads, false, false),
             run_error,
         )?;
-        rows_to_py(py, plan.width(), table.rows)
+        rows_to_py(py, study.width(), table.rows)
     }
 }
 
-/// One loaded system of a plan that runs its runs one after another: a Dask worker
+/// One loaded system of a study that runs its runs one after another: a Dask worker
 /// thread keeps one per specification.
 #[pyclass(unsendable, module = "diffdrive._diffdrive", name = "SweepWorker")]
 struct PySweepWorker {
@@ -334,10 +334,10 @@ struct PySweepWorker {
 #[pymethods]
 impl PySweepWorker {
     #[new]
-    fn new(py: Python<'_>, plan: &PyPlan) -> PyResult<PySweepWorker> {
-        let plan = plan.plan.clone();
+    fn new(py: Python<'_>, study: &PyStudy) -> PyResult<PySweepWorker> {
+        let study = study.study.clone();
         let worker = py
-            .detach(|| Worker::owning(plan).map(OnThisThread))
+            .detach(|| Worker::owning(study).map(OnThisThread))
             .map_err(value_error)?;
         Ok(PySweepWorker { worker })
     }
@@ -357,7 +357,7 @@ impl PySweepWorker {
             run_error,
         )?
         .0;
-        let width = self.worker.0.plan().width();
+        let width = self.worker.0.study().width();
         rows_to_py(py, width, rows)
     }
 }
@@ -365,7 +365,7 @@ impl PySweepWorker {
 #[pymodule]
 fn _diffdrive(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PySimulation>()?;
-    m.add_class::<PyPlan>()?;
+    m.add_class::<PyStudy>()?;
     m.add_class::<PySweepWorker>()?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -15,7 +15,7 @@ use crate::output::{write_table, write_text};
 use crate::package::ssp_dir;
 use crate::plot::{HeatPanel, heatmaps};
 use crate::sweep::spec::{Grid, Names, ParamSpec, Spec};
-use crate::sweep::{Plan, Table, run_local};
+use crate::sweep::{Study, Table, run_local};
 
 /// The final distance from the goal above which a run counts as failed [m].
 pub const FAIL_DISTANCE: f64 = 0.01;
@@ -287,9 +287,9 @@ pub fn robustness_with(out: &Path, grid: u64) -> Result<Vec<PathBuf>> {
     for map in &MAPS {
         let mut tables = Vec::new();
         for (label, system) in LOOPS {
-            let plan = Plan::new(map_spec(map, system, grid))
+            let study = Study::new(map_spec(map, system, grid))
                 .with_context(|| format!("robustness map {} on {system}", map.name))?;
-            let table = run_local(&plan, &plan.all_runs(), 0, false, false)?;
+            let table = run_local(&study, &study.all_runs(), 0, false, false)?;
             runs += table.rows.len();
             tables.push((label, system, table));
         }

@@ -1,5 +1,5 @@
 //! What the project's plants have in common, so that both plant FMUs hold and step them
-//! the same way (`fmus::PlantSlot`).
+//! the same way (`fmu_models::PlantSlot`).
 
 use crate::integrator::StepFailure;
 

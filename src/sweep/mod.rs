@@ -4,7 +4,7 @@
 //! Each run gives one row of figures ([`metrics`]); trajectories are kept only when asked.
 //!
 //! Every name, type and range is checked against the FMUs' descriptions before the first
-//! run ([`Plan::new`]). A run that fails (an FMU error at some parameter values) gets its
+//! run ([`Study::new`]). A run that fails (an FMU error at some parameter values) gets its
 //! message in the table's `error` column and NaN figures; the other runs go on.
 
 pub mod metrics;
@@ -27,7 +27,7 @@ use spec::{Axis, Runs};
 
 /// A checked sweep: its runs, its metrics and how to load its system.
 #[derive(Clone, Debug)]
-pub struct Plan {
+pub struct Study {
     pub spec: Spec,
     pub runs: Runs,
     pub metrics: MetricSet,
@@ -37,7 +37,7 @@ pub struct Plan {
     options: Options,
 }
 
-/// One run's row: its parameter values and metrics (in [`Plan::columns`] order after
+/// One run's row: its parameter values and metrics (in [`Study::columns`] order after
 /// `run`), and why it failed or ended early.
 #[derive(Clone, Debug)]
 pub struct RunRow {
@@ -75,11 +75,11 @@ fn load_context(system: &Path, metrics: &MetricSet) -> String {
     )
 }
 
-impl Plan {
+impl Study {
     /// Checks a specification: its runs and metrics, then, on the system loaded once,
     /// every parameter name and every grid or listed value (a random parameter: the
     /// ends of its range, or its mean), before any run.
-    pub fn new(spec: Spec) -> Result<Plan> {
+    pub fn new(spec: Spec) -> Result<Study> {
         let runs = spec.runs()?;
         let metrics = MetricSet::new(spec.metrics.as_deref(), spec.settle_threshold)?;
         let system = spec.system_path();
@@ -104,7 +104,7 @@ impl Plan {
         let structure = System::open(&system)
             .map(Arc::new)
             .with_context(|| load_context(&system, &metrics))?;
-        let plan = Plan {
+        let study = Study {
             spec,
             runs,
             metrics,
@@ -112,8 +112,8 @@ impl Plan {
             structure,
             options,
         };
-        let sim = plan.load()?;
-        for (names, axis) in &plan.runs.axes {
+        let sim = study.load()?;
+        for (names, axis) in &study.runs.axes {
             let probes: Vec<ParamValue> = match axis {
                 Axis::Points(p) => p.clone(),
                 Axis::Uniform(lo, hi) | Axis::LogUniform(lo, hi) => {
@@ -128,7 +128,7 @@ impl Plan {
                 }
             }
         }
-        Ok(plan)
+        Ok(study)
     }
 
     /// Loads the checked system with what the metrics record: its FMU binaries and
@@ -157,11 +157,11 @@ impl Plan {
     }
 }
 
-/// One loaded system that runs the plan's runs one after another.
+/// One loaded system that runs the study's runs one after another.
 pub struct Worker<'p> {
     /// Borrowed by the threads of [`run_local`]; owned by a worker that outlives its
     /// caller's frame (the Python binding caches one per thread).
-    plan: Cow<'p, Plan>,
+    study: Cow<'p, Study>,
     sim: Simulation,
 }
 
@@ -182,39 +182,39 @@ impl RowSink for Tee<'_> {
 }
 
 impl<'p> Worker<'p> {
-    pub fn new(plan: &'p Plan) -> Result<Worker<'p>> {
+    pub fn new(study: &'p Study) -> Result<Worker<'p>> {
         Ok(Worker {
-            plan: Cow::Borrowed(plan),
-            sim: plan.load()?,
+            study: Cow::Borrowed(study),
+            sim: study.load()?,
         })
     }
 
-    /// A worker that owns its plan.
-    pub fn owning(plan: Plan) -> Result<Worker<'static>> {
-        let sim = plan.load()?;
+    /// A worker that owns its study.
+    pub fn owning(study: Study) -> Result<Worker<'static>> {
+        let sim = study.load()?;
         Ok(Worker {
-            plan: Cow::Owned(plan),
+            study: Cow::Owned(study),
             sim,
         })
     }
 
-    pub fn plan(&self) -> &Plan {
-        &self.plan
+    pub fn study(&self) -> &Study {
+        &self.study
     }
 
     /// Run `k`: reset, its values, the run, its metrics.
     pub fn run(&mut self, k: usize, keep_trajectory: bool) -> Result<RunRow> {
-        let plan: &Plan = &self.plan;
-        if k >= plan.runs.count {
+        let study: &Study = &self.study;
+        if k >= study.runs.count {
             bail!(
                 "run {k}: the sweep has runs 0 to {}",
-                plan.runs.count.saturating_sub(1)
+                study.runs.count.saturating_sub(1)
             );
         }
-        let values = plan.runs.values(k);
+        let values = study.runs.values(k);
         let mut settings: Vec<Setting> = Vec::new();
         let mut error = None;
-        for ((names, _), v) in plan.runs.axes.iter().zip(&values) {
+        for ((names, _), v) in study.runs.axes.iter().zip(&values) {
             for name in names {
                 match self.sim.setting(name, v.clone()) {
                     Ok(s) => settings.push(s),
@@ -229,7 +229,7 @@ impl<'p> Worker<'p> {
             rows: Vec::new(),
         });
         if error.is_none() {
-            let mut sink = plan.metrics.sink();
+            let mut sink = study.metrics.sink();
             let result = self.sim.reset(&settings).and_then(|()| {
                 let mut tee = Tee {
                     metrics: &mut sink,
@@ -254,7 +254,7 @@ impl<'p> Worker<'p> {
                 }
             }
         }
-        row.resize(plan.width(), f64::NAN);
+        row.resize(study.width(), f64::NAN);
         Ok(RunRow {
             run: k,
             values: row,
@@ -266,7 +266,7 @@ impl<'p> Worker<'p> {
 
 /// Runs `indices` on `threads` threads (0: every core), each with its own loaded system.
 pub fn run_local(
-    plan: &Plan,
+    study: &Study,
     indices: &[usize],
     threads: usize,
     keep_trajectories: bool,
@@ -277,7 +277,7 @@ pub fn run_local(
     } else {
         Trajectories::Dropped
     };
-    run_pool(plan, indices, threads, progress, &keep)
+    run_pool(study, indices, threads, progress, &keep)
 }
 
 /// What becomes of each run's recorded signals.
@@ -293,7 +293,7 @@ pub enum Trajectories {
 
 /// [`run_local`], each trajectory going where `keep` says.
 pub fn run_pool(
-    plan: &Plan,
+    study: &Study,
     indices: &[usize],
     threads: usize,
     progress: bool,
@@ -320,7 +320,7 @@ pub fn run_pool(
         bar
     });
     let work = || -> Result<()> {
-        let mut worker = Worker::new(plan)?;
+        let mut worker = Worker::new(study)?;
         loop {
             let i = next.fetch_add(1, Ordering::Relaxed);
             let Some(&k) = indices.get(i) else {
@@ -364,7 +364,7 @@ pub fn run_pool(
         .map_err(|_| anyhow!("a sweep thread panicked"))?;
     rows.sort_by_key(|r| r.run);
     Ok(Table {
-        columns: plan.columns(),
+        columns: study.columns(),
         rows,
     })
 }

@@ -230,7 +230,7 @@ def test_a_local_sweep_releases_the_gil():
         "metrics": ["final_position_error"],
         "parameters": [{"name": "robot.M", "grid": {"from": 0.3, "to": 1.0, "count": 100}}],
     }
-    p = diffdrive.Plan(json.dumps(spec), os.getcwd())
+    p = diffdrive.Study(json.dumps(spec), os.getcwd())
     df, during, rate, wall = progress_of_a_python_thread_during(
         lambda: diffdrive.sweep(p, threads=1)
     )

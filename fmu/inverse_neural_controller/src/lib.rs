@@ -1,2 +1,2 @@
 //! The InverseNeuralController FMU binary: the model type handed to the export macro.
-diffdrive::export_fmu!(diffdrive::fmus::inverse_neural_controller::InverseNeuralController);
+diffdrive::export_fmu!(diffdrive::fmu_models::inverse_neural_controller::InverseNeuralController);

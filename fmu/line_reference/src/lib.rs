@@ -1,2 +1,2 @@
 //! The LineReference FMU binary: the model type handed to the export macro.
-diffdrive::export_fmu!(diffdrive::fmus::line_reference::LineReference);
+diffdrive::export_fmu!(diffdrive::fmu_models::line_reference::LineReference);

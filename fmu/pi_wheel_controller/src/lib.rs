@@ -1,2 +1,2 @@
 //! The PiWheelController FMU binary: the model type handed to the export macro.
-diffdrive::export_fmu!(diffdrive::fmus::pi_wheel_controller::PiWheelController);
+diffdrive::export_fmu!(diffdrive::fmu_models::pi_wheel_controller::PiWheelController);

@@ -1,2 +1,2 @@
 //! The WheelDrive FMU binary: the model type handed to the export macro.
-diffdrive::export_fmu!(diffdrive::fmus::wheel_drive::WheelDrive);
+diffdrive::export_fmu!(diffdrive::fmu_models::wheel_drive::WheelDrive);

@@ -2,7 +2,7 @@
 
 use super::*;
 use crate::fmi2::model::VarType;
-use crate::fmus::posture_navigator::PostureNavigator;
+use crate::fmu_models::posture_navigator::PostureNavigator;
 use proptest::prelude::*;
 use std::sync::{Arc, Mutex};
 
@@ -90,7 +90,7 @@ proptest! {
 /// smaller state of another FMU; and each model has its own tag.
 #[test]
 fn saved_states_start_with_a_tag_of_their_own_model() {
-    use crate::fmus::{diffdrive_robot::DiffDriveRobot, wheel_drive::WheelDrive};
+    use crate::fmu_models::{diffdrive_robot::DiffDriveRobot, wheel_drive::WheelDrive};
     assert_eq!(std::mem::offset_of!(SavedState<DiffDriveRobot>, tag), 0);
     assert_eq!(std::mem::offset_of!(SavedState<WheelDrive>, tag), 0);
     assert_ne!(

@@ -49,7 +49,7 @@ impl DiffDriveRobot {
 /// Value references, named: the one place their numbers are written. Inputs 1.., outputs
 /// 10.., robot parameters 100.., the drive's 120.., the initial posture 140...
 mod vr {
-    use crate::fmus::DriveRefs;
+    use crate::fmu_models::DriveRefs;
 
     pub const U_R: u32 = 1;
     pub const U_L: u32 = 2;
@@ -276,7 +276,7 @@ impl Model for DiffDriveRobot {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fmus::testing::InProcess;
+    use crate::fmu_models::testing::InProcess;
     use crate::models::plant::Plant;
 
     type Fmu = InProcess<DiffDriveRobot>;

@@ -322,7 +322,7 @@ impl Model for PostureNavigator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fmus::testing::InProcess;
+    use crate::fmu_models::testing::InProcess;
 
     type Fmu = InProcess<PostureNavigator>;
 

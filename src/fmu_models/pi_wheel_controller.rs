@@ -83,7 +83,7 @@ pub struct PiWheelController {
 /// Value references, named: the one place their numbers are written. Inputs 1.., the
 /// output 10, parameters 100.., the drive's 120.., calculated parameters 150...
 mod vr {
-    use crate::fmus::DriveRefs;
+    use crate::fmu_models::DriveRefs;
 
     pub const OMEGA_REF: u32 = 1;
     pub const OMEGA: u32 = 2;
@@ -106,7 +106,7 @@ mod vr {
     pub const DRIVE: DriveRefs = DriveRefs::from(120);
 }
 
-use crate::fmus::join;
+use crate::fmu_models::join;
 use vr::DRIVE;
 
 /// What the first-order approximation (20) of the wheel is computed from.
@@ -416,7 +416,7 @@ impl Model for PiWheelController {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fmus::testing::InProcess;
+    use crate::fmu_models::testing::InProcess;
 
     type Fmu = InProcess<PiWheelController>;
 

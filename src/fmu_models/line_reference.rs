@@ -196,7 +196,7 @@ impl Model for LineReference {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fmus::testing::InProcess;
+    use crate::fmu_models::testing::InProcess;
 
     /// The line of the experiment: 0.5 m/s at pi/4 from the origin for 3 s, then still.
     #[test]

@@ -249,7 +249,7 @@ impl Model for InverseNeuralController {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fmus::testing::InProcess;
+    use crate::fmu_models::testing::InProcess;
 
     /// With the shipped weights, u is eq. (23) of that network at every 5 ms sample and
     /// held between.

@@ -29,7 +29,7 @@ pub struct WheelDrive {
 /// Value references, named: the one place their numbers are written. Inputs 1.., outputs
 /// 10.., parameters 100.., the drive's 120...
 mod vr {
-    use crate::fmus::DriveRefs;
+    use crate::fmu_models::DriveRefs;
 
     pub const U: u32 = 1;
     pub const TAU_Z: u32 = 2;
@@ -153,7 +153,7 @@ impl Model for WheelDrive {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fmus::testing::InProcess;
+    use crate::fmu_models::testing::InProcess;
     use crate::models::plant::Plant;
 
     /// Each step is the plant's step, to the bit, from the table's defaults.
