@@ -869,7 +869,7 @@ fn the_rules_find_what_they_should() {
         "Simulation::text_names",
         "fmi2::ffi::instantiate::<M>",
         "Instance::<M>::new",
-        "training::cli::values",
+        "cli::finite",
         "StepError::Discard",
         "diffdrive::export_fmu!",
         "anyhow::Context",
@@ -879,6 +879,7 @@ fn the_rules_find_what_they_should() {
     for stale in [
         "ffi::with",
         "ffi::with::<M>",
+        "training::cli::values",
         "master::Simulaton",
         "Simulation::runn",
         "nosuchmodule::thing",
