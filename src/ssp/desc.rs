@@ -283,13 +283,44 @@ fn collect(
             collect(e, &format!("{prefix}{name}."), at, dir, components, raw)?;
         }
     }
-    // A system's bindings name `element.variable` relative to the system (the prefix in
-    // front, e.g. "robot." for a set of the component robot's own names); they come after
-    // the components' own bindings, so the enclosing system's value is the one set.
+    system_bindings(system, prefix, at, dir, &mut components[first..])?;
+    let end = |element: Option<&str>, connector: &str| match element {
+        None | Some("") => End::System(prefix.to_string(), connector.to_string()),
+        Some(e) if nested.iter().any(|n| n == e) => {
+            End::System(format!("{prefix}{e}."), connector.to_string())
+        }
+        Some(e) => End::Component(format!("{prefix}{e}"), connector.to_string()),
+    };
+    for con in system.children_in("Connections", Ns::Ssd, "Connection") {
+        let t = transformations(con, at)?;
+        raw.push(RawConnection {
+            from: end(con.attr("startElement"), need(con, "startConnector", at)?),
+            to: end(con.attr("endElement"), need(con, "endConnector", at)?),
+            transformation: t.linear,
+            mapping: t.mapping,
+            suppress: con.attr("suppressUnitConversion") == Some("true"),
+            line: con.line,
+        });
+    }
+    Ok(())
+}
+
+/// The parameter bindings of `system` itself, given to its `components` (those of the
+/// system and of its nested systems). A system's bindings name `element.variable` relative
+/// to the system (the prefix in front, e.g. "robot." for a set of the component robot's own
+/// names); they come after the components' own bindings, so the enclosing system's value
+/// is the one set.
+fn system_bindings(
+    system: &Node,
+    prefix: &str,
+    at: &dyn Fn(usize) -> String,
+    dir: &Path,
+    components: &mut [ComponentDesc],
+) -> Result<(), String> {
     for binding in system.children_in("ParameterBindings", Ns::Ssd, "ParameterBinding") {
         for (name, value, line) in binding_values(binding, at, dir)? {
             let full = format!("{prefix}{name}");
-            let owner = components[first..]
+            let owner = components
                 .iter_mut()
                 .filter(|c| {
                     full.len() > c.name.len() + 1 && full.starts_with(&format!("{}.", c.name))
@@ -311,52 +342,50 @@ fn collect(
             owner.parameters.push((variable, value, line));
         }
     }
-    let end = |element: Option<&str>, connector: &str| match element {
-        None | Some("") => End::System(prefix.to_string(), connector.to_string()),
-        Some(e) if nested.iter().any(|n| n == e) => {
-            End::System(format!("{prefix}{e}."), connector.to_string())
-        }
-        Some(e) => End::Component(format!("{prefix}{e}"), connector.to_string()),
-    };
-    for con in system.children_in("Connections", Ns::Ssd, "Connection") {
-        let mut transformation = None;
-        let mut mapping = None;
-        for t in con.children.iter().filter(|t| t.ns == Ns::Ssc) {
-            match t.name.as_str() {
-                "LinearTransformation" => {
-                    let factor = real_attr(t, "factor", 1.0, at)?;
-                    let offset = real_attr(t, "offset", 0.0, at)?;
-                    transformation = Some((factor, offset));
-                }
-                "BooleanMappingTransformation"
-                | "IntegerMappingTransformation"
-                | "EnumerationMappingTransformation" => {
-                    let mut entries = Vec::new();
-                    for e in t.children.iter().filter(|e| e.is(Ns::Ssc, "MapEntry")) {
-                        entries.push((
-                            need(e, "source", at)?.to_string(),
-                            need(e, "target", at)?.to_string(),
-                        ));
-                    }
-                    mapping = Some(MappingDesc {
-                        kind: t.name.trim_end_matches("MappingTransformation").to_string(),
-                        entries,
-                        line: t.line,
-                    });
-                }
-                _ => {}
-            }
-        }
-        raw.push(RawConnection {
-            from: end(con.attr("startElement"), need(con, "startConnector", at)?),
-            to: end(con.attr("endElement"), need(con, "endConnector", at)?),
-            transformation,
-            mapping,
-            suppress: con.attr("suppressUnitConversion") == Some("true"),
-            line: con.line,
-        });
-    }
     Ok(())
+}
+
+/// The transformations of a connection (either may be absent).
+#[derive(Default)]
+struct Transformations {
+    linear: Option<(f64, f64)>,
+    mapping: Option<MappingDesc>,
+}
+
+/// The last `ssc:LinearTransformation` and the last mapping transformation among the
+/// children of `con`.
+fn transformations(con: &Node, at: &dyn Fn(usize) -> String) -> Result<Transformations, String> {
+    let mut found = Transformations::default();
+    for t in con.children.iter().filter(|t| t.ns == Ns::Ssc) {
+        match t.name.as_str() {
+            "LinearTransformation" => {
+                let factor = real_attr(t, "factor", 1.0, at)?;
+                let offset = real_attr(t, "offset", 0.0, at)?;
+                found.linear = Some((factor, offset));
+            }
+            "BooleanMappingTransformation"
+            | "IntegerMappingTransformation"
+            | "EnumerationMappingTransformation" => found.mapping = Some(mapping_of(t, at)?),
+            _ => {}
+        }
+    }
+    Ok(found)
+}
+
+/// A mapping transformation with its `ssc:MapEntry` children.
+fn mapping_of(t: &Node, at: &dyn Fn(usize) -> String) -> Result<MappingDesc, String> {
+    let mut entries = Vec::new();
+    for e in t.children.iter().filter(|e| e.is(Ns::Ssc, "MapEntry")) {
+        entries.push((
+            need(e, "source", at)?.to_string(),
+            need(e, "target", at)?.to_string(),
+        ));
+    }
+    Ok(MappingDesc {
+        kind: t.name.trim_end_matches("MappingTransformation").to_string(),
+        entries,
+        line: t.line,
+    })
 }
 
 /// The connections between components, each traced back through the systems' own
@@ -436,6 +465,52 @@ fn flatten(
     Ok(out)
 }
 
+/// The units of `ssd:Units`, each defined once.
+fn units(root: &Node, at: &dyn Fn(usize) -> String) -> Result<Vec<UnitDesc>, String> {
+    let mut units: Vec<UnitDesc> = Vec::new();
+    for node in root.children_in("Units", Ns::Ssc, "Unit") {
+        let desc = unit(node, at)?;
+        if units.iter().any(|u| u.name == desc.name) {
+            return Err(format!(
+                "{}: unit '{}' is defined twice",
+                at(node.line),
+                desc.name
+            ));
+        }
+        units.push(desc);
+    }
+    Ok(units)
+}
+
+/// An `ssc:Unit`; without an `ssc:BaseUnit` it is dimensionless, factor 1, offset 0.
+fn unit(unit: &Node, at: &dyn Fn(usize) -> String) -> Result<UnitDesc, String> {
+    let mut desc = UnitDesc {
+        name: need(unit, "name", at)?.to_string(),
+        exponents: [0; 8],
+        factor: 1.0,
+        offset: 0.0,
+        line: unit.line,
+    };
+    if let Some(base) = unit.children.iter().find(|b| b.is(Ns::Ssc, "BaseUnit")) {
+        for (e, key) in desc.exponents.iter_mut().zip(BASE_UNITS) {
+            if let Some(v) = base.attr(key) {
+                *e = v.trim().parse().map_err(|_| {
+                    format!(
+                        "{}: {key}=\"{v}\" is not an integer exponent",
+                        at(base.line)
+                    )
+                })?;
+            }
+        }
+        desc.factor = real_attr(base, "factor", 1.0, at)?;
+        desc.offset = real_attr(base, "offset", 0.0, at)?;
+        if desc.factor == 0.0 {
+            return Err(format!("{}: a unit's factor cannot be 0", at(base.line)));
+        }
+    }
+    Ok(desc)
+}
+
 impl SystemDesc {
     pub fn parse(xml: &str, file: &Path) -> Result<SystemDesc, String> {
         Self::parse_in(xml, file, file.parent().unwrap_or(Path::new(".")))
@@ -461,62 +536,43 @@ impl SystemDesc {
         let mut raw = Vec::new();
         collect(system, "", &at, dir, &mut sys.components, &mut raw)?;
         sys.connections = flatten(&raw, &at)?;
-        for unit in root.children_in("Units", Ns::Ssc, "Unit") {
-            let name = need(unit, "name", &at)?.to_string();
-            let mut desc = UnitDesc {
-                name,
-                exponents: [0; 8],
-                factor: 1.0,
-                offset: 0.0,
-                line: unit.line,
-            };
-            if let Some(base) = unit.children.iter().find(|b| b.is(Ns::Ssc, "BaseUnit")) {
-                for (e, key) in desc.exponents.iter_mut().zip(BASE_UNITS) {
-                    if let Some(v) = base.attr(key) {
-                        *e = v.trim().parse().map_err(|_| {
-                            format!(
-                                "{}: {key}=\"{v}\" is not an integer exponent",
-                                at(base.line)
-                            )
-                        })?;
-                    }
-                }
-                desc.factor = real_attr(base, "factor", 1.0, &at)?;
-                desc.offset = real_attr(base, "offset", 0.0, &at)?;
-                if desc.factor == 0.0 {
-                    return Err(format!("{}: a unit's factor cannot be 0", at(base.line)));
-                }
-            }
-            if sys.units.iter().any(|u| u.name == desc.name) {
-                return Err(format!(
-                    "{}: unit '{}' is defined twice",
-                    at(unit.line),
-                    desc.name
-                ));
-            }
-            sys.units.push(desc);
+        sys.units = units(&root, &at)?;
+        sys.experiment(&root, system, &at)?;
+        if sys.components.is_empty() {
+            return Err(format!("{}: the system has no components", file.display()));
         }
+        Ok(sys)
+    }
+
+    /// The `ssd:DefaultExperiment` of `root`, and the step of the annotations on `root`,
+    /// on `system` and on the experiment: where several give one, they must agree.
+    fn experiment(
+        &mut self,
+        root: &Node,
+        system: &Node,
+        at: &dyn Fn(usize) -> String,
+    ) -> Result<(), String> {
         let mut steps = Vec::new();
-        step_annotations(&root, &at, &mut steps)?;
-        step_annotations(system, &at, &mut steps)?;
+        step_annotations(root, at, &mut steps)?;
+        step_annotations(system, at, &mut steps)?;
         if let Some(exp) = root
             .children
             .iter()
             .find(|c| c.is(Ns::Ssd, "DefaultExperiment"))
         {
-            sys.start_time = time_attr(exp, "startTime", &at)?.unwrap_or(0.0);
-            sys.stop_time = time_attr(exp, "stopTime", &at)?;
-            sys.experiment_line = exp.line;
-            if let Some(stop) = sys.stop_time
-                && stop <= sys.start_time
+            self.start_time = time_attr(exp, "startTime", at)?.unwrap_or(0.0);
+            self.stop_time = time_attr(exp, "stopTime", at)?;
+            self.experiment_line = exp.line;
+            if let Some(stop) = self.stop_time
+                && stop <= self.start_time
             {
                 return Err(format!(
                     "{}: stopTime {stop} is not after startTime {}",
                     at(exp.line),
-                    sys.start_time
+                    self.start_time
                 ));
             }
-            step_annotations(exp, &at, &mut steps)?;
+            step_annotations(exp, at, &mut steps)?;
         }
         if let Some((h, from, line)) = steps.first() {
             if let Some((other, from2, line2)) = steps.iter().find(|(x, _, _)| x != h) {
@@ -525,13 +581,10 @@ impl SystemDesc {
                     at(*line2)
                 ));
             }
-            sys.step_size = Some(*h);
-            sys.step_from = from.clone();
-            sys.step_line = *line;
+            self.step_size = Some(*h);
+            self.step_from = from.clone();
+            self.step_line = *line;
         }
-        if sys.components.is_empty() {
-            return Err(format!("{}: the system has no components", file.display()));
-        }
-        Ok(sys)
+        Ok(())
     }
 }

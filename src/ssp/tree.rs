@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use quick_xml::NsReader;
-use quick_xml::events::Event;
+use quick_xml::events::{BytesStart, Event};
 use quick_xml::name::ResolveResult;
 
 /// The namespaces of SSP 1.0 whose elements are structure.
@@ -91,147 +91,240 @@ impl Node {
 /// line. Checks that the file is well-formed to its end and its root is `root` (local name)
 /// in the namespace `root_ns`.
 pub(super) fn read_tree(xml: &str, file: &Path, root: &str, root_ns: Ns) -> Result<Node, String> {
-    let line_of = |pos: u64| {
-        xml.as_bytes()[..(pos as usize).min(xml.len())]
-            .iter()
-            .filter(|&&b| b == b'\n')
-            .count()
-            + 1
+    let mut tree = TreeReader {
+        xml,
+        file,
+        root,
+        root_ns,
+        root_qname: format!("{}:{root}", prefix_of(root_ns)),
+        open: Vec::new(),
+        tree: None,
     };
-    let at = |line: usize| format!("{}:{line}", file.display());
-    let root_qname = format!("{}:{root}", prefix_of(root_ns));
     let mut reader = NsReader::from_str(xml);
-    // The open elements: qualified name, line, and the kept node (None: skipped), with
-    // whether it is inside an annotation the master reads.
-    let mut open: Vec<(String, usize, Option<Node>, bool)> = Vec::new();
-    let mut tree: Option<Node> = None;
     loop {
         let pos = reader.buffer_position();
         let (resolved, event) = match reader.read_resolved_event() {
             Ok(r) => r,
             Err(e) => {
-                let line = line_of(reader.buffer_position());
-                return Err(format!("{}: not well-formed XML: {e}", at(line)));
+                let line = tree.line_of(reader.buffer_position());
+                return Err(format!("{}: not well-formed XML: {e}", tree.at(line)));
             }
         };
-        let ns = match resolved {
-            ResolveResult::Bound(ns) => SSP_NAMESPACES
+        let ns = tree.namespace(resolved, pos)?;
+        let line = tree.line_of(pos);
+        match event {
+            Event::Start(ref e) => tree.start(e, ns, line, false)?,
+            Event::Empty(ref e) => tree.start(e, ns, line, true)?,
+            Event::End(_) => {
+                let open = tree.open.pop().expect("quick-xml checks end tags");
+                tree.close(open.node);
+            }
+            Event::Eof => return tree.finish(),
+            _ => {}
+        }
+    }
+}
+
+/// An element not yet closed: its qualified name and line (a file cut short names them),
+/// the node kept of it (None: skipped with everything inside), and whether it is inside an
+/// annotation the master reads.
+struct Open {
+    qname: String,
+    line: usize,
+    node: Option<Node>,
+    in_annotation: bool,
+}
+
+/// The state of `read_tree`: what the file must be, and the tree read so far.
+struct TreeReader<'a> {
+    xml: &'a str,
+    file: &'a Path,
+    root: &'a str,
+    root_ns: Ns,
+    root_qname: String,
+    open: Vec<Open>,
+    tree: Option<Node>,
+}
+
+impl TreeReader<'_> {
+    fn line_of(&self, pos: u64) -> usize {
+        self.xml.as_bytes()[..(pos as usize).min(self.xml.len())]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+            + 1
+    }
+
+    fn at(&self, line: usize) -> String {
+        format!("{}:{line}", self.file.display())
+    }
+
+    /// The SSP namespace of an element (None: another namespace, or none); an undeclared
+    /// prefix makes the file not well-formed.
+    fn namespace(&self, resolved: ResolveResult, pos: u64) -> Result<Option<Ns>, String> {
+        match resolved {
+            ResolveResult::Bound(ns) => Ok(SSP_NAMESPACES
                 .iter()
                 .find(|(uri, _)| *uri == ns.as_ref())
-                .map(|(_, n)| *n),
-            ResolveResult::Unbound => None,
-            ResolveResult::Unknown(prefix) => {
-                return Err(format!(
-                    "{}: not well-formed XML: the namespace prefix '{}' is not declared",
-                    at(line_of(pos)),
-                    String::from_utf8_lossy(&prefix)
-                ));
+                .map(|(_, n)| *n)),
+            ResolveResult::Unbound => Ok(None),
+            ResolveResult::Unknown(prefix) => Err(format!(
+                "{}: not well-formed XML: the namespace prefix '{}' is not declared",
+                self.at(self.line_of(pos)),
+                String::from_utf8_lossy(&prefix)
+            )),
+        }
+    }
+
+    /// A start tag (`empty`: an element without content, closed at once).
+    fn start(
+        &mut self,
+        e: &BytesStart,
+        ns: Option<Ns>,
+        line: usize,
+        empty: bool,
+    ) -> Result<(), String> {
+        let qname = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+        let local = String::from_utf8_lossy(e.local_name().as_ref()).into_owned();
+        let (parent_kept, in_annotation) = match self.open.last() {
+            Some(open) => (open.node.is_some(), open.in_annotation),
+            None => {
+                self.check_root(&qname, &local, ns, line)?;
+                (true, false)
             }
         };
-        let line = line_of(pos);
-        match event {
-            Event::Start(ref e) | Event::Empty(ref e) => {
-                let empty = matches!(event, Event::Empty(_));
-                let qname = String::from_utf8_lossy(e.name().as_ref()).into_owned();
-                let local = String::from_utf8_lossy(e.local_name().as_ref()).into_owned();
-                let (parent_kept, in_annotation) = match open.last() {
-                    Some((_, _, node, inside)) => (node.is_some(), *inside),
-                    None => {
-                        if tree.is_some() {
-                            return Err(format!(
-                                "{}: not well-formed XML: <{qname}> after the root element ended",
-                                at(line)
-                            ));
-                        }
-                        if local != root || ns != Some(root_ns) {
-                            return Err(format!(
-                                "{}: the root element is <{qname}>, not <{root_qname}> of SSP 1.0 \
-                                 (namespace {})",
-                                at(line),
-                                String::from_utf8_lossy(namespace_of(root_ns))
-                            ));
-                        }
-                        (true, false)
-                    }
-                };
-                let node_ns = match ns {
-                    Some(n) if parent_kept && !in_annotation => Some(n),
-                    _ if parent_kept && in_annotation => Some(Ns::Annotation),
-                    _ => None,
-                };
-                let mut node = None;
-                let mut inside = in_annotation;
-                if let Some(node_ns) = node_ns {
-                    let mut attrs = Vec::new();
-                    for a in e.attributes() {
-                        let a = a.map_err(|e| {
-                            format!("{}: not well-formed XML (attribute): {e}", at(line))
-                        })?;
-                        // SSP's attributes have no prefix; namespace declarations and
-                        // other vendors' attributes are not structure.
-                        if a.key.prefix().is_some() || a.key.as_ref() == b"xmlns" {
-                            continue;
-                        }
-                        let value = a
-                            .unescape_value()
-                            .map_err(|e| {
-                                format!("{}: not well-formed XML (attribute value): {e}", at(line))
-                            })?
-                            .into_owned();
-                        attrs.push((String::from_utf8_lossy(a.key.as_ref()).into_owned(), value));
-                    }
-                    let n = Node {
-                        ns: node_ns,
-                        name: local,
-                        attrs,
-                        children: Vec::new(),
-                        line,
-                    };
-                    if n.is(Ns::Ssc, "Annotation") {
-                        if n.attr("type")
-                            .is_some_and(|t| READ_ANNOTATIONS.contains(&t))
-                        {
-                            inside = true;
-                            node = Some(n);
-                        }
-                    } else {
-                        node = Some(n);
-                    }
-                }
-                if empty {
-                    match (node, open.last_mut()) {
-                        (Some(n), Some((_, _, Some(parent), _))) => parent.children.push(n),
-                        (Some(n), None) => tree = Some(n),
-                        _ => {}
-                    }
-                } else {
-                    open.push((qname, line, node, inside));
-                }
+        let node_ns = match ns {
+            Some(n) if parent_kept && !in_annotation => Some(n),
+            _ if parent_kept && in_annotation => Some(Ns::Annotation),
+            _ => None,
+        };
+        let (node, inside) = match node_ns {
+            Some(node_ns) => self.kept(e, node_ns, local, line, in_annotation)?,
+            None => (None, in_annotation),
+        };
+        if empty {
+            self.close(node);
+        } else {
+            self.open.push(Open {
+                qname,
+                line,
+                node,
+                in_annotation: inside,
+            });
+        }
+        Ok(())
+    }
+
+    /// The first element of the file must be the one root; nothing may follow it.
+    fn check_root(
+        &self,
+        qname: &str,
+        local: &str,
+        ns: Option<Ns>,
+        line: usize,
+    ) -> Result<(), String> {
+        if self.tree.is_some() {
+            return Err(format!(
+                "{}: not well-formed XML: <{qname}> after the root element ended",
+                self.at(line)
+            ));
+        }
+        if local != self.root || ns != Some(self.root_ns) {
+            return Err(format!(
+                "{}: the root element is <{qname}>, not <{}> of SSP 1.0 (namespace {})",
+                self.at(line),
+                self.root_qname,
+                String::from_utf8_lossy(namespace_of(self.root_ns))
+            ));
+        }
+        Ok(())
+    }
+
+    /// The node of an element under a kept parent, and whether what it holds is inside an
+    /// annotation the master reads. An annotation of another type is skipped (None).
+    fn kept(
+        &self,
+        e: &BytesStart,
+        ns: Ns,
+        name: String,
+        line: usize,
+        in_annotation: bool,
+    ) -> Result<(Option<Node>, bool), String> {
+        let node = Node {
+            ns,
+            name,
+            attrs: self.attributes(e, line)?,
+            children: Vec::new(),
+            line,
+        };
+        if !node.is(Ns::Ssc, "Annotation") {
+            Ok((Some(node), in_annotation))
+        } else if node
+            .attr("type")
+            .is_some_and(|t| READ_ANNOTATIONS.contains(&t))
+        {
+            Ok((Some(node), true))
+        } else {
+            Ok((None, in_annotation))
+        }
+    }
+
+    /// The unprefixed attributes of an element, unescaped. SSP's attributes have no
+    /// prefix; namespace declarations and other vendors' attributes are not structure.
+    fn attributes(&self, e: &BytesStart, line: usize) -> Result<Vec<(String, String)>, String> {
+        let mut attrs = Vec::new();
+        for a in e.attributes() {
+            let a =
+                a.map_err(|e| format!("{}: not well-formed XML (attribute): {e}", self.at(line)))?;
+            if a.key.prefix().is_some() || a.key.as_ref() == b"xmlns" {
+                continue;
             }
-            Event::End(_) => {
-                let (_, _, node, _) = open.pop().expect("quick-xml checks end tags");
-                match (node, open.last_mut()) {
-                    (Some(n), Some((_, _, Some(parent), _))) => parent.children.push(n),
-                    (Some(n), None) => tree = Some(n),
-                    _ => {}
-                }
-            }
-            Event::Eof => {
-                if let Some((name, opened, _, _)) = open.last() {
-                    return Err(format!(
-                        "{}: the file ends inside <{name}> (opened at line {opened}): it is \
-                         truncated or not well-formed XML",
-                        at(line_of(xml.trim_end().len() as u64))
-                    ));
-                }
-                return tree.ok_or_else(|| {
+            let value = a
+                .unescape_value()
+                .map_err(|e| {
                     format!(
-                        "{}: no <{root_qname}> element: the file is empty or not an SSP file",
-                        at(line_of(xml.len() as u64))
+                        "{}: not well-formed XML (attribute value): {e}",
+                        self.at(line)
                     )
-                });
-            }
+                })?
+                .into_owned();
+            attrs.push((String::from_utf8_lossy(a.key.as_ref()).into_owned(), value));
+        }
+        Ok(attrs)
+    }
+
+    /// An element closed: its node, if kept, goes to its parent, or is the tree.
+    fn close(&mut self, node: Option<Node>) {
+        match (node, self.open.last_mut()) {
+            (
+                Some(n),
+                Some(Open {
+                    node: Some(parent), ..
+                }),
+            ) => parent.children.push(n),
+            (Some(n), None) => self.tree = Some(n),
             _ => {}
+        }
+    }
+
+    /// The end of the file: the root must have been read and closed.
+    fn finish(self) -> Result<Node, String> {
+        if let Some(open) = self.open.last() {
+            return Err(format!(
+                "{}: the file ends inside <{}> (opened at line {}): it is truncated or not \
+                 well-formed XML",
+                self.at(self.line_of(self.xml.trim_end().len() as u64)),
+                open.qname,
+                open.line
+            ));
+        }
+        match self.tree {
+            Some(tree) => Ok(tree),
+            None => Err(format!(
+                "{}: no <{}> element: the file is empty or not an SSP file",
+                self.at(self.line_of(self.xml.len() as u64)),
+                self.root_qname
+            )),
         }
     }
 }

@@ -209,85 +209,29 @@ pub fn bind_parameters(
 ) -> Result<String> {
     let mut reader = Reader::from_str(ssd);
     let mut w = Writer::new(Vec::new());
+    let mut binding = Binding {
+        component,
+        set,
+        params,
+        declare_ssv: true,
+    };
     let mut depth = 0usize;
-    let mut declare_ssv = true;
     let mut edit = Edit::Searching;
     loop {
         let event = reader
             .read_event()
             .with_context(|| format!("the system at byte {}", reader.buffer_position()))?;
-        match (&event, &mut edit) {
-            (Event::Eof, _) => break,
-            (Event::Start(e) | Event::Empty(e), _) if depth == 0 => {
-                declare_ssv = e.try_get_attribute("xmlns:ssv")?.is_none();
+        match &event {
+            Event::Eof => break,
+            Event::Start(e) | Event::Empty(e) if depth == 0 => {
+                binding.declare_ssv = e.try_get_attribute("xmlns:ssv")?.is_none();
             }
             _ => {}
         }
-        match (&event, &mut edit) {
-            (Event::Start(e) | Event::Empty(e), Edit::Searching)
-                if local(e) == b"Component" && has_name(e, component)? =>
-            {
-                let prefix = e
-                    .name()
-                    .prefix()
-                    .map(|p| String::from_utf8_lossy(p.as_ref()).into_owned())
-                    .unwrap_or_else(|| "ssd".into());
-                if let Event::Empty(e) = &event {
-                    w.write_event(Event::Start(e.clone()))?;
-                    write_bindings(&mut w, &prefix, set, params, declare_ssv)?;
-                    w.write_event(Event::End(e.to_end()))?;
-                    edit = Edit::Done;
-                    continue;
-                }
-                edit = Edit::Inside {
-                    depth: depth + 1,
-                    prefix,
-                    in_bindings: false,
-                };
-            }
-            (
-                Event::Start(e) | Event::Empty(e),
-                Edit::Inside {
-                    depth: d,
-                    prefix,
-                    in_bindings: false,
-                },
-            ) if depth == *d => match local(e).as_slice() {
-                b"Connectors" | b"ElementGeometry" => {}
-                b"ParameterBindings" if matches!(event, Event::Start(_)) => {
-                    edit = Edit::Inside {
-                        depth: *d,
-                        prefix: prefix.clone(),
-                        in_bindings: true,
-                    };
-                }
-                b"ParameterBindings" => {
-                    // `<ssd:ParameterBindings/>`: replaced by one holding the binding.
-                    write_bindings(&mut w, prefix, set, params, declare_ssv)?;
-                    edit = Edit::Done;
-                    continue;
-                }
-                _ => {
-                    write_bindings(&mut w, prefix, set, params, declare_ssv)?;
-                    edit = Edit::Done;
-                }
-            },
-            (
-                Event::End(_),
-                Edit::Inside {
-                    depth: d,
-                    prefix,
-                    in_bindings,
-                },
-            ) if depth == *d + usize::from(*in_bindings) => {
-                if *in_bindings {
-                    write_binding(&mut w, prefix, set, params, declare_ssv)?;
-                } else {
-                    write_bindings(&mut w, prefix, set, params, declare_ssv)?;
-                }
-                edit = Edit::Done;
-            }
-            _ => {}
+        let (next, keep) = binding.edit(edit, &event, depth, &mut w)?;
+        edit = next;
+        if !keep {
+            continue;
         }
         match &event {
             Event::Start(_) => depth += 1,
@@ -300,6 +244,133 @@ pub fn bind_parameters(
         return Err(anyhow!("no component {component} in the system"));
     }
     String::from_utf8(w.into_inner()).context("the edited system is not UTF-8")
+}
+
+/// The binding `bind_parameters` adds to the component named `component`.
+struct Binding<'a> {
+    component: &'a str,
+    set: &'a str,
+    params: &'a [(&'a str, ParamValue)],
+    /// Whether the set declares the `ssv` prefix (the document's root does not).
+    declare_ssv: bool,
+}
+
+impl Binding<'_> {
+    /// The edit at `event`, at document depth `depth`, as it stands at `edit`: what it
+    /// writes before the event, where it stands then, and whether the event is still to be
+    /// written (false: the edit wrote what replaces it).
+    fn edit(
+        &self,
+        edit: Edit,
+        event: &Event,
+        depth: usize,
+        w: &mut Writer<Vec<u8>>,
+    ) -> Result<(Edit, bool)> {
+        match (event, edit) {
+            (Event::Start(e) | Event::Empty(e), Edit::Searching)
+                if local(e) == b"Component" && has_name(e, self.component)? =>
+            {
+                self.enter(event, e, depth, w)
+            }
+            (
+                Event::Start(e) | Event::Empty(e),
+                Edit::Inside {
+                    depth: d,
+                    prefix,
+                    in_bindings: false,
+                },
+            ) if depth == d => self.child(event, e, d, prefix, w),
+            (
+                Event::End(_),
+                Edit::Inside {
+                    depth: d,
+                    prefix,
+                    in_bindings,
+                },
+            ) if depth == d + usize::from(in_bindings) => {
+                if in_bindings {
+                    write_binding(w, &prefix, self.set, self.params, self.declare_ssv)?;
+                } else {
+                    self.write_bindings(w, &prefix)?;
+                }
+                Ok((Edit::Done, true))
+            }
+            (_, edit) => Ok((edit, true)),
+        }
+    }
+
+    /// The component found (its start tag `e`, at depth `depth`): the edit goes inside it,
+    /// or, when it is empty, writes it anew with the binding as its content.
+    fn enter(
+        &self,
+        event: &Event,
+        e: &BytesStart,
+        depth: usize,
+        w: &mut Writer<Vec<u8>>,
+    ) -> Result<(Edit, bool)> {
+        let prefix = e
+            .name()
+            .prefix()
+            .map(|p| String::from_utf8_lossy(p.as_ref()).into_owned())
+            .unwrap_or_else(|| "ssd".into());
+        if let Event::Empty(e) = event {
+            w.write_event(Event::Start(e.clone()))?;
+            self.write_bindings(w, &prefix)?;
+            w.write_event(Event::End(e.to_end()))?;
+            return Ok((Edit::Done, false));
+        }
+        let inside = Edit::Inside {
+            depth: depth + 1,
+            prefix,
+            in_bindings: false,
+        };
+        Ok((inside, true))
+    }
+
+    /// A child `e` of the component (at `depth`, its elements' prefix `prefix`) before its
+    /// ParameterBindings: the binding goes after the Connectors and ElementGeometry, into
+    /// ParameterBindings the component has, or new ones before any other child.
+    fn child(
+        &self,
+        event: &Event,
+        e: &BytesStart,
+        depth: usize,
+        prefix: String,
+        w: &mut Writer<Vec<u8>>,
+    ) -> Result<(Edit, bool)> {
+        match local(e).as_slice() {
+            b"Connectors" | b"ElementGeometry" => {
+                let inside = Edit::Inside {
+                    depth,
+                    prefix,
+                    in_bindings: false,
+                };
+                Ok((inside, true))
+            }
+            b"ParameterBindings" if matches!(event, Event::Start(_)) => {
+                let inside = Edit::Inside {
+                    depth,
+                    prefix,
+                    in_bindings: true,
+                };
+                Ok((inside, true))
+            }
+            b"ParameterBindings" => {
+                // `<ssd:ParameterBindings/>`: replaced by one holding the binding.
+                self.write_bindings(w, &prefix)?;
+                Ok((Edit::Done, false))
+            }
+            _ => {
+                self.write_bindings(w, &prefix)?;
+                Ok((Edit::Done, true))
+            }
+        }
+    }
+
+    /// New ParameterBindings holding the binding.
+    fn write_bindings(&self, w: &mut Writer<Vec<u8>>, prefix: &str) -> io::Result<()> {
+        write_bindings(w, prefix, self.set, self.params, self.declare_ssv)
+    }
 }
 
 /// Whether the element's `name` attribute is `name`.
