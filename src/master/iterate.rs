@@ -137,30 +137,7 @@ impl Simulation {
         let mut worst = (f64::NAN, 0);
         for pass in 0..max_iterations.max(1) {
             if pass > 0 {
-                for (state, &u) in solver.states.iter().zip(&solver.components) {
-                    let c = &mut self.components[u];
-                    let state = state.as_ref().expect("saved before the first pass");
-                    c.instance.set_state(state).with_context(|| {
-                        format!(
-                            "component '{}': restoring its state (--loops iterate)",
-                            c.name
-                        )
-                    })?;
-                }
-                // The restored FMUs have the inputs of the saved state: send every Set again.
-                for action in &mut self.eval.actions {
-                    if let Action::Set {
-                        component,
-                        last,
-                        last_text,
-                        ..
-                    } = action
-                        && solver.components.contains(component)
-                    {
-                        last.fill(f64::NAN);
-                        last_text.fill(None);
-                    }
-                }
+                self.restore_loop_states(solver)?;
             }
             self.eval.evaluate(&mut self.components)?;
             let mut settled = true;
@@ -201,6 +178,36 @@ impl Simulation {
             solver.names[worst.1],
             num(tolerance)
         )
+    }
+
+    /// Every FMU on a loop back to the state saved before the first pass, and every Set of
+    /// theirs to be sent again (the restored FMUs have the inputs of the saved state).
+    fn restore_loop_states(&mut self, solver: &LoopSolver) -> Result<()> {
+        for (state, &u) in solver.states.iter().zip(&solver.components) {
+            let c = &mut self.components[u];
+            let state = state.as_ref().expect("saved before the first pass");
+            c.instance.set_state(state).with_context(|| {
+                format!(
+                    "component '{}': restoring its state (--loops iterate)",
+                    c.name
+                )
+            })?;
+        }
+        // The restored FMUs have the inputs of the saved state: send every Set again.
+        for action in &mut self.eval.actions {
+            if let Action::Set {
+                component,
+                last,
+                last_text,
+                ..
+            } = action
+                && solver.components.contains(component)
+            {
+                last.fill(f64::NAN);
+                last_text.fill(None);
+            }
+        }
+        Ok(())
     }
 
     /// Frees the states the iteration saved.
