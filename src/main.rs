@@ -224,6 +224,7 @@ fn run(cli: Cli) -> Result<()> {
                     println!("{line}");
                 }
             }
+            diffdrive::output::check_output(&out, &sim.system().input_files(&system))?;
             let header = sim.header();
             let header: Vec<&str> = header.iter().map(String::as_str).collect();
             let text_header: Vec<&str> = sim.text_names().iter().map(String::as_str).collect();
@@ -280,6 +281,7 @@ fn run(cli: Cli) -> Result<()> {
             let started = std::time::Instant::now();
             let study = diffdrive::sweep::Study::new(diffdrive::sweep::Spec::from_file(&spec)?)
                 .with_context(|| format!("{}", spec.display()))?;
+            diffdrive::output::check_output(&out, &study.input_files(&spec))?;
             let keep = match trajectories {
                 Some(dir) => diffdrive::sweep::Trajectories::Files(dir),
                 None => diffdrive::sweep::Trajectories::Dropped,

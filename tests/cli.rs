@@ -568,3 +568,90 @@ fn a_sweep_writes_one_row_per_run_and_a_bad_spec_leaves_the_old_table() {
     );
     assert_eq!(std::fs::read_to_string(&out).unwrap(), text);
 }
+
+/// `-o` naming an input (the archive, a link to it, an unpacked system's FMU, a sweep's
+/// specification or system), a directory or a missing folder is refused before anything
+/// runs, and the input stays byte for byte; a variable recorded twice is refused by name.
+#[test]
+fn an_output_that_would_destroy_an_input_is_refused_before_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let ssp = dir.path().join("pi_loop.ssp");
+    std::fs::copy(pi_loop(), &ssp).unwrap();
+    let original = std::fs::read(&ssp).unwrap();
+    let link = dir.path().join("link.ssp");
+    std::os::unix::fs::symlink(&ssp, &link).unwrap();
+    let simulate = |system: &Path, out: &Path| {
+        ["simulate", s(system), "--stop", "0.01", "-o", s(out)]
+            .map(String::from)
+            .to_vec()
+    };
+    let refuse = |args: Vec<String>, needle: &str| {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        refused(&args, &[needle]);
+    };
+    refuse(simulate(&ssp, &ssp), "writing it would destroy it");
+    refuse(simulate(&ssp, &link), "writing it would destroy it");
+    refuse(simulate(&link, &ssp), "writing it would destroy it");
+    assert_eq!(
+        std::fs::read(&ssp).unwrap(),
+        original,
+        "the archive changed"
+    );
+
+    let unpacked = dir.path().join("unpacked");
+    let ssd = unpacked_pi_loop(&unpacked);
+    let fmu = unpacked.join("resources").join("DiffDriveRobot.fmu");
+    let fmu_bytes = std::fs::read(&fmu).unwrap();
+    refuse(simulate(&ssd, &fmu), "writing it would destroy it");
+    refuse(simulate(&ssd, &ssd), "writing it would destroy it");
+    assert_eq!(std::fs::read(&fmu).unwrap(), fmu_bytes, "the FMU changed");
+
+    refuse(simulate(&ssp, dir.path()), "is a directory");
+    refuse(
+        simulate(&ssp, &dir.path().join("no/such/folder.csv")),
+        "does not exist",
+    );
+    let twice = [
+        "simulate",
+        s(&ssp),
+        "--stop",
+        "0.01",
+        "--record",
+        "robot.x,robot.x",
+    ];
+    let out = dir.path().join("twice.csv");
+    refused(
+        &[&twice[..], &["-o", s(&out)]].concat(),
+        &["'robot.x' is named twice"],
+    );
+    assert!(!out.exists(), "a refused run wrote its output");
+
+    let spec = dir.path().join("spec.toml");
+    let text = format!(
+        "system = \"{}\"\nstop = 0.01\nmetrics = [\"max:robot.x\"]\n[[parameters]]\nname = \
+         \"robot.M\"\nvalues = [0.5]\n",
+        s(&ssp)
+    );
+    std::fs::write(&spec, &text).unwrap();
+    refused(
+        &["sweep", s(&spec), "-o", s(&spec)],
+        &["writing it would destroy it"],
+    );
+    refused(
+        &["sweep", s(&spec), "-o", s(&ssp)],
+        &["writing it would destroy it"],
+    );
+    assert_eq!(
+        std::fs::read_to_string(&spec).unwrap(),
+        text,
+        "the spec changed"
+    );
+    assert_eq!(
+        std::fs::read(&ssp).unwrap(),
+        original,
+        "the archive changed"
+    );
+    // The same command to a new file runs.
+    let ok = diffdrive(&["sweep", s(&spec), "-o", s(&dir.path().join("table.csv"))]);
+    assert!(ok.status.success(), "{}", report(&ok));
+}

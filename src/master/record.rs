@@ -4,7 +4,7 @@
 
 use std::collections::HashMap;
 
-use anyhow::{Result, anyhow};
+use anyhow::{Result, anyhow, bail};
 
 use super::batch::{by_type, read_gets};
 use super::{Action, Component, RecordGet, plan};
@@ -145,7 +145,10 @@ impl Recorder {
 /// The variables `--record` names, in its order.
 fn named(system: &System, wanted: &[String]) -> Result<Vec<(VarRef, String)>> {
     let mut recorded = Vec::with_capacity(wanted.len());
-    for full in wanted {
+    for (k, full) in wanted.iter().enumerate() {
+        if wanted[..k].contains(full) {
+            bail!("record '{full}' is named twice");
+        }
         // The longest component name before a dot: components of nested systems have
         // dotted names, and so may variables.
         let (c, _) = full

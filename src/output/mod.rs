@@ -39,6 +39,57 @@ pub struct OutputFile {
     _polling: Polling,
 }
 
+/// Refuses, before anything runs, an output the run could not write or that would destroy
+/// one of its `inputs`: a directory, a folder that does not exist, or a file that is one of
+/// the inputs (compared as files, so a symlink or another spelling of an input is caught).
+pub fn check_output(out: &Path, inputs: &[PathBuf]) -> Result<()> {
+    if out.is_dir() {
+        anyhow::bail!(
+            "{} is a directory: the output names the file to write",
+            out.display()
+        );
+    }
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty())
+        && !dir.is_dir()
+    {
+        anyhow::bail!(
+            "{}: the folder {} does not exist",
+            out.display(),
+            dir.display()
+        );
+    }
+    for input in inputs {
+        if same_file(out, input) {
+            anyhow::bail!(
+                "{} is the input {}: writing it would destroy it; choose another output file",
+                out.display(),
+                input.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Whether two paths name one existing file (through links and other spellings).
+fn same_file(a: &Path, b: &Path) -> bool {
+    let (Ok(ma), Ok(mb)) = (std::fs::metadata(a), std::fs::metadata(b)) else {
+        return false;
+    };
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        ma.dev() == mb.dev() && ma.ino() == mb.ino()
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (ma, mb);
+        matches!(
+            (std::fs::canonicalize(a), std::fs::canonicalize(b)),
+            (Ok(x), Ok(y)) if x == y
+        )
+    }
+}
+
 impl OutputFile {
     /// Starts writing `path` (its folder must exist).
     pub fn create(path: &Path) -> Result<OutputFile> {

@@ -172,6 +172,16 @@ impl System {
         Ok(system)
     }
 
+    /// The user's files a run reads: the system file as given and the FMU sources
+    /// outside an unpacked archive (those of an unpacked `.ssd`).
+    pub fn input_files(&self, path: &Path) -> Vec<PathBuf> {
+        let mut files = vec![path.to_path_buf()];
+        if self._unpacked.is_none() {
+            files.extend(self.fmus.iter().filter_map(|f| f.archive.clone()));
+        }
+        files
+    }
+
     /// The model description of component `u`'s FMU.
     pub fn description(&self, u: usize) -> &ModelDescription {
         &self.fmus[self.components[u].fmu].description

@@ -138,6 +138,13 @@ impl Study {
             .with_context(|| load_context(&self.system, &self.metrics))
     }
 
+    /// The user's files a sweep reads: its specification and its system's.
+    pub fn input_files(&self, spec: &Path) -> Vec<PathBuf> {
+        let mut files = vec![spec.to_path_buf()];
+        files.extend(self.structure.input_files(&self.system));
+        files
+    }
+
     /// `run`, the parameters' columns, the metrics.
     pub fn columns(&self) -> Vec<String> {
         let mut c = vec!["run".to_string()];
