@@ -40,12 +40,18 @@ impl Simulation {
             )
         })?;
         let c = &system.components[u];
-        let var = system.description(u).variable(var_name).ok_or_else(|| {
-            anyhow!(
-                "'{full}': component '{}' has no variable '{var_name}'",
-                c.name
-            )
-        })?;
+        let md = system.description(u);
+        let variable = md
+            .variables
+            .iter()
+            .position(|v| v.name == var_name)
+            .ok_or_else(|| {
+                anyhow!(
+                    "'{full}': component '{}' has no variable '{var_name}'",
+                    c.name
+                )
+            })?;
+        let var = &md.variables[variable];
         match var.causality {
             Causality::Parameter | Causality::Input => {}
             other => bail!(
@@ -74,7 +80,7 @@ impl Simulation {
             (v, _) => v,
         };
         let binding = system
-            .binding(u, var_name, &value)
+            .binding(u, variable, &value)
             .map_err(|e| anyhow!("'{full}': {e}"))?;
         Ok(Setting {
             component: u,

@@ -8,7 +8,7 @@
 //! connection's ends (an output to an input of one type, each input driven once) with its
 //! transformation, mapping or unit conversion.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -79,8 +79,9 @@ pub struct System {
     pub unconnected: Vec<String>,
     /// The inputs a connection drives (`component.variable`), sorted.
     pub connected_inputs: Vec<String>,
-    /// Dropped after `fmus` (fields drop in order): the unpacked archive they live in.
-    _unpacked: Option<tempfile::TempDir>,
+    /// Dropped after `fmus` (fields drop in order): the unpacked archive they live in;
+    /// `None` for an unpacked `.ssd`, whose FMU sources are the user's files.
+    unpacked: Option<tempfile::TempDir>,
     /// A signal while the system is unpacked sets the interrupt flag that the runs poll, so
     /// the unpacked files are removed before the process ends.
     _polling: Polling,
@@ -125,7 +126,7 @@ impl System {
         let base = ssd_path.parent().map(Path::to_path_buf).unwrap_or_default();
         let desc = SystemDesc::parse_in(&xml, &display, &base).map_err(|e| anyhow!(e))?;
         let mut system = Self::from_desc(desc, &base)?;
-        system._unpacked = unpacked;
+        system.unpacked = unpacked;
         system._polling = polling;
         Ok(system)
     }
@@ -147,7 +148,12 @@ impl System {
             }
             let mut bindings = Vec::with_capacity(c.parameters.len());
             for (name, value, line) in &c.parameters {
-                let binding = binding(md, &c.name, name, value, *line)
+                let binding = md
+                    .variables
+                    .iter()
+                    .position(|v| v.name == *name)
+                    .ok_or_else(|| anyhow!("component '{}' has no parameter '{name}'", c.name))
+                    .and_then(|variable| binding(md, &c.name, variable, value, *line))
                     .map_err(|e| anyhow!("{}: {e}", desc.at(*line)))?;
                 bindings.push(binding);
             }
@@ -165,7 +171,7 @@ impl System {
             connections: Vec::new(),
             unconnected: Vec::new(),
             connected_inputs: Vec::new(),
-            _unpacked: None,
+            unpacked: None,
             _polling: Polling::new(),
         };
         system.connect()?;
@@ -176,7 +182,7 @@ impl System {
     /// outside an unpacked archive (those of an unpacked `.ssd`).
     pub fn input_files(&self, path: &Path) -> Vec<PathBuf> {
         let mut files = vec![path.to_path_buf()];
-        if self._unpacked.is_none() {
+        if self.unpacked.is_none() {
             files.extend(self.fmus.iter().filter_map(|f| f.archive.clone()));
         }
         files
@@ -220,13 +226,13 @@ impl System {
             .map(|(u, k)| (u, &full[k.name.len() + 1..]))
     }
 
-    /// A value for variable `name` of component `u` checked as a binding is (see
-    /// [`binding`]), with no line of the system file.
-    pub fn binding(&self, u: usize, name: &str, value: &ParamValue) -> Result<Binding> {
+    /// A value for the variable `variable` (its index) of component `u` checked as a
+    /// binding is (see [`binding`]), with no line of the system file.
+    pub fn binding(&self, u: usize, variable: usize, value: &ParamValue) -> Result<Binding> {
         binding(
             self.description(u),
             &self.components[u].name,
-            name,
+            variable,
             value,
             0,
         )
@@ -235,10 +241,10 @@ impl System {
     /// Connect: each connection's ends checked and typed, its scale or mapping, and the
     /// inputs left unconnected.
     fn connect(&mut self) -> Result<()> {
-        let mut driven: HashMap<VarRef, ()> = HashMap::new();
+        let mut driven: HashSet<VarRef> = HashSet::new();
         for con in &self.desc.connections {
             let connection = self.connection(con)?;
-            if driven.insert(connection.to, ()).is_some() {
+            if !driven.insert(connection.to) {
                 bail!(
                     "{}: input '{}.{}' is connected twice",
                     self.desc.at(con.line),
@@ -253,15 +259,12 @@ impl System {
             let vars = &self.fmus[c.fmu].description.variables;
             for (i, v) in vars.iter().enumerate() {
                 let bound = || c.bindings.iter().any(|b| b.variable == i);
-                if v.causality == Causality::Input
-                    && !driven.contains_key(&(u, i as u32))
-                    && !bound()
-                {
+                if v.causality == Causality::Input && !driven.contains(&(u, i as u32)) && !bound() {
                     self.unconnected.push(format!("{}.{}", c.name, v.name));
                 }
             }
         }
-        let mut connected: Vec<String> = driven.keys().map(|&v| self.name_of(v)).collect();
+        let mut connected: Vec<String> = driven.iter().map(|&v| self.name_of(v)).collect();
         connected.sort();
         self.connected_inputs = connected;
         Ok(())
@@ -531,22 +534,18 @@ fn check_connector(
     Ok(())
 }
 
-/// A value for the variable `name` of an FMU, checked without calling it: the variable
-/// exists, the value has its type (an Enumeration item by name) and lies in its declared
-/// range.
+/// A value for the variable `variable` (an index into the FMU's ModelVariables), checked
+/// without calling the FMU: the value has its type (an Enumeration item by name) and lies
+/// in its declared range.
 pub fn binding(
     md: &ModelDescription,
     component: &str,
-    name: &str,
+    variable: usize,
     value: &ParamValue,
     line: usize,
 ) -> Result<Binding> {
-    let variable = md
-        .variables
-        .iter()
-        .position(|v| v.name == name)
-        .ok_or_else(|| anyhow!("component '{component}' has no parameter '{name}'"))?;
     let var = &md.variables[variable];
+    let name = var.name.as_str();
     let number = match value {
         ParamValue::Real(v) => Some(*v),
         ParamValue::Integer(v) => Some(f64::from(*v)),
@@ -592,7 +591,7 @@ pub fn binding(
     };
     Ok(Binding {
         variable,
-        name: name.to_string(),
+        name: var.name.clone(),
         value,
         line,
     })
