@@ -22,20 +22,25 @@ _STUDIES_LOCK = threading.Lock()
 _STUDIES_PID = os.getpid()
 
 
+def _recent(cache: dict, key, make):
+    """The entry of `key` in `cache`, made by `make()` when missing; at most `_MAX_CACHED`
+    entries, the least recently used dropped first."""
+    value = cache.pop(key, None)
+    if value is None:
+        value = make()
+        while len(cache) >= _MAX_CACHED:
+            cache.pop(next(iter(cache)))
+    cache[key] = value  # most recently used last
+    return value
+
+
 def _shared_study(spec_json: str, spec_dir: str) -> Study:
     global _STUDIES_PID
     with _STUDIES_LOCK:
         if _STUDIES_PID != os.getpid():
             _STUDIES.clear()
             _STUDIES_PID = os.getpid()
-        key = (spec_json, spec_dir)
-        p = _STUDIES.pop(key, None)
-        if p is None:
-            p = Study(spec_json, spec_dir)
-            while len(_STUDIES) >= _MAX_CACHED:
-                _STUDIES.pop(next(iter(_STUDIES)))
-        _STUDIES[key] = p  # most recently used last
-        return p
+        return _recent(_STUDIES, (spec_json, spec_dir), lambda: Study(spec_json, spec_dir))
 
 
 def study(spec) -> Study:
@@ -64,13 +69,11 @@ def run_chunk(spec_json: str, spec_dir: str, indices) -> tuple:
     if cache is None or _LOCAL.pid != os.getpid():
         cache = _LOCAL.workers = {}
         _LOCAL.pid = os.getpid()
-    key = (spec_json, spec_dir)
-    worker = cache.pop(key, None)
-    if worker is None:
-        worker = SweepWorker(_shared_study(spec_json, spec_dir))
-        while len(cache) >= _MAX_CACHED:
-            cache.pop(next(iter(cache)))
-    cache[key] = worker  # most recently used last
+    worker = _recent(
+        cache,
+        (spec_json, spec_dir),
+        lambda: SweepWorker(_shared_study(spec_json, spec_dir)),
+    )
     return worker.run([int(k) for k in indices])
 
 
