@@ -5,6 +5,8 @@
 //! with a folder, a path from the root or from that directory). A pattern entry
 //! (`fmu/<crate>/`) names a directory with at least one entry.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {
@@ -39,20 +41,6 @@ fn entry(line: &str) -> Option<(usize, &str, &str)> {
     let rest = line.trim_start();
     let name = rest.split_whitespace().next()?;
     Some((indent / 2, name, rest[name.len()..].trim()))
-}
-
-fn files_under(dir: &Path, out: &mut Vec<String>) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in entries.flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            files_under(&p, out);
-        } else if let Some(name) = p.file_name().and_then(|n| n.to_str()) {
-            out.push(name.to_string());
-        }
-    }
 }
 
 /// The file names with a code extension that a description mentions.
@@ -110,8 +98,10 @@ fn the_layout_tree_names_only_what_exists() {
         }
     }
     for (dir, n, text) in &described {
-        let mut present = Vec::new();
-        files_under(&root().join(dir), &mut present);
+        let present: Vec<String> = common::files_under(&root().join(dir))
+            .iter()
+            .filter_map(|p| Some(p.file_name()?.to_str()?.to_string()))
+            .collect();
         for f in code_files(text) {
             // A mention with a folder is a path from the root or from `dir`; a bare name is
             // a file anywhere under `dir`.

@@ -7,8 +7,10 @@
 //! a `#[cfg(test)] mod tests` at a file's end) may use higher rooms as fixtures: the export
 //! layer's tests drive real FMUs. `main.rs` (the command line) sits above every room.
 
+mod common;
+
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -59,17 +61,6 @@ fn rooms() -> Vec<String> {
     rooms
 }
 
-fn files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for e in std::fs::read_dir(dir).unwrap() {
-        let p = e.unwrap().path();
-        if p.is_dir() {
-            files(&p, out);
-        } else if p.extension().is_some_and(|e| e == "rs") {
-            out.push(p);
-        }
-    }
-}
-
 /// The rooms a file's code names as `crate::<room>` (comments and a trailing test module
 /// left out), with the line of the first mention.
 fn imports(text: &str) -> Vec<(String, usize)> {
@@ -112,8 +103,10 @@ fn the_layer_table_names_every_room_and_only_rooms() {
 fn no_room_imports_from_its_own_layer_or_above() {
     let layers = layers();
     let src = root().join("src");
-    let mut all = Vec::new();
-    files(&src, &mut all);
+    let mut all: Vec<PathBuf> = common::files_under(&src)
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "rs"))
+        .collect();
     all.sort();
     let mut wrong = Vec::new();
     for path in &all {

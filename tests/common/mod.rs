@@ -7,7 +7,7 @@
 //! most `ssp_*` tests run) and `scenario.rs` (the plant's accuracy scenario).
 #![allow(dead_code)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use diffdrive::importer::{Fmu, Slave};
 
@@ -60,3 +60,20 @@ pub fn run(
 }
 
 pub const ROBOT_STATES: &[&str] = &["x", "y", "phi", "v", "omega", "i_R", "i_L"];
+
+/// Every file below `dir`, at any depth (none when `dir` cannot be read).
+pub fn files_under(dir: &Path) -> Vec<PathBuf> {
+    let mut files = Vec::new();
+    let mut dirs = vec![dir.to_path_buf()];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                dirs.push(p);
+            } else {
+                files.push(p);
+            }
+        }
+    }
+    files
+}
