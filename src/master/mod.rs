@@ -32,7 +32,6 @@ use anyhow::{Result, bail};
 use crate::fmi2::types::Status;
 use crate::importer::description::VarType;
 use crate::importer::{Fmu, Slave};
-use crate::interrupt::Polling;
 use crate::output::number as num;
 use crate::ssp::{System, SystemDesc};
 use evaluation::Evaluation;
@@ -114,6 +113,8 @@ enum Action {
 
 /// A system loaded and planned, ready to run (and to run again after [`Simulation::reset`]).
 pub struct Simulation {
+    /// Holds the interrupt polling of the unpacked files (see `System`) for as long as the
+    /// instances live, so a signal frees them before the process ends.
     system: Arc<System>,
     components: Vec<Component>,
     eval: Evaluation,
@@ -122,9 +123,6 @@ pub struct Simulation {
     options: Options,
     /// Set by [`Simulation::run`] when an FMU asked to end the run before the stop time.
     pub stopped: Option<Stopped>,
-    /// A signal while the instances live sets the interrupt flag that [`Simulation::run`]
-    /// polls, so the FMUs are freed and temporary files removed before the process ends.
-    _polling: Polling,
 }
 
 /// An FMU that ended the run early: its DoStep from `time` returned fmi2Discard or
@@ -167,7 +165,6 @@ impl Simulation {
     /// Loads the FMU binaries of a checked system, instantiates and binds its components
     /// and plans its run. Many simulations can share one system (a sweep's threads do).
     pub fn new(system: Arc<System>, options: Options) -> Result<Simulation> {
-        let _polling = Polling::new();
         if options.strict && !system.unconnected.is_empty() {
             bail!(
                 "{}: unconnected input(s) {} (--strict): connect them or bind a value in the \
@@ -187,7 +184,6 @@ impl Simulation {
             times,
             options,
             stopped: None,
-            _polling,
         })
     }
 

@@ -101,7 +101,8 @@ impl System {
     /// Reads an `.ssp` archive (or a `SystemStructure.ssd` beside its `resources/`) and
     /// checks it against its FMUs.
     pub fn open(path: &Path) -> Result<System> {
-        let polling = Polling::new();
+        // Until the system holds its own, a signal during the unpacking only sets the flag.
+        let _polling = Polling::new();
         let (ssd_path, unpacked) = if path.extension().is_some_and(|e| e == "ssd") {
             (path.to_path_buf(), None)
         } else {
@@ -127,7 +128,6 @@ impl System {
         let desc = SystemDesc::parse_in(&xml, &display, &base).map_err(|e| anyhow!(e))?;
         let mut system = Self::from_desc(desc, &base)?;
         system.unpacked = unpacked;
-        system._polling = polling;
         Ok(system)
     }
 
