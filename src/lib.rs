@@ -29,6 +29,8 @@ pub mod plot;
 #[cfg(feature = "tools")]
 pub mod random;
 #[cfg(feature = "tools")]
+pub mod scratch;
+#[cfg(feature = "tools")]
 pub mod ssp;
 #[cfg(feature = "tools")]
 pub mod sweep;

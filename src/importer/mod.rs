@@ -52,7 +52,7 @@ pub struct Unpacked {
     pub dir: PathBuf,
     /// The archive it came from; `None` for a directory given as it is.
     pub archive: Option<PathBuf>,
-    _temp: Option<tempfile::TempDir>,
+    _temp: Option<crate::scratch::ScratchDir>,
 }
 
 impl Unpacked {
@@ -61,10 +61,7 @@ impl Unpacked {
         let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let mut archive = zip::ZipArchive::new(file)
             .map_err(|e| format!("{}: not a ZIP archive: {e}", path.display()))?;
-        let dir = tempfile::Builder::new()
-            .prefix("diffdrive-fmu-")
-            .tempdir()
-            .map_err(|e| {
+        let dir = crate::scratch::ScratchDir::new("diffdrive-fmu-").map_err(|e| {
                 format!(
                     "cannot create a directory to unpack {}: {e}",
                     path.display()

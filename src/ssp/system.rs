@@ -81,7 +81,7 @@ pub struct System {
     pub connected_inputs: Vec<String>,
     /// Dropped after `fmus` (fields drop in order): the unpacked archive they live in;
     /// `None` for an unpacked `.ssd`, whose FMU sources are the user's files.
-    unpacked: Option<tempfile::TempDir>,
+    unpacked: Option<crate::scratch::ScratchDir>,
     /// A signal while the system is unpacked sets the interrupt flag that the runs poll, so
     /// the unpacked files are removed before the process ends.
     _polling: Polling,
@@ -109,9 +109,7 @@ impl System {
             let file = std::fs::File::open(path).with_context(|| format!("{}", path.display()))?;
             let mut zip = zip::ZipArchive::new(file)
                 .with_context(|| format!("{}: not an SSP archive (ZIP)", path.display()))?;
-            let dir = tempfile::Builder::new()
-                .prefix("diffdrive-ssp-")
-                .tempdir()?;
+            let dir = crate::scratch::ScratchDir::new("diffdrive-ssp-")?;
             zip.extract(dir.path())
                 .with_context(|| format!("{}: cannot unpack", path.display()))?;
             interrupt::check()?;

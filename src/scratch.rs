@@ -1,0 +1,89 @@
+//! Temporary directories (unpacked archives) that belong to the process that made them:
+//! dropped in a forked child (multiprocessing, a Dask worker forked from a Python process
+//! holding a `Simulation`) a [`ScratchDir`] leaves the parent's files alone; and every
+//! live one is listed, so that a signal that ends the process at once can still remove
+//! them ([`remove_all`]).
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// The live directories of this process, removed by [`remove_all`].
+static LIVE: Mutex<Vec<(PathBuf, u32)>> = Mutex::new(Vec::new());
+
+/// A directory under the system's temporary directory, removed with its contents on drop
+/// by the process that created it (and only by that one).
+#[derive(Debug)]
+pub struct ScratchDir {
+    /// `None` once kept or removed.
+    dir: Option<tempfile::TempDir>,
+    path: PathBuf,
+    owner: u32,
+}
+
+impl ScratchDir {
+    /// A new empty directory whose name starts with `prefix`.
+    pub fn new(prefix: &str) -> std::io::Result<ScratchDir> {
+        let dir = tempfile::Builder::new().prefix(prefix).tempdir()?;
+        let path = dir.path().to_path_buf();
+        let owner = std::process::id();
+        lock().push((path.clone(), owner));
+        Ok(ScratchDir {
+            dir: Some(dir),
+            path,
+            owner,
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for ScratchDir {
+    fn drop(&mut self) {
+        let Some(dir) = self.dir.take() else { return };
+        if std::process::id() != self.owner {
+            // A forked child's copy: the parent still uses the files.
+            let _ = dir.keep();
+            return;
+        }
+        lock().retain(|(p, _)| *p != self.path);
+        let _ = dir.close();
+    }
+}
+
+fn lock() -> std::sync::MutexGuard<'static, Vec<(PathBuf, u32)>> {
+    LIVE.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Removes every live directory of this process: for a signal handler about to end the
+/// process, whose destructors will not run. A forked child removes none (the list it
+/// inherited is its parent's).
+pub fn remove_all() {
+    let me = std::process::id();
+    for (path, owner) in lock().drain(..) {
+        if owner == me {
+            let _ = std::fs::remove_dir_all(&path);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_scratch_dir_is_removed_on_drop_and_by_remove_all() {
+        let a = ScratchDir::new("diffdrive-test-").unwrap();
+        std::fs::write(a.path().join("f"), b"x").unwrap();
+        let path = a.path().to_path_buf();
+        drop(a);
+        assert!(!path.exists());
+
+        let b = ScratchDir::new("diffdrive-test-").unwrap();
+        let path = b.path().to_path_buf();
+        remove_all();
+        assert!(!path.exists());
+        drop(b); // already gone: nothing to do, no panic
+    }
+}
