@@ -9,7 +9,10 @@ pub mod integrator;
 pub mod log;
 pub mod models;
 pub mod percent;
+pub mod quote;
 
+#[cfg(feature = "tools")]
+pub mod archive;
 #[cfg(feature = "tools")]
 pub mod cli;
 #[cfg(feature = "tools")]

@@ -75,6 +75,11 @@ enum Cmd {
         /// Print the evaluation order derived from the FMUs' feedthrough.
         #[arg(long)]
         show_order: bool,
+        /// Let an unpacked SystemStructure.ssd name FMUs and parameter files outside its
+        /// folder (by default a source= that leaves it, by `..`, an absolute path or a
+        /// link, is refused; an .ssp archive's sources are always its own entries).
+        #[arg(long)]
+        allow_outside_sources: bool,
         /// Refuse inputs that are neither connected nor bound; by default they keep their
         /// start values, listed in a note on stderr.
         #[arg(long)]
@@ -192,6 +197,7 @@ fn run(cli: Cli) -> Result<()> {
             every,
             out,
             show_order,
+            allow_outside_sources,
             strict,
             loops,
             loop_tolerance,
@@ -209,6 +215,7 @@ fn run(cli: Cli) -> Result<()> {
                     tolerance: loop_tolerance,
                     max_iterations: loop_iterations,
                 }),
+                sources_outside: allow_outside_sources,
             };
             let loading = std::time::Instant::now();
             let mut sim = diffdrive::master::Simulation::load(&system, options)?;

@@ -61,6 +61,16 @@ impl ScalarVariable {
     }
 }
 
+/// A C identifier, as the model identifier must be (FMI 2.0: it prefixes the function
+/// names and names the binary).
+fn is_identifier(s: &str) -> bool {
+    let mut chars = s.chars();
+    chars
+        .next()
+        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
 fn causality(s: &str) -> Result<Causality, String> {
     Ok(match s {
         "parameter" => Causality::Parameter,
@@ -112,6 +122,8 @@ pub struct ModelDescription {
     /// For each output (by index into `variables`), the inputs it depends on, or None when
     /// the description leaves it unspecified (which means: every input).
     pub output_dependencies: Vec<(usize, Option<Vec<usize>>)>,
+    /// Each variable's index in `variables`, by name (names are unique).
+    by_name: std::collections::HashMap<String, usize>,
 }
 
 impl ModelDescription {
@@ -123,7 +135,12 @@ impl ModelDescription {
     }
 
     pub fn variable(&self, name: &str) -> Option<&ScalarVariable> {
-        self.variables.iter().find(|v| v.name == name)
+        self.index_of(name).map(|i| &self.variables[i])
+    }
+
+    /// The index in `variables` of the variable `name`.
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        self.by_name.get(name).copied()
     }
 
     /// Whether variable `var` (an index into `variables`) may change without delay when
@@ -137,6 +154,45 @@ impl ModelDescription {
             }
             _ => true,
         }
+    }
+
+    /// What the rest of the importer relies on: unique names, a model identifier that is
+    /// a plain identifier (it names the binary to load, so `../x` must not reach a library
+    /// elsewhere), and ModelStructure indices that name variables.
+    fn check(&mut self) -> Result<(), String> {
+        if let Some(id) = &self.model_identifier
+            && !is_identifier(id)
+        {
+            return Err(format!(
+                "modelIdentifier=\"{}\" is not a plain identifier (letters, digits and '_', \
+                 not starting with a digit): it names the FMU's binary",
+                crate::quote::clip(id)
+            ));
+        }
+        self.by_name.reserve(self.variables.len());
+        for (i, v) in self.variables.iter().enumerate() {
+            if self.by_name.insert(v.name.clone(), i).is_some() {
+                return Err(format!(
+                    "two variables are named '{}'",
+                    crate::quote::clip(&v.name)
+                ));
+            }
+        }
+        let n = self.variables.len();
+        for (index, deps) in &self.output_dependencies {
+            let bad = deps.iter().flatten().find(|&&d| d >= n);
+            if *index >= n || bad.is_some() {
+                return Err(format!(
+                    "ModelStructure: an output Unknown names variable {} of {n}",
+                    if *index >= n {
+                        *index
+                    } else {
+                        *bad.unwrap_or(&0)
+                    } + 1
+                ));
+            }
+        }
+        Ok(())
     }
 
     pub fn parse(xml: &str) -> Result<Self, String> {
@@ -276,7 +332,10 @@ impl ModelDescription {
                             .filter_map(|x| x.parse::<usize>().ok()?.checked_sub(1))
                             .collect()
                     });
-                    md.output_dependencies.push((index - 1, deps));
+                    let index = index
+                        .checked_sub(1)
+                        .ok_or("an output Unknown has index 0 (indices count from 1)")?;
+                    md.output_dependencies.push((index, deps));
                 }
                 _ => {}
             }
@@ -287,6 +346,7 @@ impl ModelDescription {
                 md.fmi_version
             ));
         }
+        md.check()?;
         Ok(md)
     }
 }

@@ -18,7 +18,9 @@ pub use self::description::ModelDescription;
 pub use self::logger::{FixedLogger, LogMessage, as_variadic_logger};
 use self::logger::{LogBuffer, logger};
 pub use self::slave::{CallError, FmuState, Slave};
+use crate::archive::Archive;
 use crate::fmi2::types::*;
+use crate::scratch::ScratchDir;
 
 unsafe extern "C" {
     fn calloc(nobj: usize, size: usize) -> *mut c_void;
@@ -50,30 +52,83 @@ unsafe extern "C" fn free_memory(obj: *mut c_void) {
 pub struct Unpacked {
     pub description: ModelDescription,
     pub dir: PathBuf,
-    /// The archive it came from; `None` for a directory given as it is.
+    /// The archive file it came from; `None` for a directory given as it is or an FMU
+    /// read from memory.
     pub archive: Option<PathBuf>,
-    _temp: Option<crate::scratch::ScratchDir>,
+    /// What messages call it: the archive, `system.ssp/resources/x.fmu`, or the directory.
+    pub shown: PathBuf,
+    /// The packed FMU, kept when it must be unpacked again per instance.
+    packed: Option<Arc<Vec<u8>>>,
+    _temp: Option<ScratchDir>,
 }
 
 impl Unpacked {
     /// Unpacks a .fmu into a temporary directory (removed on drop) and reads its description.
     pub fn open(path: &Path) -> Result<Unpacked, String> {
-        let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let mut archive = zip::ZipArchive::new(file)
-            .map_err(|e| format!("{}: not a ZIP archive: {e}", path.display()))?;
-        let dir = crate::scratch::ScratchDir::new("diffdrive-fmu-").map_err(|e| {
-                format!(
-                    "cannot create a directory to unpack {}: {e}",
-                    path.display()
-                )
-            })?;
-        archive
-            .extract(dir.path())
-            .map_err(|e| format!("{}: cannot unpack: {e}", path.display()))?;
-        let mut unpacked = Unpacked::from_dir(dir.path())?;
+        let mut unpacked = Unpacked::unpack(Archive::open(path)?)?;
         unpacked.archive = Some(path.to_path_buf());
-        unpacked._temp = Some(dir);
         Ok(unpacked)
+    }
+
+    /// Unpacks a .fmu held in memory (an FMU inside an SSP archive); `name` is what errors
+    /// call it. The bytes are kept when the binary must be unpacked again for each
+    /// instance ([`Unpacked::again`]).
+    pub fn from_bytes(bytes: Arc<Vec<u8>>, name: &Path) -> Result<Unpacked, String> {
+        let reader = std::io::Cursor::new(ArcBytes(Arc::clone(&bytes)));
+        let archive = Archive::new(reader, name, crate::archive::Limits::from_env()?)?;
+        let mut unpacked = Unpacked::unpack(archive)?;
+        if unpacked
+            .description
+            .can_be_instantiated_only_once_per_process
+        {
+            unpacked.packed = Some(bytes);
+        }
+        unpacked.shown = name.to_path_buf();
+        Ok(unpacked)
+    }
+
+    /// A second unpacking of the same FMU, into a directory of its own: for an FMU that can
+    /// be instantiated only once per process (the dynamic loader shares a library loaded
+    /// twice from one path). `None` for a directory given as it is.
+    pub fn again(&self) -> Option<Result<Unpacked, String>> {
+        match (&self.packed, &self.archive) {
+            (Some(bytes), _) => Some(Unpacked::from_bytes(Arc::clone(bytes), &self.shown)),
+            (None, Some(path)) => Some(Unpacked::open(path)),
+            (None, None) => None,
+        }
+    }
+
+    /// Only what a run needs: the description, the resources and this platform's
+    /// binaries (not the other platforms', the sources or the documentation).
+    fn unpack<R: std::io::Read + std::io::Seek>(
+        mut archive: Archive<R>,
+    ) -> Result<Unpacked, String> {
+        let shown = archive.name().to_path_buf();
+        let md_name = shown.join("modelDescription.xml");
+        let xml = archive.read("modelDescription.xml")?;
+        let xml =
+            String::from_utf8(xml).map_err(|_| format!("{}: not UTF-8", md_name.display()))?;
+        let description = Unpacked::description(&xml, &md_name)?;
+        let dir = ScratchDir::new("diffdrive-fmu-").map_err(|e| {
+            format!(
+                "cannot create a directory to unpack {}: {e}",
+                shown.display()
+            )
+        })?;
+        std::fs::write(dir.path().join("modelDescription.xml"), &xml)
+            .map_err(|e| format!("{}: cannot unpack: {e}", shown.display()))?;
+        let binaries = format!("binaries/{}/", PLATFORM.0);
+        archive.extract_where(dir.path(), |name| {
+            name.starts_with("resources/") || name.starts_with(&binaries)
+        })?;
+        Ok(Unpacked {
+            description,
+            dir: dir.path().to_path_buf(),
+            archive: None,
+            shown,
+            packed: None,
+            _temp: Some(dir),
+        })
     }
 
     /// An already unpacked FMU.
@@ -81,20 +136,36 @@ impl Unpacked {
         let md_path = dir.join("modelDescription.xml");
         let xml =
             std::fs::read_to_string(&md_path).map_err(|e| format!("{}: {e}", md_path.display()))?;
+        Ok(Unpacked {
+            description: Unpacked::description(&xml, &md_path)?,
+            dir: dir.to_path_buf(),
+            archive: None,
+            shown: dir.to_path_buf(),
+            packed: None,
+            _temp: None,
+        })
+    }
+
+    /// The description of a co-simulation FMU; errors name `md_path`.
+    fn description(xml: &str, md_path: &Path) -> Result<ModelDescription, String> {
         let description =
-            ModelDescription::parse(&xml).map_err(|e| format!("{}: {e}", md_path.display()))?;
+            ModelDescription::parse(xml).map_err(|e| format!("{}: {e}", md_path.display()))?;
         if description.model_identifier.is_none() {
             return Err(format!(
                 "{}: the FMU does not support co-simulation",
                 md_path.display()
             ));
         }
-        Ok(Unpacked {
-            description,
-            dir: dir.to_path_buf(),
-            archive: None,
-            _temp: None,
-        })
+        Ok(description)
+    }
+}
+
+/// Shared bytes as a `Cursor`'s buffer.
+struct ArcBytes(Arc<Vec<u8>>);
+
+impl AsRef<[u8]> for ArcBytes {
+    fn as_ref(&self) -> &[u8] {
+        &self.0
     }
 }
 
@@ -106,19 +177,21 @@ pub struct Fmu {
     _unpacked: Arc<Unpacked>,
 }
 
+/// The binaries folder of this platform and the extension of its libraries.
+const PLATFORM: (&str, &str) = if cfg!(windows) {
+    ("win64", "dll")
+} else if cfg!(target_os = "macos") {
+    ("darwin64", "dylib")
+} else {
+    ("linux64", "so")
+};
+
 /// The binary of this platform in an unpacked FMU: `binaries/linux64/<id>.so` on Linux,
 /// `binaries/win64/<id>.dll` on Windows, `binaries/darwin64/<id>.dylib` on macOS.
 fn binary_path(dir: &Path, id: &str) -> std::path::PathBuf {
-    let (platform, ext) = if cfg!(windows) {
-        ("win64", "dll")
-    } else if cfg!(target_os = "macos") {
-        ("darwin64", "dylib")
-    } else {
-        ("linux64", "so")
-    };
     dir.join("binaries")
-        .join(platform)
-        .join(format!("{id}.{ext}"))
+        .join(PLATFORM.0)
+        .join(format!("{id}.{}", PLATFORM.1))
 }
 
 impl Fmu {

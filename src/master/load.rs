@@ -52,16 +52,14 @@ pub(super) fn components(system: &System) -> Result<Vec<Component>> {
 /// unpacked again from its archive for every load, so each instance has a library of its
 /// own (the dynamic loader shares a library loaded twice from one path).
 fn load_binary(unpacked: &Arc<Unpacked>) -> Result<Fmu, String> {
-    match &unpacked.archive {
-        Some(archive)
-            if unpacked
-                .description
-                .can_be_instantiated_only_once_per_process =>
-        {
-            Fmu::open(archive)
-        }
-        _ => Fmu::load(Arc::clone(unpacked)),
+    if unpacked
+        .description
+        .can_be_instantiated_only_once_per_process
+        && let Some(again) = unpacked.again()
+    {
+        return Fmu::load(Arc::new(again?));
     }
+    Fmu::load(Arc::clone(unpacked))
 }
 
 /// An instance of `fmu` named `name`, with its warnings logged where the FMU has the

@@ -69,6 +69,8 @@ pub struct Options {
     /// [`Iterate`]); it takes precedence over `delay_loops`. Every FMU on a loop must be
     /// able to get and set its state.
     pub iterate_loops: Option<Iterate>,
+    /// An unpacked `.ssd` may name FMUs and parameter files outside its folder.
+    pub sources_outside: bool,
 }
 
 /// A live instance of one component of the system.
@@ -159,7 +161,8 @@ type RecordGet = (usize, VarType, Vec<u32>, Vec<usize>);
 impl Simulation {
     /// Loads an `.ssp` archive (or a `SystemStructure.ssd` beside its `resources/`).
     pub fn load(path: &Path, options: Options) -> Result<Simulation> {
-        Self::new(Arc::new(System::open(path)?), options)
+        let system = System::open_with(path, options.sources_outside)?;
+        Self::new(Arc::new(system), options)
     }
 
     /// Loads the FMU binaries of a checked system, instantiates and binds its components

@@ -141,7 +141,11 @@ fn step_annotations(
     Ok(())
 }
 
-fn component(c: &Node, at: &dyn Fn(usize) -> String, dir: &Path) -> Result<ComponentDesc, String> {
+fn component(
+    c: &Node,
+    at: &dyn Fn(usize) -> String,
+    dir: &Within,
+) -> Result<ComponentDesc, String> {
     let mut desc = ComponentDesc {
         name: need(c, "name", at)?.to_string(),
         source: need(c, "source", at)?.to_string(),
@@ -178,7 +182,7 @@ fn component(c: &Node, at: &dyn Fn(usize) -> String, dir: &Path) -> Result<Compo
 fn binding_values(
     binding: &Node,
     at: &dyn Fn(usize) -> String,
-    dir: &Path,
+    dir: &Within,
 ) -> Result<Vec<(String, ParamValue, usize)>, String> {
     let mut values = Vec::new();
     let mut mapped = Vec::new();
@@ -255,13 +259,19 @@ struct RawConnection {
     line: usize,
 }
 
-/// The components and connections of `system` and of the systems nested in it, named with
-/// their systems' names as prefixes (`sub.b` for component `b` of nested system `sub`).
+/// How many systems deep a system may nest others: far beyond any system made by hand or
+/// by a tool, and far below what the threads' stacks (a sweep's workers' too) can hold.
+pub const MAX_SYSTEM_DEPTH: usize = 64;
+
+/// The components and connections of `system` and of the systems nested in it (`depth`
+/// levels below the root), named with their systems' names as prefixes (`sub.b` for
+/// component `b` of nested system `sub`).
 fn collect(
     system: &Node,
     prefix: &str,
+    depth: usize,
     at: &dyn Fn(usize) -> String,
-    dir: &Path,
+    dir: &Within,
     components: &mut Vec<ComponentDesc>,
     raw: &mut Vec<RawConnection>,
 ) -> Result<(), String> {
@@ -279,8 +289,17 @@ fn collect(
             components.push(c);
         } else if e.is(Ns::Ssd, "System") {
             let name = need(e, "name", at)?;
+            if depth >= MAX_SYSTEM_DEPTH {
+                return Err(format!(
+                    "{}: system '{}' is nested more than {MAX_SYSTEM_DEPTH} systems deep, the \
+                     bound of the master",
+                    at(e.line),
+                    crate::quote::clip(name)
+                ));
+            }
             nested.push(name.to_string());
-            collect(e, &format!("{prefix}{name}."), at, dir, components, raw)?;
+            let inner = format!("{prefix}{name}.");
+            collect(e, &inner, depth + 1, at, dir, components, raw)?;
         }
     }
     system_bindings(system, prefix, at, dir, &mut components[first..])?;
@@ -314,7 +333,7 @@ fn system_bindings(
     system: &Node,
     prefix: &str,
     at: &dyn Fn(usize) -> String,
-    dir: &Path,
+    dir: &Within,
     components: &mut [ComponentDesc],
 ) -> Result<(), String> {
     for binding in system.children_in("ParameterBindings", Ns::Ssd, "ParameterBinding") {
@@ -518,12 +537,13 @@ impl SystemDesc {
     }
 
     pub fn parse(xml: &str, file: &Path) -> Result<SystemDesc, String> {
-        Self::parse_in(xml, file, file.parent().unwrap_or(Path::new(".")))
+        let dir = file.parent().unwrap_or(Path::new(".")).to_path_buf();
+        Self::parse_in(xml, file, &Within::folder(dir, false))
     }
 
-    /// Reads a system whose relative references (parameter files) resolve in `dir`; `file`
-    /// is the name its errors give.
-    pub fn parse_in(xml: &str, file: &Path, dir: &Path) -> Result<SystemDesc, String> {
+    /// Reads a system whose relative references (parameter files) resolve `within` a
+    /// folder; `file` is the name its errors give.
+    pub fn parse_in(xml: &str, file: &Path, within: &Within) -> Result<SystemDesc, String> {
         let root = read_tree(xml, file, "SystemStructureDescription", Ns::Ssd)?;
         let at = |line: usize| format!("{}:{line}", file.display());
         let mut sys = SystemDesc {
@@ -539,7 +559,7 @@ impl SystemDesc {
             return Err(format!("{}: a second <ssd:System>", at(s.line)));
         }
         let mut raw = Vec::new();
-        collect(system, "", &at, dir, &mut sys.components, &mut raw)?;
+        collect(system, "", 0, &at, within, &mut sys.components, &mut raw)?;
         sys.connections = flatten(&raw, &at)?;
         sys.units = units(&root, &at)?;
         sys.experiment(&root, system, &at)?;

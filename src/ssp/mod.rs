@@ -10,4 +10,5 @@ mod tree;
 pub mod write;
 
 pub use desc::*;
+pub use params::{MAX_FILE_BYTES, Within, read_bounded};
 pub use system::System;

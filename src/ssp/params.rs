@@ -1,7 +1,7 @@
 //! Parameter values: inline `ssv` values of every type, `.ssv` files, `.ssm` mappings and
 //! percent-encoded sources.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::ParamValue;
 use super::tree::*;
@@ -78,15 +78,15 @@ pub(super) fn parameter_set(
 /// Reads a file that a `source=` attribute of `node` names, relative to `dir`, as a tree
 /// whose root is `root` in `ns`; also how its errors name its lines.
 pub(super) fn read_file(
-    dir: &Path,
+    dir: &Within,
     source: &str,
     root: &str,
     ns: Ns,
     node: &Node,
     at: &dyn Fn(usize) -> String,
 ) -> Result<(Node, impl Fn(usize) -> String + 'static), String> {
-    let path = dir.join(decode_source(source, at(node.line))?);
-    let xml = std::fs::read_to_string(&path).map_err(|e| {
+    let path = dir.resolve(source, &at(node.line))?;
+    let xml = read_bounded(&path).map_err(|e| {
         format!(
             "{}: source=\"{source}\": {}: {e}",
             at(node.line),
@@ -160,8 +160,78 @@ pub(super) fn apply_mapping(
     Ok(mapped)
 }
 
-/// A `source=` reference as a relative path: percent-decoded (a space is `%20`), a bad
-/// escape refused naming where it was written.
-pub(super) fn decode_source(source: &str, at: String) -> Result<String, String> {
-    crate::percent::decode(source).map_err(|e| format!("{at}: source=\"{source}\" {e}"))
+/// Where the `source=` references of a system file resolve: the folder of its SSD (an
+/// unpacked archive's, or the user's own), and whether they may name files outside it.
+#[derive(Clone, Debug)]
+pub struct Within {
+    pub dir: PathBuf,
+    /// Any file of this machine may be named (`--allow-outside-sources`).
+    pub outside: bool,
+    /// The archive the folder was unpacked from, for messages.
+    pub archive: Option<PathBuf>,
+}
+
+impl Within {
+    /// The user's folder `dir`.
+    pub fn folder(dir: PathBuf, outside: bool) -> Within {
+        Within {
+            dir,
+            outside,
+            archive: None,
+        }
+    }
+
+    /// A `source=` reference as a path: percent-decoded (a space is `%20`), and inside the
+    /// folder, lexically and, for a file that exists, through its links too, unless
+    /// `outside`. A bad escape or a path that leaves is refused naming where it was
+    /// written (`at`).
+    pub fn resolve(&self, source: &str, at: &str) -> Result<PathBuf, String> {
+        let quoted = crate::quote::clip(source);
+        let decoded =
+            crate::percent::decode(source).map_err(|e| format!("{at}: source=\"{quoted}\" {e}"))?;
+        if self.outside {
+            return Ok(self.dir.join(decoded));
+        }
+        let leaves = || match &self.archive {
+            Some(archive) => format!(
+                "{at}: source=\"{quoted}\" leaves the archive {}",
+                archive.display()
+            ),
+            None => format!(
+                "{at}: source=\"{quoted}\" leaves the system's folder {} \
+                 (--allow-outside-sources lets a system file name files outside its folder)",
+                self.dir.display()
+            ),
+        };
+        let path = crate::archive::inside(&self.dir, &decoded).ok_or_else(leaves)?;
+        if let (Ok(real), Ok(root)) = (path.canonicalize(), self.dir.canonicalize())
+            && !real.starts_with(&root)
+        {
+            return Err(leaves());
+        }
+        Ok(path)
+    }
+}
+
+/// The largest system or parameter file read, in bytes: far beyond any real one.
+pub const MAX_FILE_BYTES: u64 = 256 << 20;
+
+/// The text of a system or parameter file: a regular file (not a device or a pipe) of at
+/// most [`MAX_FILE_BYTES`].
+pub fn read_bounded(path: &Path) -> std::io::Result<String> {
+    use std::io::{Error, Read};
+    let file = std::fs::File::open(path)?;
+    let meta = file.metadata()?;
+    if !meta.is_file() {
+        return Err(Error::other("not a regular file"));
+    }
+    let mut text = String::new();
+    file.take(MAX_FILE_BYTES + 1).read_to_string(&mut text)?;
+    if text.len() as u64 > MAX_FILE_BYTES {
+        return Err(Error::other(format!(
+            "larger than the bound of {} MiB for a system or parameter file",
+            MAX_FILE_BYTES >> 20
+        )));
+    }
+    Ok(text)
 }

@@ -14,11 +14,15 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result, anyhow, bail};
 
-use super::{ConnectionDesc, ConnectorDesc, MappingDesc, ParamValue, SystemDesc};
+use super::{
+    ConnectionDesc, ConnectorDesc, MappingDesc, ParamValue, SystemDesc, Within, read_bounded,
+};
+use crate::archive::{Archive, normalize};
 use crate::importer::Unpacked;
 use crate::importer::description::{Causality, ModelDescription, ScalarVariable, ValueType};
 use crate::interrupt::{self, Polling};
 use crate::output::number as num;
+use crate::scratch::ScratchDir;
 
 /// A variable of a component: (component index, index of the variable in its FMU's
 /// ModelVariables). Value references are unique only within a type; indices are unique.
@@ -81,7 +85,7 @@ pub struct System {
     pub connected_inputs: Vec<String>,
     /// Dropped after `fmus` (fields drop in order): the unpacked archive they live in;
     /// `None` for an unpacked `.ssd`, whose FMU sources are the user's files.
-    unpacked: Option<crate::scratch::ScratchDir>,
+    unpacked: Option<ScratchDir>,
     /// A signal while the system is unpacked sets the interrupt flag that the runs poll, so
     /// the unpacked files are removed before the process ends.
     _polling: Polling,
@@ -99,47 +103,85 @@ impl std::fmt::Debug for System {
 
 impl System {
     /// Reads an `.ssp` archive (or a `SystemStructure.ssd` beside its `resources/`) and
-    /// checks it against its FMUs.
+    /// checks it against its FMUs; every `source=` must name a file inside the archive
+    /// (or the `.ssd`'s folder).
     pub fn open(path: &Path) -> Result<System> {
+        Self::open_with(path, false)
+    }
+
+    /// [`System::open`], and with `outside` an unpacked `.ssd` may name FMUs and parameter
+    /// files anywhere (an archive's sources stay inside it).
+    pub fn open_with(path: &Path, outside: bool) -> Result<System> {
         // Until the system holds its own, a signal during the unpacking only sets the flag.
         let _polling = Polling::new();
-        let (ssd_path, unpacked) = if path.extension().is_some_and(|e| e == "ssd") {
-            (path.to_path_buf(), None)
-        } else {
-            let file = std::fs::File::open(path).with_context(|| format!("{}", path.display()))?;
-            let mut zip = zip::ZipArchive::new(file)
-                .with_context(|| format!("{}: not an SSP archive (ZIP)", path.display()))?;
-            let dir = crate::scratch::ScratchDir::new("diffdrive-ssp-")?;
-            zip.extract(dir.path())
-                .with_context(|| format!("{}: cannot unpack", path.display()))?;
+        if path.extension().is_some_and(|e| e == "ssd") {
+            let xml = read_bounded(path).with_context(|| format!("{}", path.display()))?;
+            let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+            let within = Within::folder(base, outside);
+            let desc = SystemDesc::parse_in(&xml, path, &within).map_err(|e| anyhow!(e))?;
             interrupt::check()?;
-            (dir.path().join("SystemStructure.ssd"), Some(dir))
+            return Self::check(desc, &mut Sources::Files(within));
+        }
+        let mut archive = Archive::open(path).map_err(|e| anyhow!(e))?;
+        let dir = ScratchDir::new("diffdrive-ssp-")?;
+        // The system and parameter files; each FMU is read when a component names it.
+        archive
+            .extract_where(dir.path(), |name| {
+                [".ssd", ".ssv", ".ssm", ".ssb"]
+                    .iter()
+                    .any(|ext| name.ends_with(ext))
+            })
+            .map_err(|e| anyhow!(e))?;
+        interrupt::check()?;
+        let ssd = dir.path().join("SystemStructure.ssd");
+        if !ssd.is_file() {
+            bail!("{}: no SystemStructure.ssd", path.display());
+        }
+        let xml = read_bounded(&ssd).with_context(|| format!("{}", path.display()))?;
+        let within = Within {
+            dir: dir.path().to_path_buf(),
+            outside: false,
+            archive: Some(path.to_path_buf()),
         };
-        let xml = std::fs::read_to_string(&ssd_path)
-            .with_context(|| format!("{}: no SystemStructure.ssd", path.display()))?;
-        let display = if unpacked.is_some() {
-            path.join("SystemStructure.ssd")
-        } else {
-            ssd_path.clone()
-        };
-        let base = ssd_path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let desc = SystemDesc::parse_in(&xml, &display, &base).map_err(|e| anyhow!(e))?;
-        let mut system = Self::from_desc(desc, &base)?;
-        system.unpacked = unpacked;
+        let desc = SystemDesc::parse_in(&xml, &path.join("SystemStructure.ssd"), &within)
+            .map_err(|e| anyhow!(e))?;
+        interrupt::check()?;
+        let mut system = Self::check(desc, &mut Sources::Archive(archive))?;
+        system.unpacked = Some(dir);
         Ok(system)
     }
 
-    /// Checks a parsed description whose FMU sources resolve in `base`.
+    /// Checks a parsed description whose FMU sources resolve in `base` (a folder of the
+    /// user's: sources must not leave it).
     pub fn from_desc(desc: SystemDesc, base: &Path) -> Result<System> {
+        Self::check(
+            desc,
+            &mut Sources::Files(Within::folder(base.to_path_buf(), false)),
+        )
+    }
+
+    fn check(desc: SystemDesc, sources: &mut Sources) -> Result<System> {
         let mut fmus: Vec<Arc<Unpacked>> = Vec::new();
         let mut components: Vec<Component> = Vec::new();
-        let mut sources: HashMap<PathBuf, usize> = HashMap::new();
+        let mut names: HashSet<&str> = HashSet::new();
+        let mut opened: HashMap<String, usize> = HashMap::new();
         for c in &desc.components {
             let at = desc.at(c.line);
-            if components.iter().any(|u| u.name == c.name) {
+            if !names.insert(&c.name) {
                 bail!("{at}: component name '{}' is used twice", c.name);
             }
-            let fmu = open_source(&c.source, &c.name, &at, base, &mut sources, &mut fmus)?;
+            let fmu = match sources.key(&c.source, &c.name, &at)? {
+                (key, _) if opened.contains_key(&key) => opened[&key],
+                (key, found) => {
+                    let unpacked = sources
+                        .open(found)
+                        .map_err(|e| anyhow!("{at}: component '{}': {e}", c.name))?;
+                    interrupt::check()?;
+                    fmus.push(Arc::new(unpacked));
+                    opened.insert(key, fmus.len() - 1);
+                    fmus.len() - 1
+                }
+            };
             let md = &fmus[fmu].description;
             for con in &c.connectors {
                 check_connector(md, &c.name, &c.source, con, &desc.at(con.line))?;
@@ -147,9 +189,7 @@ impl System {
             let mut bindings = Vec::with_capacity(c.parameters.len());
             for (name, value, line) in &c.parameters {
                 let binding = md
-                    .variables
-                    .iter()
-                    .position(|v| v.name == *name)
+                    .index_of(name)
                     .ok_or_else(|| anyhow!("component '{}' has no parameter '{name}'", c.name))
                     .and_then(|variable| binding(md, &c.name, variable, value, *line))
                     .map_err(|e| anyhow!("{}: {e}", desc.at(*line)))?;
@@ -162,6 +202,7 @@ impl System {
                 line: c.line,
             });
         }
+        drop(names);
         let mut system = System {
             desc,
             fmus,
@@ -463,32 +504,70 @@ impl System {
     }
 }
 
-/// The FMU of a component's `source`: unpacked once per distinct source path, unless it
-/// can be instantiated only once per process (the execution then loads a copy per
-/// component).
-fn open_source(
-    source: &str,
-    component: &str,
-    at: &str,
-    base: &Path,
-    sources: &mut HashMap<PathBuf, usize>,
-    fmus: &mut Vec<Arc<Unpacked>>,
-) -> Result<usize> {
-    let decoded = crate::percent::decode(source)
-        .map_err(|e| anyhow!("{at}: component '{component}': source=\"{source}\" {e}"))?;
-    let path = base.join(decoded);
-    if !path.is_file() {
-        bail!("{at}: component '{component}': FMU '{source}' not found");
+/// Where a system's FMUs are: files of the user's, or entries of its archive.
+enum Sources {
+    Files(Within),
+    Archive(Archive<std::fs::File>),
+}
+
+/// An FMU a source names: a file, or an entry of the archive.
+enum Found {
+    File(PathBuf),
+    Entry(String),
+}
+
+impl Sources {
+    /// What a component's `source` names, and the key under which it is unpacked once:
+    /// the file's real path, or the entry's normalized name (so `./a.fmu` and `a.fmu`
+    /// are one FMU).
+    fn key(&self, source: &str, component: &str, at: &str) -> Result<(String, Found)> {
+        let quoted = crate::quote::clip(source);
+        match self {
+            Sources::Files(within) => {
+                let path = within
+                    .resolve(source, at)
+                    .map_err(|e| anyhow!("{e} (component '{component}')"))?;
+                if !path.is_file() {
+                    bail!("{at}: component '{component}': FMU '{quoted}' not found");
+                }
+                let real = path.canonicalize().unwrap_or_else(|_| path.clone());
+                Ok((real.to_string_lossy().into_owned(), Found::File(path)))
+            }
+            Sources::Archive(archive) => {
+                let decoded = crate::percent::decode(source).map_err(|e| {
+                    anyhow!("{at}: component '{component}': source=\"{quoted}\" {e}")
+                })?;
+                let Some(name) = normalize(&decoded) else {
+                    bail!(
+                        "{at}: component '{component}': source=\"{quoted}\" leaves the archive {}",
+                        archive.name().display()
+                    );
+                };
+                if !archive.has(&name) {
+                    bail!(
+                        "{at}: component '{component}': FMU '{quoted}' not found in {}",
+                        archive.name().display()
+                    );
+                }
+                Ok((name.clone(), Found::Entry(name)))
+            }
+        }
     }
-    if let Some(&i) = sources.get(&path) {
-        return Ok(i);
+
+    /// The FMU unpacked (only what a run needs) and its description read.
+    fn open(&mut self, found: Found) -> Result<Unpacked, String> {
+        match found {
+            Found::File(path) => Unpacked::open(&path),
+            Found::Entry(name) => {
+                let Sources::Archive(archive) = self else {
+                    return Err(format!("{name}: not an entry of an archive"));
+                };
+                let bytes = archive.read(&name)?;
+                let shown = archive.name().join(&name);
+                Unpacked::from_bytes(Arc::new(bytes), &shown)
+            }
+        }
     }
-    let unpacked =
-        Unpacked::open(&path).map_err(|e| anyhow!("{at}: component '{component}': {e}"))?;
-    interrupt::check()?;
-    fmus.push(Arc::new(unpacked));
-    sources.insert(path, fmus.len() - 1);
-    Ok(fmus.len() - 1)
 }
 
 /// An SSD connector against its FMU's variable: it exists, and its kind and type agree.

@@ -32,6 +32,11 @@ pub(super) const SSP_NAMESPACES: [(&[u8], Ns); 5] = [
     ),
 ];
 
+/// How deep the elements of an SSP file may nest: ample for [`super::MAX_SYSTEM_DEPTH`]
+/// systems (two levels each) with their annotations, and far below what XML readers and
+/// the stack allow.
+pub const MAX_XML_DEPTH: usize = 1000;
+
 /// The annotation types whose content the master reads (the step); any other annotation is
 /// skipped whole.
 pub(super) const READ_ANNOTATIONS: [&str; 2] = ["com.opensimulationplatform", "org.openmodelica"];
@@ -99,6 +104,7 @@ pub(super) fn read_tree(xml: &str, file: &Path, root: &str, root_ns: Ns) -> Resu
         root_qname: format!("{}:{root}", prefix_of(root_ns)),
         open: Vec::new(),
         tree: None,
+        counted: std::cell::Cell::new((0, 1)),
     };
     let mut reader = NsReader::from_str(xml);
     loop {
@@ -144,15 +150,24 @@ struct TreeReader<'a> {
     root_qname: String,
     open: Vec<Open>,
     tree: Option<Node>,
+    /// (position, its line): lines are counted from the last position asked for, so a
+    /// file is counted once, not once per element.
+    counted: std::cell::Cell<(usize, usize)>,
 }
 
 impl TreeReader<'_> {
     fn line_of(&self, pos: u64) -> usize {
-        self.xml.as_bytes()[..(pos as usize).min(self.xml.len())]
+        let pos = (pos as usize).min(self.xml.len());
+        let (mut from, mut line) = self.counted.get();
+        if pos < from {
+            (from, line) = (0, 1);
+        }
+        line += self.xml.as_bytes()[from..pos]
             .iter()
             .filter(|&&b| b == b'\n')
-            .count()
-            + 1
+            .count();
+        self.counted.set((pos, line));
+        line
     }
 
     fn at(&self, line: usize) -> String {
@@ -185,6 +200,14 @@ impl TreeReader<'_> {
         empty: bool,
     ) -> Result<(), String> {
         let qname = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+        if self.open.len() >= MAX_XML_DEPTH {
+            return Err(format!(
+                "{}: <{}> is nested more than {MAX_XML_DEPTH} elements deep, the bound of an \
+                 SSP file",
+                self.at(line),
+                crate::quote::clip(&qname)
+            ));
+        }
         let local = String::from_utf8_lossy(e.local_name().as_ref()).into_owned();
         let (parent_kept, in_annotation) = match self.open.last() {
             Some(open) => (open.node.is_some(), open.in_annotation),
