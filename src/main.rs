@@ -156,6 +156,8 @@ enum Loops {
     Iterate,
 }
 
+use diffdrive::quote::clip_lines;
+
 fn main() {
     let cli = Cli::parse();
     // Ctrl-C and SIGTERM set a flag the run loops poll; without the handler they would end
@@ -167,13 +169,14 @@ fn main() {
     // Every temporary file and directory of the run is dropped by now.
     if interrupt::interrupted() {
         match result {
-            Err(e) => eprintln!("error: {e:#}"),
+            Err(e) => eprintln!("error: {}", clip_lines(&format!("{e:#}"))),
             Ok(()) => eprintln!("interrupted"),
         }
         std::process::exit(interrupt::EXIT_STATUS);
     }
     if let Err(e) = result {
-        eprintln!("error: {e:#}");
+        // A message quoting a huge input is cut in its middle, never printed whole.
+        eprintln!("error: {}", clip_lines(&format!("{e:#}")));
         std::process::exit(1);
     }
 }

@@ -34,6 +34,7 @@ impl Wiring {
             map_of: HashMap::new(),
             outputs: Vec::new(),
         };
+        let mut seen = HashSet::new();
         for c in &system.connections {
             wiring.source_of.insert(c.to, c.from);
             if let Some(scale) = c.scale {
@@ -42,7 +43,7 @@ impl Wiring {
             if let Some(map) = &c.map {
                 wiring.map_of.insert(c.to, map.clone());
             }
-            if !wiring.outputs.contains(&c.from) {
+            if seen.insert(c.from) {
                 wiring.outputs.push(c.from);
             }
         }

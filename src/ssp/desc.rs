@@ -12,6 +12,7 @@
 //! closed) is refused, not read as far as it goes. Times and steps must be finite and not
 //! negative, the stop after the start, the step positive; Real parameter values finite.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use super::params::*;
@@ -243,7 +244,7 @@ fn binding_values(
 
 /// An end of a connection: a component's connector, or a system's own connector (the
 /// system by its qualified prefix: "" for the root, "sub." for a nested system `sub`).
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
 enum End {
     Component(String, String),
     System(String, String),
@@ -410,78 +411,155 @@ fn mapping_of(t: &Node, at: &dyn Fn(usize) -> String) -> Result<MappingDesc, Str
 /// The connections between components, each traced back through the systems' own
 /// connectors to the component output it starts at (transformations composed along the
 /// way). A chain that starts at a system connector nothing feeds is left out: its input
-/// keeps its start value.
+/// keeps its start value. Each system connector is traced once (linear in the number of
+/// connections, however long the chains).
 fn flatten(
     raw: &[RawConnection],
     at: &dyn Fn(usize) -> String,
 ) -> Result<Vec<ConnectionDesc>, String> {
+    // The connections that end at each system connector, so each hop is one lookup.
+    let mut feeding_of: HashMap<&End, Vec<&RawConnection>> = HashMap::new();
+    for r in raw.iter().filter(|r| matches!(r.to, End::System(..))) {
+        feeding_of.entry(&r.to).or_default().push(r);
+    }
+    let mut traced: HashMap<&End, Traced> = HashMap::new();
     let mut out = Vec::new();
     for c in raw {
         let End::Component(end_element, end_connector) = &c.to else {
             continue;
         };
-        let mut from = c.from.clone();
-        let mut transformation = c.transformation;
-        let mut mapping = c.mapping.clone();
-        let mut suppress = c.suppress;
-        let mut hops = 0;
-        let start = loop {
-            match &from {
-                End::Component(e, k) => break Some((e.clone(), k.clone())),
-                End::System(..) => {
-                    let mut feeding = raw.iter().filter(|r| r.to == from);
-                    let Some(f) = feeding.next() else {
-                        break None;
-                    };
-                    if let Some(g) = feeding.next() {
-                        return Err(format!(
-                            "{}: a system connector is connected twice (also at line {})",
-                            at(g.line),
-                            f.line
-                        ));
-                    }
-                    hops += 1;
-                    if hops > raw.len() {
-                        return Err(format!(
-                            "{}: the connections through system connectors form a cycle",
-                            at(c.line)
-                        ));
-                    }
-                    // This connection follows f: value = t_c(t_f(x)).
-                    transformation = match (f.transformation, transformation) {
-                        (None, t) | (t, None) => t,
-                        (Some((f1, o1)), Some((f2, o2))) => Some((f2 * f1, f2 * o1 + o2)),
-                    };
-                    suppress |= f.suppress;
-                    if let Some(m) = &f.mapping {
-                        if mapping.is_some() {
-                            return Err(format!(
-                                "{}: two mapping transformations on one path through system \
-                                 connectors are not supported (the other at line {})",
-                                at(c.line),
-                                m.line
-                            ));
-                        }
-                        mapping = Some(m.clone());
-                    }
-                    from = f.from.clone();
-                }
-            }
+        let own = Traced {
+            start: None,
+            transformation: c.transformation,
+            mapping: c.mapping.clone(),
+            suppress: c.suppress,
         };
-        if let Some((start_element, start_connector)) = start {
+        let path = trace(&c.from, &feeding_of, &mut traced, c.line, at)?;
+        let whole = path.then(&own, c.line, at)?;
+        if let Some((start_element, start_connector)) = whole.start {
             out.push(ConnectionDesc {
                 start_element,
                 start_connector,
                 end_element: end_element.clone(),
                 end_connector: end_connector.clone(),
-                transformation,
-                suppress_unit_conversion: suppress,
-                mapping,
+                transformation: whole.transformation,
+                suppress_unit_conversion: whole.suppress,
+                mapping: whole.mapping,
                 line: c.line,
             });
         }
     }
     Ok(out)
+}
+
+/// Where the value at an end comes from: the component output a chain of connections
+/// starts at (None: a system connector nothing feeds), and what the chain does to it.
+#[derive(Clone)]
+struct Traced {
+    start: Option<(String, String)>,
+    transformation: Option<(f64, f64)>,
+    mapping: Option<MappingDesc>,
+    suppress: bool,
+}
+
+impl Traced {
+    /// This path followed by `next` (a connection, or a path): value = t_next(t_self(x));
+    /// one mapping at most. `line`: the connection that errors name.
+    fn then(
+        &self,
+        next: &Traced,
+        line: usize,
+        at: &dyn Fn(usize) -> String,
+    ) -> Result<Traced, String> {
+        let transformation = match (self.transformation, next.transformation) {
+            (None, t) | (t, None) => t,
+            (Some((f1, o1)), Some((f2, o2))) => Some((f2 * f1, f2 * o1 + o2)),
+        };
+        let mapping = match (&self.mapping, &next.mapping) {
+            (Some(m), Some(_)) => {
+                return Err(format!(
+                    "{}: two mapping transformations on one path through system connectors \
+                     are not supported (the other at line {})",
+                    at(line),
+                    m.line
+                ));
+            }
+            (m, None) | (None, m) => m.clone(),
+        };
+        Ok(Traced {
+            start: self.start.clone(),
+            transformation,
+            mapping,
+            suppress: self.suppress || next.suppress,
+        })
+    }
+}
+
+/// The path to `end`: followed back hop by hop (no recursion: a chain may be as long as
+/// the file) until a component, a traced end or an end nothing feeds, then each end of the
+/// chain remembered in `traced`.
+fn trace<'a>(
+    end: &'a End,
+    feeding_of: &HashMap<&'a End, Vec<&'a RawConnection>>,
+    traced: &mut HashMap<&'a End, Traced>,
+    line: usize,
+    at: &dyn Fn(usize) -> String,
+) -> Result<Traced, String> {
+    let mut chain: Vec<(&End, &RawConnection)> = Vec::new();
+    let mut on_chain: std::collections::HashSet<&End> = std::collections::HashSet::new();
+    let mut from = end;
+    let mut path = loop {
+        if let End::Component(e, k) = from {
+            break Traced {
+                start: Some((e.clone(), k.clone())),
+                transformation: None,
+                mapping: None,
+                suppress: false,
+            };
+        }
+        if let Some(t) = traced.get(from) {
+            break t.clone();
+        }
+        if !on_chain.insert(from) {
+            return Err(format!(
+                "{}: the connections through system connectors form a cycle",
+                at(line)
+            ));
+        }
+        let feeding = feeding_of.get(from).map(Vec::as_slice).unwrap_or_default();
+        match feeding {
+            [] => {
+                break Traced {
+                    start: None,
+                    transformation: None,
+                    mapping: None,
+                    suppress: false,
+                };
+            }
+            [f] => {
+                chain.push((from, f));
+                from = &f.from;
+            }
+            [f, g, ..] => {
+                return Err(format!(
+                    "{}: a system connector is connected twice (also at line {})",
+                    at(g.line),
+                    f.line
+                ));
+            }
+        }
+    };
+    for (end, f) in chain.into_iter().rev() {
+        let hop = Traced {
+            start: None,
+            transformation: f.transformation,
+            mapping: f.mapping.clone(),
+            suppress: f.suppress,
+        };
+        path = path.then(&hop, line, at)?;
+        traced.insert(end, path.clone());
+    }
+    Ok(path)
 }
 
 /// The units of `ssd:Units`, each defined once.

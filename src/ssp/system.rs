@@ -83,6 +83,8 @@ pub struct System {
     pub unconnected: Vec<String>,
     /// The inputs a connection drives (`component.variable`), sorted.
     pub connected_inputs: Vec<String>,
+    /// Each component's index, by name.
+    by_name: HashMap<String, usize>,
     /// Dropped after `fmus` (fields drop in order): the unpacked archive they live in;
     /// `None` for an unpacked `.ssd`, whose FMU sources are the user's files.
     unpacked: Option<ScratchDir>,
@@ -203,7 +205,13 @@ impl System {
             });
         }
         drop(names);
+        let by_name = components
+            .iter()
+            .enumerate()
+            .map(|(u, c)| (c.name.clone(), u))
+            .collect();
         let mut system = System {
+            by_name,
             desc,
             fmus,
             components,
@@ -246,7 +254,7 @@ impl System {
     }
 
     pub fn component_index(&self, name: &str) -> Option<usize> {
-        self.components.iter().position(|u| u.name == name)
+        self.by_name.get(name).copied()
     }
 
     /// The component and the variable of a `component.variable` name: the longest
@@ -363,9 +371,7 @@ impl System {
             .ok_or_else(|| anyhow!("{at}: connection names unknown component '{element}'"))?;
         let md = self.description(u);
         let index = md
-            .variables
-            .iter()
-            .position(|v| v.name == connector)
+            .index_of(connector)
             .ok_or_else(|| anyhow!("{at}: component '{element}' has no connector '{connector}'"))?;
         let causality = md.variables[index].causality;
         if causality != want {

@@ -107,7 +107,13 @@ pub(super) fn read_tree(xml: &str, file: &Path, root: &str, root_ns: Ns) -> Resu
         counted: std::cell::Cell::new((0, 1)),
     };
     let mut reader = NsReader::from_str(xml);
+    let mut events = 0u64;
     loop {
+        events += 1;
+        // A file of hundreds of megabytes takes seconds: Ctrl-C must not wait for it.
+        if events % 4096 == 0 && crate::interrupt::interrupted() {
+            return Err(format!("{}: interrupted while reading it", file.display()));
+        }
         let pos = reader.buffer_position();
         let (resolved, event) = match reader.read_resolved_event() {
             Ok(r) => r,
