@@ -111,7 +111,7 @@ pub(super) fn read_tree(xml: &str, file: &Path, root: &str, root_ns: Ns) -> Resu
     loop {
         events += 1;
         // A file of hundreds of megabytes takes seconds: Ctrl-C must not wait for it.
-        if events % 4096 == 0 && crate::interrupt::interrupted() {
+        if events.is_multiple_of(4096) && crate::interrupt::interrupted() {
             return Err(format!("{}: interrupted while reading it", file.display()));
         }
         let pos = reader.buffer_position();
