@@ -28,8 +28,11 @@ fn leftovers(tmp: &Path) -> Vec<String> {
         .collect()
 }
 
-/// An archive of `entries` (name, bytes); a `None` is a symbolic link to the given target.
-fn write_zip(path: &Path, entries: &[(&str, Result<Vec<u8>, &str>)]) {
+/// An archive entry: its name, and its bytes or (Err) the target of a symbolic link.
+type Entry<'a> = (&'a str, Result<Vec<u8>, &'a str>);
+
+/// An archive of `entries`.
+fn write_zip(path: &Path, entries: &[Entry]) {
     let mut zip = zip::ZipWriter::new(std::fs::File::create(path).unwrap());
     let opts = zip::write::SimpleFileOptions::default();
     for (name, content) in entries {
@@ -209,7 +212,7 @@ fn archives_keep_their_sources_inside_and_refuse_links() {
     let tmp = tempfile::tempdir().unwrap();
     let ssp = tmp.path().join("s.ssp");
     let fmu = fmu_bytes(&Declared::default());
-    let cases: Vec<(Vec<(&str, Result<Vec<u8>, &str>)>, &str)> = vec![
+    let cases: Vec<(Vec<Entry>, &str)> = vec![
         (
             vec![("SystemStructure.ssd", Err("/dev/zero"))],
             "SystemStructure.ssd is a symbolic link, which is refused",
