@@ -462,6 +462,29 @@ fn a_replaced_output_keeps_its_mode_and_dev_null_stays_a_device() {
     assert_eq!(names(dir.path()), ["out.csv"]);
 }
 
+#[cfg(unix)]
+#[test]
+fn a_new_output_gets_the_mode_of_the_users_umask() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    for (umask, want) in [("022", 0o644), ("027", 0o640), ("077", 0o600)] {
+        let out = dir.path().join(format!("new-{umask}.csv"));
+        let status = std::process::Command::new("sh")
+            .arg("-c")
+            .arg(format!(
+                "umask {umask} && exec \"$0\" simulate \"$1\" --stop 0.05 -o \"$2\""
+            ))
+            .arg(env!("CARGO_BIN_EXE_diffdrive"))
+            .arg(pi_loop())
+            .arg(&out)
+            .status()
+            .unwrap();
+        assert!(status.success());
+        let mode = std::fs::metadata(&out).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, want, "umask {umask}");
+    }
+}
+
 #[test]
 fn the_streamed_csv_is_the_in_memory_csv() {
     let dir = tempfile::tempdir().unwrap();
