@@ -10,6 +10,11 @@ fn main() {
         let t2 = Instant::now();
         drop(sim);
         let t3 = Instant::now();
-        println!("open {:.1} ms, load {:.1} ms, drop {:.1} ms", (t1-t0).as_secs_f64()*1e3, (t2-t1).as_secs_f64()*1e3, (t3-t2).as_secs_f64()*1e3);
+        println!(
+            "open {:.1} ms, load {:.1} ms, drop {:.1} ms",
+            (t1 - t0).as_secs_f64() * 1e3,
+            (t2 - t1).as_secs_f64() * 1e3,
+            (t3 - t2).as_secs_f64() * 1e3
+        );
     }
 }

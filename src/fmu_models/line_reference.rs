@@ -221,4 +221,26 @@ mod tests {
         assert!((fmu.get("x_ref") - end).abs() < 1e-12);
         assert!((fmu.get("y_ref") - end).abs() < 1e-12);
     }
+
+    /// A speed of 1e308 overflows the position after a second: the output is an error the
+    /// FMU reports, not a value of inf.
+    #[test]
+    fn an_overflowing_output_is_an_error_not_inf() {
+        use crate::fmi2::types::Status;
+        let mut fmu =
+            InProcess::<LineReference>::initialized("line_reference", &[("speed", 1e308)]);
+        fmu.step(0.0, 5.0);
+        let mut out = [0.0];
+        let status = fmu
+            .inst
+            .get_real(&[InProcess::<LineReference>::vr("x_ref")], &mut out);
+        assert_eq!(status, Status::Error);
+        let messages = fmu.messages().join("\n");
+        assert!(
+            messages.contains("x_ref = inf is not a finite number"),
+            "{messages}"
+        );
+        // The instance is in the Error state: a further step is refused, nothing crashes.
+        assert_eq!(fmu.inst.do_step(5.0, 1.0), Status::Error);
+    }
 }

@@ -86,6 +86,22 @@ impl<M: Model> Instance<M> {
                 *o = *(slot.access)(&mut self.core.model);
             }
         }
+        // A model that overflowed (parameters far out of any sensible range) must say so,
+        // not hand on inf or NaN as a value. In the Error state the values are for
+        // inspection only.
+        if self.core.state != State::Error
+            && let Some(k) = out.iter().position(|v| !v.is_finite())
+        {
+            let name = self
+                .lookup(vrs[k], VarType::Real)
+                .map(|v| v.name.to_string());
+            return self.error(&format!(
+                "{F}: {} = {} is not a finite number: the model overflowed (check the \
+                 parameters' magnitudes)",
+                name.unwrap_or_else(|e| e),
+                out[k]
+            ));
+        }
         Status::Ok
     }
 
