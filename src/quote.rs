@@ -17,6 +17,15 @@ pub fn clip(s: &str) -> Cow<'_, str> {
     Cow::Owned(format!("{}… ({} more bytes)", &s[..head], s.len() - head))
 }
 
+/// `s` cut to at most about `max` bytes, with a note of how much was left out.
+pub fn clip_bytes(s: &str, max: usize) -> String {
+    if s.len() <= max {
+        return s.to_string();
+    }
+    let head = floor(s, max);
+    format!("{}… ({} more bytes)", &s[..head], s.len() - head)
+}
+
 /// A message with each line longer than 2000 bytes cut in its middle: the place an error
 /// names comes first and its reason last, so both are kept.
 pub fn clip_lines(message: &str) -> Cow<'_, str> {

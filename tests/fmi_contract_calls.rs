@@ -825,3 +825,25 @@ fn another_fmus_live_state_is_refused() {
     assert_eq!(own, fmi2OK);
     assert!(state.is_null());
 }
+
+#[test]
+fn an_error_carries_the_messages_of_its_own_call_only() {
+    let fmu = open("WheelDrive");
+    let mut inst = fmu.instantiate("stale", true).unwrap();
+    // A refused value: its message belongs to that call.
+    let first = error_of(inst.set_real(&[fmu.vr("u").unwrap()], &[f64::NAN]));
+    assert!(
+        first
+            .messages
+            .iter()
+            .any(|m| m.contains("NaN") || m.contains("finite")),
+        "{first}"
+    );
+    // A later wrong call: its error names its own reason, not the refused value's.
+    let second = error_of(inst.do_step(0.0, 1e-3));
+    assert!(!second.messages.is_empty(), "{second}");
+    assert!(
+        second.messages.iter().all(|m| !first.messages.contains(m)),
+        "stale messages in {second}"
+    );
+}

@@ -11,7 +11,7 @@ mod slave;
 
 use std::ffi::{CString, c_void};
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 pub use self::api::Api;
 pub use self::description::ModelDescription;
@@ -253,7 +253,7 @@ impl Fmu {
     }
 
     pub fn instantiate(&self, name: &str, logging_on: bool) -> Result<Slave, String> {
-        let log: Box<LogBuffer> = Box::new(Mutex::new(Vec::new()));
+        let log: Box<LogBuffer> = Box::default();
         let functions = Box::new(fmi2CallbackFunctions {
             logger: logger(),
             allocateMemory: Some(allocate_memory),
@@ -280,12 +280,7 @@ impl Fmu {
             )
         };
         if component.is_null() {
-            let messages: Vec<String> = log
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .iter()
-                .map(|m| m.message.clone())
-                .collect();
+            let messages = log.of_this_call();
             return Err(format!(
                 "fmi2Instantiate of {} returned NULL: {}",
                 self.description.model_name,

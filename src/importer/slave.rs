@@ -77,15 +77,18 @@ impl Slave {
 
     /// Every message logged so far, and clears them.
     pub fn take_messages(&self) -> Vec<LogMessage> {
-        std::mem::take(&mut *self.log.lock().unwrap_or_else(|e| e.into_inner()))
+        self.log.take()
     }
 
     #[inline]
     fn check(&self, function: &'static str, status: fmi2Status) -> Result<Status, CallError> {
-        if status == fmi2OK {
-            return Ok(Status::Ok);
-        }
-        self.failed(function, status)
+        let result = if status == fmi2OK {
+            Ok(Status::Ok)
+        } else {
+            self.failed(function, status)
+        };
+        self.log.end_call();
+        result
     }
 
     #[cold]
@@ -94,15 +97,7 @@ impl Slave {
         if status <= Status::Warning {
             return Ok(status);
         }
-        let messages = self
-            .log
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .iter()
-            .rev()
-            .take(3)
-            .map(|m| m.message.clone())
-            .collect();
+        let messages = self.log.of_this_call();
         Err(CallError {
             function,
             status,
