@@ -628,6 +628,22 @@ fn an_output_that_would_destroy_an_input_is_refused_before_the_run() {
     refuse(simulate(&ssd, &fmu), "writing it would destroy it");
     refuse(simulate(&ssd, &ssd), "writing it would destroy it");
     assert_eq!(std::fs::read(&fmu).unwrap(), fmu_bytes, "the FMU changed");
+    // A parameter file the unpacked system reads is an input too.
+    let ssv = unpacked.join("resources").join("robot.ssv");
+    let ssv_text = "<ssv:ParameterSet version=\"1.0\" name=\"robot\" \
+         xmlns:ssv=\"http://ssp-standard.org/SSP1/SystemStructureParameterValues\">\
+         <ssv:Parameters><ssv:Parameter name=\"M\"><ssv:Real value=\"5\"/></ssv:Parameter>\
+         </ssv:Parameters></ssv:ParameterSet>";
+    std::fs::write(&ssv, ssv_text).unwrap();
+    let with_file = std::fs::read_to_string(&ssd).unwrap().replacen(
+        "<ssd:System name=\"PiLoop\">",
+        "<ssd:System name=\"PiLoop\"><ssd:ParameterBindings><ssd:ParameterBinding \
+         source=\"resources/robot.ssv\" prefix=\"robot.\"/></ssd:ParameterBindings>",
+        1,
+    );
+    std::fs::write(&ssd, with_file).unwrap();
+    refuse(simulate(&ssd, &ssv), "writing it would destroy it");
+    assert_eq!(std::fs::read_to_string(&ssv).unwrap(), ssv_text);
 
     refuse(simulate(&ssp, dir.path()), "is a directory");
     refuse(

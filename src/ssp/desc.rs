@@ -90,6 +90,8 @@ pub const BASE_UNITS: [&str; 8] = ["kg", "m", "s", "A", "K", "mol", "cd", "rad"]
 pub struct SystemDesc {
     pub name: String,
     pub file: PathBuf,
+    /// The parameter files (`.ssv`, `.ssm`) its bindings read.
+    pub parameter_files: Vec<PathBuf>,
     pub components: Vec<ComponentDesc>,
     pub connections: Vec<ConnectionDesc>,
     /// The units the system defines (`ssd:Units`).
@@ -639,6 +641,7 @@ impl SystemDesc {
         let mut raw = Vec::new();
         collect(system, "", 0, &at, within, &mut sys.components, &mut raw)?;
         sys.connections = flatten(&raw, &at)?;
+        sys.parameter_files = within.read.take();
         sys.units = units(&root, &at)?;
         sys.experiment(&root, system, &at)?;
         if sys.components.is_empty() {

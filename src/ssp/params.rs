@@ -86,6 +86,7 @@ pub(super) fn read_file(
     at: &dyn Fn(usize) -> String,
 ) -> Result<(Node, impl Fn(usize) -> String + 'static), String> {
     let path = dir.resolve(source, &at(node.line))?;
+    dir.read.borrow_mut().push(path.clone());
     let xml = read_bounded(&path).map_err(|e| {
         format!(
             "{}: source=\"{source}\": {}: {e}",
@@ -169,6 +170,8 @@ pub struct Within {
     pub outside: bool,
     /// The archive the folder was unpacked from, for messages.
     pub archive: Option<PathBuf>,
+    /// The parameter files read so far.
+    pub(super) read: std::cell::RefCell<Vec<PathBuf>>,
 }
 
 impl Within {
@@ -178,6 +181,15 @@ impl Within {
             dir,
             outside,
             archive: None,
+            read: Default::default(),
+        }
+    }
+
+    /// The folder `dir` that `archive` was unpacked into: its references stay inside.
+    pub fn unpacked(dir: PathBuf, archive: PathBuf) -> Within {
+        Within {
+            archive: Some(archive),
+            ..Within::folder(dir, false)
         }
     }
 

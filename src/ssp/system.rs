@@ -140,11 +140,7 @@ impl System {
             bail!("{}: no SystemStructure.ssd", path.display());
         }
         let xml = read_bounded(&ssd).with_context(|| format!("{}", path.display()))?;
-        let within = Within {
-            dir: dir.path().to_path_buf(),
-            outside: false,
-            archive: Some(path.to_path_buf()),
-        };
+        let within = Within::unpacked(dir.path().to_path_buf(), path.to_path_buf());
         let desc = SystemDesc::parse_in(&xml, &path.join("SystemStructure.ssd"), &within)
             .map_err(|e| anyhow!(e))?;
         interrupt::check()?;
@@ -225,12 +221,13 @@ impl System {
         Ok(system)
     }
 
-    /// The user's files a run reads: the system file as given and the FMU sources
-    /// outside an unpacked archive (those of an unpacked `.ssd`).
+    /// The user's files a run reads: the system file as given, and the FMU sources and
+    /// parameter files outside an unpacked archive (those of an unpacked `.ssd`).
     pub fn input_files(&self, path: &Path) -> Vec<PathBuf> {
         let mut files = vec![path.to_path_buf()];
         if self.unpacked.is_none() {
             files.extend(self.fmus.iter().filter_map(|f| f.archive.clone()));
+            files.extend(self.desc.parameter_files.iter().cloned());
         }
         files
     }
