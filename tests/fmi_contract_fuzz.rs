@@ -20,6 +20,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use common::Rng;
 use diffdrive::fmi2::types::Status;
 use diffdrive::fmu_models::ALL;
 use diffdrive::importer::description::{Causality, ScalarVariable, VarType, Variability};
@@ -30,28 +31,6 @@ const CHILD_ENV: &str = "DIFFDRIVE_FUZZ_CHILD";
 const CALLS: usize = 60;
 /// A sequence of 60 calls takes milliseconds; a child alive after this has hung.
 const TIME_LIMIT: Duration = Duration::from_secs(20);
-
-/// splitmix64: a seeded, portable generator, enough to draw calls and values.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-    fn chance(&mut self, p: f64) -> bool {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64 <= p
-    }
-    fn pick<'a, T>(&mut self, items: &'a [T]) -> &'a T {
-        &items[self.below(items.len())]
-    }
-}
 
 /// The states of FMI 2.0 co-simulation (section 4.2.4) the oracle tracks.
 #[derive(Clone, Copy, Debug, PartialEq)]
