@@ -208,7 +208,7 @@ impl<R: Read + Seek> Archive<R> {
             out.write_all(&buf[..n])
                 .map_err(|e| format!("{archive}: cannot unpack {name}: {e}"))?;
             if crate::interrupt::interrupted() {
-                return Err("interrupted".into());
+                return Err(format!("{archive}: interrupted while unpacking {name}"));
             }
         }
         if count != entry.size() {

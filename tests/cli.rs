@@ -319,6 +319,65 @@ fn signal(child: &Child, name: &str) {
     assert!(ok.success());
 }
 
+/// Ctrl-C while a large system file is read (150 MB of a vendor's annotation, inside an
+/// `.ssp`) ends the load at once, before any run, and removes the unpacked archive.
+#[test]
+fn an_interrupt_during_the_load_ends_it_and_leaves_no_temporary_files() {
+    let work = tempfile::tempdir().unwrap();
+    let unpacked = work.path().join("unpacked");
+    let ssd = std::fs::read_to_string(unpacked_pi_loop(&unpacked)).unwrap();
+    let vendor = format!(
+        "<ssd:Annotations><ssc:Annotation type=\"com.example\">{}</ssc:Annotation></ssd:Annotations></ssd:SystemStructureDescription>",
+        "<v a=\"1\"/>\n".repeat(12_000_000)
+    );
+    let big = ssd.replace("</ssd:SystemStructureDescription>", &vendor);
+    let ssp = work.path().join("big.ssp");
+    let mut zip = zip::ZipWriter::new(std::fs::File::create(&ssp).unwrap());
+    // Stored: deflating 150 MB in a test build takes seconds.
+    let opts = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Stored)
+        .large_file(true);
+    zip.start_file("SystemStructure.ssd", opts).unwrap();
+    std::io::Write::write_all(&mut zip, big.as_bytes()).unwrap();
+    for e in std::fs::read_dir(unpacked.join("resources")).unwrap() {
+        let path = e.unwrap().path();
+        let name = format!("resources/{}", path.file_name().unwrap().to_string_lossy());
+        zip.start_file(name, opts).unwrap();
+        std::io::Write::write_all(&mut zip, &std::fs::read(&path).unwrap()).unwrap();
+    }
+    zip.finish().unwrap();
+    let size = big.len() as u64;
+    drop(big);
+    let tmp = tempfile::tempdir().unwrap();
+    let out = work.path().join("out.csv");
+    let mut child = bin()
+        .args(["simulate", s(&ssp), "--stop", "0.01", "-o", s(&out)])
+        .env("TMPDIR", tmp.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The system file is unpacked whole: the reading has begun.
+    let reading = || {
+        std::fs::read_dir(tmp.path()).unwrap().any(|e| {
+            let e = e.unwrap();
+            let ssd = e.path().join("SystemStructure.ssd");
+            e.file_name()
+                .to_string_lossy()
+                .starts_with("diffdrive-ssp-")
+                && std::fs::metadata(ssd).is_ok_and(|m| m.len() == size)
+        })
+    };
+    wait_until(&mut child, reading);
+    signal(&child, "INT");
+    let done = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted while reading it"), "{stderr}");
+    assert!(names(tmp.path()).is_empty(), "{:?}", names(tmp.path()));
+    assert!(!out.exists());
+}
+
 #[test]
 fn an_interrupted_simulation_leaves_the_old_output_and_no_temporary_files() {
     let ssp = pi_loop();
