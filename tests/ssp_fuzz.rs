@@ -87,6 +87,9 @@ fn replace_attribute(xml: &str, rng: &mut Rng) -> String {
 }
 
 fn mutate_xml(xml: &str, rng: &mut Rng) -> String {
+    if xml.is_empty() {
+        return "<".to_string();
+    }
     let lines: Vec<&str> = xml.lines().collect();
     match rng.below(5) {
         0 => {
