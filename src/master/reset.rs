@@ -41,16 +41,12 @@ impl Simulation {
         })?;
         let c = &system.components[u];
         let md = system.description(u);
-        let variable = md
-            .variables
-            .iter()
-            .position(|v| v.name == var_name)
-            .ok_or_else(|| {
-                anyhow!(
-                    "'{full}': component '{}' has no variable '{var_name}'",
-                    c.name
-                )
-            })?;
+        let variable = md.index_of(var_name).ok_or_else(|| {
+            anyhow!(
+                "'{full}': component '{}' has no variable '{var_name}'",
+                c.name
+            )
+        })?;
         let var = &md.variables[variable];
         match var.causality {
             Causality::Parameter | Causality::Input => {}
