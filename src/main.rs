@@ -116,9 +116,11 @@ enum Cmd {
     ///
     /// SPEC is a TOML file (JSON when it ends in .json): the system (a shipped one by name,
     /// e.g. `uneven_pi`, or a path relative to SPEC), `stop`, `step`, `seed`, `samples`,
-    /// `metrics`, `settle_threshold` and `[[parameters]]`, each with a `name` (or a list of
-    /// names set to one value) and one of `grid = { from, to, count }`, `values = [...]`,
-    /// `uniform = { low, high }`, `log_uniform = { low, high }`, `normal = { mean, sd }`.
+    /// `max_runs`, `metrics`, `settle_threshold` and `[[parameters]]`, each with a `name`
+    /// (or a list of names set to one value) and one of `grid = { from, to, count }`,
+    /// `values = [...]`, `uniform = { low, high }`, `log_uniform = { low, high }`,
+    /// `normal = { mean, sd }`. The runs (samples times the points of every grid and list)
+    /// may be at most `max_runs`: 1000000 unless the spec raises it, to at most 100000000.
     /// Every name, type and range is checked before the first run. The system is loaded
     /// once per thread and each run starts from fmi2Reset. A run that fails gets its
     /// message in the `error` column.

@@ -5,10 +5,12 @@
 mod common;
 
 use std::path::PathBuf;
+use std::process::Command;
 
 use diffdrive::experiment::{Controller, run_loop, summarize_loop};
 use diffdrive::ssp::ParamValue;
 use diffdrive::sweep::metrics::{LOOP_METRICS, Rule, measure_figures};
+use diffdrive::sweep::spec::{DEFAULT_MAX_RUNS, MAX_RUNS};
 use diffdrive::sweep::{Spec, Study, run_local};
 
 fn spec(text: &str) -> Spec {
@@ -237,4 +239,204 @@ fn a_run_that_fails_gets_its_message_and_the_others_go_on() {
     let text = std::fs::read_to_string(&out).unwrap();
     assert_eq!(text.lines().count(), 13);
     assert!(text.lines().next().unwrap().ends_with(",error"));
+}
+
+fn runs_err(text: &str) -> String {
+    match spec(text).runs() {
+        Ok(r) => panic!("accepted ({} runs):\n{text}", r.count),
+        Err(e) => format!("{e:#}"),
+    }
+}
+
+#[test]
+fn a_sweep_above_its_bound_is_refused_before_anything_is_allocated_for_its_runs() {
+    let grid = |count: u64| {
+        format!(
+            "[[parameters]]\nname = 'a.p'\ngrid = {{ from = 0.0, to = 1.0, count = {count} }}\n"
+        )
+    };
+    let list = "[[parameters]]\nname = 'b.q'\nvalues = [1, 2, 3]\n";
+    let random = "[[parameters]]\nname = 'c.r'\nuniform = { low = 0.0, high = 1.0 }\n";
+    let raise = |n: u64| format!("set max_runs = {n} in the specification to allow them");
+    let cases = [
+        // Samples alone, no parameters: the form that skipped the check.
+        (
+            "system = 'x'\nsamples = 1000000000000\n".to_string(),
+            "has 1000000000000 runs".to_string(),
+        ),
+        (
+            "system = 'x'\nsamples = 1000000000000\n".to_string(),
+            "above 100000000, the most one sweep may have".to_string(),
+        ),
+        (
+            format!("system = 'x'\nsamples = 1000001\n{random}"),
+            raise(1_000_001),
+        ),
+        // A grid within the old bound, above the new one.
+        (
+            format!("system = 'x'\n{}", grid(100_000_000)),
+            raise(100_000_000),
+        ),
+        (
+            format!("system = 'x'\n{}", grid(100_000_000)),
+            "above the bound of 1000000 runs".to_string(),
+        ),
+        // Grid times list times samples.
+        (
+            format!("system = 'x'\nsamples = 1000\n{}{list}", grid(400)),
+            raise(1_200_000),
+        ),
+        // A product beyond u64: counted with checked arithmetic.
+        (
+            format!("system = 'x'\nsamples = 9223372036854775807\n{list}"),
+            "more than 18446744073709551615 runs".to_string(),
+        ),
+        (
+            format!(
+                "system = 'x'\nsamples = 4294967296\n{}{}",
+                grid(4_294_967_296),
+                list.replace("b.q", "d.s")
+            ),
+            "more than 18446744073709551615 runs".to_string(),
+        ),
+        // The bound raised, but not past MAX_RUNS.
+        (
+            "system = 'x'\nmax_runs = 100000000\nsamples = 100000001\n".to_string(),
+            "above 100000000".to_string(),
+        ),
+        (
+            "system = 'x'\nmax_runs = 100000001\n".to_string(),
+            "max_runs = 100000001 must be 1 to 100000000".to_string(),
+        ),
+        (
+            "system = 'x'\nmax_runs = 0\n".to_string(),
+            "max_runs = 0 must be 1 to 100000000".to_string(),
+        ),
+    ];
+    for (text, want) in &cases {
+        let e = runs_err(text);
+        assert!(
+            e.contains(want.as_str()),
+            "want '{want}' in: {e}\nspec:\n{text}"
+        );
+    }
+    // The help states the bounds the code applies.
+    let help = Command::new(env!("CARGO_BIN_EXE_diffdrive"))
+        .args(["sweep", "--help"])
+        .output()
+        .unwrap();
+    let help = String::from_utf8_lossy(&help.stdout);
+    let stated = format!("{DEFAULT_MAX_RUNS} unless the spec raises it, to at most {MAX_RUNS}");
+    assert!(help.contains(&stated), "want '{stated}' in:\n{help}");
+    // At the bound it is accepted, and so is a raised bound: a grid of two million points
+    // holds no point until asked (the check above and this take no memory per run).
+    let runs = spec(&format!("system = 'x'\nsamples = 1000\n{}", grid(1000)))
+        .runs()
+        .unwrap();
+    assert_eq!(runs.count, 1_000_000);
+    let big = spec(&format!(
+        "system = 'x'\nmax_runs = 2000000\n{}",
+        grid(2_000_000)
+    ))
+    .runs()
+    .unwrap();
+    assert_eq!(big.count, 2_000_000);
+    assert_eq!(big.values(1_999_999), [ParamValue::Real(1.0)]);
+    assert_eq!(big.values(0), [ParamValue::Real(0.0)]);
+    // The command refuses it with the message and status 1, not an abort.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("huge.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "system = '{}'\nsamples = 1000000000000\n",
+            system("pi_loop")
+        ),
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_diffdrive"))
+        .args([
+            "sweep".as_ref(),
+            path.as_os_str(),
+            "-o".as_ref(),
+            dir.path().join("o.csv").as_os_str(),
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("has 1000000000000 runs"), "{stderr}");
+}
+
+#[test]
+fn a_uniform_range_near_the_largest_number_draws_finite_values_over_all_of_it() {
+    let s = spec(
+        "system = 'x'\nsamples = 2000\nseed = 5\n[[parameters]]\nname = 'a.p'\nuniform = { low = -1.7e308, high = 1.7e308 }\n[[parameters]]\nname = 'b.q'\nlog_uniform = { low = 1e-300, high = 1e300 }\n",
+    );
+    let runs = s.runs().unwrap();
+    let (mut below, mut above) = (0, 0);
+    for k in 0..runs.count {
+        let v = runs.values(k);
+        let [ParamValue::Real(x), ParamValue::Real(y)] = v[..] else {
+            panic!("{v:?}")
+        };
+        assert!(
+            x.is_finite() && (-1.7e308..=1.7e308).contains(&x),
+            "run {k}: {x}"
+        );
+        assert!((1e-300..=1e300).contains(&y), "run {k}: {y}");
+        below += usize::from(x < -8.5e307);
+        above += usize::from(x > 8.5e307);
+    }
+    // About a quarter of the draws in each outer quarter of the range.
+    assert!(below > 400 && above > 400, "{below} and {above} of 2000");
+}
+
+#[test]
+fn a_range_with_a_bound_that_is_not_finite_is_refused_naming_the_parameter() {
+    let cases = [
+        (
+            "uniform = { low = -inf, high = 1.0 }",
+            "parameter 'a.p': uniform.low = -inf is not finite",
+        ),
+        (
+            "uniform = { low = 0.0, high = inf }",
+            "parameter 'a.p': uniform.high = inf is not finite",
+        ),
+        (
+            "uniform = { low = nan, high = 1.0 }",
+            "parameter 'a.p': uniform.low = NaN is not finite",
+        ),
+        (
+            "log_uniform = { low = 1.0, high = inf }",
+            "parameter 'a.p': log_uniform.high = inf is not finite",
+        ),
+        (
+            "grid = { from = 0.0, to = inf, count = 3 }",
+            "parameter 'a.p': grid.to = inf is not finite",
+        ),
+        (
+            "normal = { mean = 0.0, sd = inf }",
+            "parameter 'a.p': normal.sd = inf is not finite",
+        ),
+        // Finite, but its draws could overflow.
+        (
+            "normal = { mean = 0.0, sd = 1e308 }",
+            "parameter 'a.p': normal = { mean = 0, sd = 100000000000000000000",
+        ),
+    ];
+    for (axis, want) in cases {
+        let e = runs_err(&format!(
+            "system = 'x'\n[[parameters]]\nname = 'a.p'\n{axis}\n"
+        ));
+        assert!(e.contains(want), "want '{want}' in: {e}");
+    }
+    // The widest normal that is accepted draws finite values.
+    let runs = spec("system = 'x'\nsamples = 500\n[[parameters]]\nname = 'a.p'\nnormal = { mean = 0.0, sd = 2e307 }\n").runs().unwrap();
+    for k in 0..runs.count {
+        let ParamValue::Real(x) = runs.values(k)[0] else {
+            panic!()
+        };
+        assert!(x.is_finite(), "run {k}: {x}");
+    }
 }

@@ -111,6 +111,7 @@ pub fn map_spec(map: &Map, system: &str, grid: u64) -> Spec {
         step: Some(1e-3),
         seed: 0,
         samples: 1,
+        max_runs: None,
         metrics: Some(METRICS.map(String::from).to_vec()),
         settle_threshold: 0.01,
         // y outermost: run k is the cell (k / grid, k % grid).

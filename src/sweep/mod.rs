@@ -115,6 +115,10 @@ impl Study {
         let sim = study.load()?;
         for (names, axis) in &study.runs.axes {
             let probes: Vec<ParamValue> = match axis {
+                // Every point lies between the ends.
+                Axis::Grid { from, to, .. } => {
+                    vec![ParamValue::Real(*from), ParamValue::Real(*to)]
+                }
                 Axis::Points(p) => p.clone(),
                 Axis::Uniform(lo, hi) | Axis::LogUniform(lo, hi) => {
                     vec![ParamValue::Real(*lo), ParamValue::Real(*hi)]
@@ -315,7 +319,8 @@ pub fn run_pool(
         .min(indices.len())
         .max(1);
     let next = AtomicUsize::new(0);
-    let rows: Mutex<Vec<RunRow>> = Mutex::new(Vec::with_capacity(indices.len()));
+    // Grown as runs end, so memory follows the runs done, not the runs asked for.
+    let rows: Mutex<Vec<RunRow>> = Mutex::new(Vec::new());
     let bar = (progress && indices.len() > 1).then(|| {
         let bar = indicatif::ProgressBar::new(indices.len() as u64);
         bar.set_style(

@@ -6,6 +6,7 @@
 //! step = 0.001                  # default: the system's step
 //! seed = 1                      # of the random parameters
 //! samples = 1                   # random draws per grid point
+//! max_runs = 1000000            # the bound on the runs (at most MAX_RUNS)
 //! metrics = ["final_position_error", "max:robot.i_R"]
 //!
 //! [[parameters]]
@@ -30,7 +31,11 @@ use serde::{Deserialize, Serialize};
 use crate::random::{rng, uniform};
 use crate::ssp::ParamValue;
 
-/// The most runs one sweep may have.
+/// The runs a sweep may have unless its `max_runs` says more: a sweep's table holds about
+/// 200 bytes per run, and a run of the project's loops takes milliseconds, so a million
+/// runs is hours of computing and a few hundred MB.
+pub const DEFAULT_MAX_RUNS: u64 = 1_000_000;
+/// The most runs `max_runs` may allow: beyond it one process cannot hold the table.
 pub const MAX_RUNS: u64 = 100_000_000;
 
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
@@ -47,6 +52,9 @@ pub struct Spec {
     pub seed: u64,
     #[serde(default = "one")]
     pub samples: u64,
+    /// The bound on the runs (default [`DEFAULT_MAX_RUNS`], at most [`MAX_RUNS`]).
+    #[serde(default)]
+    pub max_runs: Option<u64>,
     /// The metrics per run (see [`super::metrics`]); default: every loop metric.
     #[serde(default)]
     pub metrics: Option<Vec<String>>,
@@ -125,7 +133,14 @@ pub struct ParamSpec {
 /// How a parameter's values are found.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Axis {
-    /// The grid points or listed values.
+    /// `count` points from `from` to `to`, computed when asked rather than held, so a
+    /// grid's memory does not grow with its count.
+    Grid {
+        from: f64,
+        to: f64,
+        count: u64,
+    },
+    /// The listed values.
     Points(Vec<ParamValue>),
     Uniform(f64, f64),
     LogUniform(f64, f64),
@@ -168,28 +183,17 @@ impl ParamSpec {
         };
         if let Some(g) = &self.grid {
             let (a, b) = (finite("grid.from", g.from)?, finite("grid.to", g.to)?);
-            if g.count == 0 || g.count > MAX_RUNS {
-                bail!(
-                    "parameter '{col}': grid.count = {} must be 1 to {MAX_RUNS}",
-                    g.count
-                );
+            if g.count == 0 {
+                bail!("parameter '{col}': grid.count = 0 must be at least 1");
             }
             if g.count == 1 && a != b {
                 bail!("parameter '{col}': a grid of count 1 from {a} to {b}: make from = to");
             }
-            let n = g.count as usize;
-            let points = (0..n)
-                .map(|i| {
-                    // The ends exactly, the inner points by linear interpolation.
-                    let x = if i + 1 == n && n > 1 {
-                        b
-                    } else {
-                        a + (b - a) * i as f64 / (n.max(2) - 1) as f64
-                    };
-                    ParamValue::Real(x)
-                })
-                .collect();
-            return Ok(Axis::Points(points));
+            return Ok(Axis::Grid {
+                from: a,
+                to: b,
+                count: g.count,
+            });
         }
         if let Some(values) = &self.values {
             if values.is_empty() {
@@ -234,6 +238,14 @@ impl ParamSpec {
         if sd < 0.0 {
             bail!("parameter '{col}': normal.sd = {sd} is negative");
         }
+        // A draw is at most NORMAL_REACH sd from the mean (see Runs::values).
+        let reach = sd * NORMAL_REACH;
+        if !(m - reach).is_finite() || !(m + reach).is_finite() {
+            bail!(
+                "parameter '{col}': normal = {{ mean = {m}, sd = {sd} }} can draw values \
+                 beyond the largest finite number: make sd smaller"
+            );
+        }
         Ok(Axis::Normal(m, sd))
     }
 }
@@ -264,6 +276,56 @@ impl Spec {
         serde_json::to_string(self).expect("a Spec serializes")
     }
 
+    /// The number of runs: `samples` times the size of every grid and list, with checked
+    /// arithmetic and from the specification alone, so it is known before anything is
+    /// allocated for the runs. None: more than `u64::MAX`.
+    pub fn run_count(&self) -> Option<u64> {
+        self.parameters.iter().try_fold(self.samples, |total, p| {
+            let points = match (&p.grid, &p.values) {
+                (Some(g), _) => g.count,
+                (None, Some(v)) => v.len() as u64,
+                _ => 1,
+            };
+            total.checked_mul(points)
+        })
+    }
+
+    /// The bound on the runs: `max_runs`, checked, or [`DEFAULT_MAX_RUNS`].
+    pub fn max_runs(&self) -> Result<u64> {
+        match self.max_runs {
+            None => Ok(DEFAULT_MAX_RUNS),
+            Some(n @ 1..=MAX_RUNS) => Ok(n),
+            Some(n) => bail!("max_runs = {n} must be 1 to {MAX_RUNS}"),
+        }
+    }
+
+    /// Refuses a sweep of more runs than its bound allows, naming both and how to raise
+    /// the bound; the count and the bound come before any allocation for the runs.
+    fn check_run_count(&self) -> Result<u64> {
+        let bound = self.max_runs()?;
+        let sizes = "samples times the number of points of every grid and list";
+        let Some(count) = self.run_count() else {
+            bail!(
+                "the sweep has more than {} runs ({sizes}); one sweep may have at most \
+                 {MAX_RUNS}",
+                u64::MAX
+            );
+        };
+        if count > MAX_RUNS {
+            bail!(
+                "the sweep has {count} runs ({sizes}), above {MAX_RUNS}, the most one sweep \
+                 may have: split it into smaller sweeps"
+            );
+        }
+        if count > bound {
+            bail!(
+                "the sweep has {count} runs ({sizes}), above the bound of {bound} runs: set \
+                 max_runs = {count} in the specification to allow them (at most {MAX_RUNS})"
+            );
+        }
+        Ok(count)
+    }
+
     /// The grid points, the random parameters and the number of runs, checked.
     pub fn runs(&self) -> Result<Runs> {
         if self.samples == 0 {
@@ -275,8 +337,8 @@ impl Spec {
                 self.settle_threshold
             );
         }
+        let count = self.check_run_count()?;
         let mut axes = Vec::new();
-        let mut total: u64 = self.samples;
         let mut columns: Vec<String> = Vec::new();
         for p in &self.parameters {
             let names = p.names();
@@ -295,25 +357,15 @@ impl Spec {
                     bail!("parameter '{n}' is swept twice");
                 }
             }
-            let axis = p.axis()?;
-            if let Axis::Points(points) = &axis {
-                total = total.saturating_mul(points.len() as u64);
-            }
-            if total > MAX_RUNS {
-                bail!(
-                    "the sweep has more than {MAX_RUNS} runs at parameter '{}'",
-                    p.column()
-                );
-            }
             columns.push(p.column());
-            axes.push((names, axis));
+            axes.push((names, p.axis()?));
         }
         Ok(Runs {
             axes,
             columns,
             samples: self.samples,
             seed: self.seed,
-            count: total as usize,
+            count: usize::try_from(count)?,
         })
     }
 
@@ -353,10 +405,17 @@ impl Runs {
         let mut rest = k as u64 / self.samples;
         let mut values = vec![ParamValue::Real(f64::NAN); self.axes.len()];
         for (i, (_, axis)) in self.axes.iter().enumerate().rev() {
-            if let Axis::Points(points) = axis {
-                let n = points.len() as u64;
-                values[i] = points[(rest % n) as usize].clone();
-                rest /= n;
+            match axis {
+                Axis::Grid { from, to, count } => {
+                    values[i] = ParamValue::Real(grid_point(*from, *to, *count, rest % count));
+                    rest /= count;
+                }
+                Axis::Points(points) => {
+                    let n = points.len() as u64;
+                    values[i] = points[(rest % n) as usize].clone();
+                    rest /= n;
+                }
+                _ => {}
             }
         }
         for (i, (_, axis)) in self.axes.iter().enumerate() {
@@ -365,10 +424,12 @@ impl Runs {
                 uniform(&mut r)
             };
             let v = match *axis {
-                Axis::Points(_) => continue,
-                Axis::Uniform(lo, hi) => lo + (hi - lo) * draw(),
+                Axis::Grid { .. } | Axis::Points(_) => continue,
+                Axis::Uniform(lo, hi) => between(lo, hi, draw()),
                 Axis::LogUniform(lo, hi) => {
-                    libm::exp(libm::log(lo) + (libm::log(hi) - libm::log(lo)) * draw())
+                    let x = libm::exp(between(libm::log(lo), libm::log(hi), draw()));
+                    // exp(log(hi)) may round above hi.
+                    x.clamp(lo, hi)
                 }
                 Axis::Normal(m, sd) => {
                     // Box-Muller from two uniforms of the run's own stream.
@@ -386,6 +447,40 @@ impl Runs {
     }
 }
 
+/// The farthest a normal draw goes from its mean, in sd: u1 is at least 2^-53, so
+/// sqrt(-2 ln u1) is at most sqrt(106 ln 2) = 8.58.
+const NORMAL_REACH: f64 = 8.6;
+
+/// The point at fraction `t` in [0, 1] from `a` to `b`: `a + (b - a) t`, the figures of
+/// every ordinary range unchanged (see [`within`]).
+fn between(a: f64, b: f64, t: f64) -> f64 {
+    within(a, b, t, a + (b - a) * t)
+}
+
+/// `x`, the point at fraction `t` from `a` to `b` as computed, when it is finite and
+/// between the ends; else `a (1 - t) + b t`, whose terms cannot overflow, so any finite
+/// ends give finite points (`b - a` overflows for ends beyond half the largest finite
+/// number). Either way within [a, b] (or [b, a]): rounding may step one ulp past an end.
+fn within(a: f64, b: f64, t: f64, x: f64) -> f64 {
+    let x = if x.is_finite() {
+        x
+    } else {
+        a * (1.0 - t) + b * t
+    };
+    // Even the second form rounds to infinity for ends at the largest finite number.
+    x.clamp(a.min(b), a.max(b))
+}
+
+/// Point `i` of a grid of `n` points from `a` to `b`: the ends exactly, the inner points
+/// by linear interpolation.
+pub fn grid_point(a: f64, b: f64, n: u64, i: u64) -> f64 {
+    if i + 1 == n && n > 1 {
+        return b;
+    }
+    let last = (n.max(2) - 1) as f64;
+    within(a, b, i as f64 / last, a + (b - a) * i as f64 / last)
+}
+
 /// A seed per (sweep seed, parameter, run): SplitMix64 over the three.
 fn stream_seed(seed: u64, param: u64, run: u64) -> u64 {
     let mut z =
@@ -393,4 +488,69 @@ fn stream_seed(seed: u64, param: u64, run: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{between, grid_point};
+
+    /// Fractions from 0 to the largest uniform below 1, and some between.
+    const FRACTIONS: [f64; 6] = [
+        0.0,
+        1e-300,
+        0.25,
+        0.5,
+        0.75,
+        1.0 - 1.0 / (1u64 << 53) as f64,
+    ];
+
+    #[test]
+    fn a_point_between_any_finite_ends_is_finite_and_between_them() {
+        let max = f64::MAX;
+        let ends = [
+            (-1.7e308, 1.7e308),
+            (-max, max),
+            (max, max),
+            (-max, -max),
+            (1.7e308, -1.7e308),
+            (0.1, 0.1),
+            (-3.0, 5.0),
+            (1e-320, 2e-320),
+        ];
+        for (a, b) in ends {
+            for t in FRACTIONS {
+                let x = between(a, b, t);
+                assert!(
+                    x.is_finite() && a.min(b) <= x && x <= a.max(b),
+                    "{a} to {b} at {t}: {x}"
+                );
+            }
+        }
+        // The whole range is reached, not one end of it.
+        assert!(between(-1.7e308, 1.7e308, 0.25) < -8e307);
+        assert!(between(-1.7e308, 1.7e308, 0.75) > 8e307);
+        // Ordinary ranges keep the arithmetic of before.
+        assert_eq!(
+            between(-3.0, 5.0, 0.3).to_bits(),
+            (-3.0 + 8.0 * 0.3f64).to_bits()
+        );
+    }
+
+    #[test]
+    fn grid_points_over_any_finite_range_are_finite_and_ordered() {
+        let n = 101;
+        for (a, b) in [(-1.7e308, 1.7e308), (0.0, f64::MAX), (1.7e308, -1.7e308)] {
+            let points: Vec<f64> = (0..n).map(|i| grid_point(a, b, n, i)).collect();
+            assert_eq!((points[0], points[n as usize - 1]), (a, b));
+            for w in points.windows(2) {
+                assert!(w[0].is_finite() && w[1].is_finite(), "{points:?}");
+                assert!((w[1] - w[0]) * (b - a).signum() > 0.0, "{points:?}");
+            }
+        }
+        // The grid of before, bit for bit.
+        assert_eq!(
+            grid_point(0.4, 0.6, 7, 3).to_bits(),
+            (0.4 + (0.6f64 - 0.4) * 3.0 / 6.0).to_bits()
+        );
+    }
 }
