@@ -121,16 +121,17 @@ enum Cmd {
     /// `values = [...]`, `uniform = { low, high }`, `log_uniform = { low, high }`,
     /// `normal = { mean, sd }`. The runs (samples times the points of every grid and list)
     /// may be at most `max_runs`: 1000000 unless the spec raises it, to at most 100000000.
-    /// Every name, type and range is checked before the first run. The system is loaded
-    /// once per thread and each run starts from fmi2Reset. A run that fails gets its
-    /// message in the `error` column.
+    /// Every name, type and range is checked before the first run. The system is unpacked
+    /// and checked once, each thread loads its own FMU instances, and each run starts from
+    /// fmi2Reset. A run that fails gets its message in the `error` column.
     #[command(after_long_help = diffdrive::sweep::metrics::help_text())]
     Sweep {
         spec: PathBuf,
         /// The table to write (one row per run).
         #[arg(long, short, default_value = "sweep.csv")]
         out: PathBuf,
-        /// Threads, each with its own loaded system (0: one per core).
+        /// Threads, each with its own FMU instances (0: one per core; at most one per core
+        /// and one per run).
         #[arg(long, default_value_t = 0)]
         threads: usize,
         /// Also write each run's recorded signals to DIR/run_<k>.csv.
@@ -288,8 +289,11 @@ fn run(cli: Cli) -> Result<()> {
                 Some(dir) => diffdrive::sweep::Trajectories::Files(dir),
                 None => diffdrive::sweep::Trajectories::Dropped,
             };
-            let table =
-                diffdrive::sweep::run_pool(&study, &study.all_runs(), threads, true, &keep)?;
+            let runs = study.all_runs();
+            if let (_, Some(note)) = diffdrive::sweep::thread_count(threads, runs.len()) {
+                eprintln!("note: --threads {threads} {note}");
+            }
+            let table = diffdrive::sweep::run_pool(&study, &runs, threads, true, &keep)?;
             table.write_csv(&out)?;
             let failed = table.rows.iter().filter(|r| r.error.is_some()).count();
             let wall = started.elapsed().as_secs_f64();

@@ -6,12 +6,13 @@ mod common;
 
 use std::path::PathBuf;
 use std::process::Command;
+use std::sync::Arc;
 
 use diffdrive::experiment::{Controller, run_loop, summarize_loop};
 use diffdrive::ssp::ParamValue;
 use diffdrive::sweep::metrics::{LOOP_METRICS, Rule, measure_figures};
 use diffdrive::sweep::spec::{DEFAULT_MAX_RUNS, MAX_RUNS};
-use diffdrive::sweep::{Spec, Study, run_local};
+use diffdrive::sweep::{Spec, Study, Worker, run_local};
 
 fn spec(text: &str) -> Spec {
     Spec::parse(text, false).unwrap_or_else(|e| panic!("{e:#}"))
@@ -439,4 +440,51 @@ fn a_range_with_a_bound_that_is_not_finite_is_refused_naming_the_parameter() {
         };
         assert!(x.is_finite(), "run {k}: {x}");
     }
+}
+
+#[test]
+fn threads_beyond_the_cores_are_lowered_with_a_note_and_the_workers_share_one_system() {
+    let pi = system("pi_loop");
+    let dir = tempfile::tempdir().unwrap();
+    let tmp = dir.path().join("tmp");
+    std::fs::create_dir(&tmp).unwrap();
+    let path = dir.path().join("s.toml");
+    std::fs::write(
+        &path,
+        format!("system = '{pi}'\nstop = 0.05\nmetrics = ['final:robot.x']\n[[parameters]]\nname = 'robot.M'\nvalues = [0.4, 0.5, 0.6]\n"),
+    )
+    .unwrap();
+    let csv = dir.path().join("o.csv");
+    let out = Command::new(env!("CARGO_BIN_EXE_diffdrive"))
+        .args([
+            "sweep".as_ref(),
+            path.as_os_str(),
+            "--threads".as_ref(),
+            "1000000".as_ref(),
+            "-o".as_ref(),
+            csv.as_os_str(),
+        ])
+        .env("TMPDIR", &tmp)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let want = format!(
+        "note: --threads 1000000 lowered to {} (the machine has {cores} cores, the sweep 3 runs)",
+        cores.min(3)
+    );
+    assert!(stderr.contains(&want), "want '{want}' in: {stderr}");
+    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 4);
+    // The one unpacked system is removed at the end.
+    assert_eq!(
+        std::fs::read_dir(&tmp).unwrap().count(),
+        0,
+        "left in TMPDIR"
+    );
+    // Workers load their instances from the study's system, not a system of their own.
+    let study = Study::new(Spec::from_file(&path).unwrap()).unwrap();
+    let (a, b) = (Worker::new(&study).unwrap(), Worker::new(&study).unwrap());
+    assert!(Arc::ptr_eq(a.simulation().system(), study.structure()));
+    assert!(Arc::ptr_eq(b.simulation().system(), study.structure()));
 }

@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::create_exception;
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyRuntimeError, PyUserWarning, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
 
@@ -305,7 +305,8 @@ impl PyStudy {
     }
 
     /// Runs `indices` (default: every run) on `threads` threads of this process (0: one
-    /// per core), without the GIL.
+    /// per core; at most one per core and one per run, with a warning when lowered),
+    /// without the GIL.
     #[pyo3(signature = (indices=None, threads=0))]
     fn run_local<'py>(
         &self,
@@ -315,6 +316,10 @@ impl PyStudy {
     ) -> PyResult<Rows<'py>> {
         let study = &self.study;
         let indices = indices.unwrap_or_else(|| study.all_runs());
+        if let (_, Some(note)) = sweep::thread_count(threads, indices.len()) {
+            let text = std::ffi::CString::new(format!("threads = {threads} {note}"))?;
+            PyErr::warn(py, &py.get_type::<PyUserWarning>(), &text, 1)?;
+        }
         let table = detached(
             py,
             || sweep::run_local(study, &indices, threads, false, false),

@@ -1,6 +1,6 @@
-//! Many runs of one system: a sweep checks the system once, loads its FMU binaries once per
-//! thread, and each run starts
-//! from `fmi2Reset` with its own parameter values ([`crate::master::Simulation::reset`]).
+//! Many runs of one system: a sweep unpacks and checks the system once, its threads share
+//! it and each loads only the FMU binaries and instances, and each run starts from
+//! `fmi2Reset` with its own parameter values ([`crate::master::Simulation::reset`]).
 //! Each run gives one row of figures ([`metrics`]); trajectories are kept only when asked.
 //!
 //! Every name, type and range is checked against the FMUs' descriptions before the first
@@ -162,13 +162,18 @@ impl Study {
         self.runs.columns.len() + self.metrics.names.len()
     }
 
+    /// The system checked once, that every worker's simulation shares.
+    pub fn structure(&self) -> &Arc<System> {
+        &self.structure
+    }
+
     /// Every run index.
     pub fn all_runs(&self) -> Vec<usize> {
         (0..self.runs.count).collect()
     }
 }
 
-/// One loaded system that runs the study's runs one after another.
+/// FMU instances of the study's system that run its runs one after another.
 pub struct Worker<'p> {
     /// Borrowed by the threads of [`run_local`]; owned by a worker that outlives its
     /// caller's frame (the Python binding caches one per thread).
@@ -211,6 +216,11 @@ impl<'p> Worker<'p> {
 
     pub fn study(&self) -> &Study {
         &self.study
+    }
+
+    /// The loaded simulation of the study's system.
+    pub fn simulation(&self) -> &Simulation {
+        &self.sim
     }
 
     /// Run `k`: reset, its values, the run, its metrics.
@@ -275,7 +285,25 @@ impl<'p> Worker<'p> {
     }
 }
 
-/// Runs `indices` on `threads` threads (0: every core), each with its own loaded system.
+/// The stack of each thread a sweep starts: the main thread's 8 MiB, not the 2 MiB a
+/// spawned thread gets by default, so a system the main thread checked runs on any worker.
+pub const WORKER_STACK: usize = 8 << 20;
+
+/// The threads a sweep of `runs` runs uses for a request of `requested` (0: one per core):
+/// at most one per core and one per run, since a worker beyond the cores only adds its FMU
+/// instances' memory. With a note when a request was lowered, for the caller to show.
+pub fn thread_count(requested: usize, runs: usize) -> (usize, Option<String>) {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let wanted = if requested == 0 { cores } else { requested };
+    let threads = wanted.min(cores).min(runs).max(1);
+    let note = (requested > threads).then(|| {
+        format!("lowered to {threads} (the machine has {cores} cores, the sweep {runs} runs)")
+    });
+    (threads, note)
+}
+
+/// Runs `indices` on `threads` threads (0: every core; see [`thread_count`]), each with
+/// its own FMU instances of the study's one system.
 pub fn run_local(
     study: &Study,
     indices: &[usize],
@@ -314,10 +342,7 @@ pub fn run_pool(
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let keep_trajectories = !matches!(keep, Trajectories::Dropped);
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let threads = if threads == 0 { cores } else { threads }
-        .min(indices.len())
-        .max(1);
+    let (threads, _) = thread_count(threads, indices.len());
     let next = AtomicUsize::new(0);
     // Grown as runs end, so memory follows the runs done, not the runs asked for.
     let rows: Mutex<Vec<RunRow>> = Mutex::new(Vec::new());
@@ -357,11 +382,15 @@ pub fn run_pool(
     // The calling thread is one of the workers: its polls reach an embedding's asker
     // (interrupt::with_asker), and one thread fewer is started.
     let results: Vec<Result<()>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (1..threads).map(|_| scope.spawn(work)).collect();
+        let handles: Vec<_> = (1..threads).map(|_| spawn(scope, work)).collect();
         let mut results = vec![work()];
         results.extend(handles.into_iter().map(|h| {
-            h.join()
-                .unwrap_or_else(|_| Err(anyhow!("a sweep thread panicked")))
+            match h {
+                Ok(h) => h
+                    .join()
+                    .unwrap_or_else(|_| Err(anyhow!("a sweep thread panicked"))),
+                Err(e) => Err(anyhow!("cannot start a sweep thread: {e}")),
+            }
         }));
         results
     });
@@ -379,6 +408,17 @@ pub fn run_pool(
         columns: study.columns(),
         rows,
     })
+}
+
+/// A sweep thread in `scope`, with a stack of [`WORKER_STACK`].
+fn spawn<'scope, T: Send + 'scope>(
+    scope: &'scope std::thread::Scope<'scope, '_>,
+    f: impl FnOnce() -> T + Send + 'scope,
+) -> std::io::Result<std::thread::ScopedJoinHandle<'scope, T>> {
+    std::thread::Builder::new()
+        .name("sweep".into())
+        .stack_size(WORKER_STACK)
+        .spawn_scoped(scope, f)
 }
 
 impl Table {
@@ -411,5 +451,58 @@ impl Table {
                 })
                 .collect(),
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::hint::black_box;
+
+    /// Recurses until the stack below `top` (an address in the first frame) is `want`
+    /// bytes deep, whatever a frame's size in this build; returns the depth reached.
+    fn deep(top: usize, want: usize) -> usize {
+        let here = black_box(0u8);
+        let used = top.abs_diff(std::ptr::from_ref(&here) as usize);
+        if used >= want {
+            return used;
+        }
+        // Not a tail call: the frame stays while the callee runs.
+        black_box(deep(top, want)) + usize::from(black_box(here))
+    }
+
+    #[test]
+    fn a_sweep_thread_has_the_stated_stack() {
+        assert_eq!(super::WORKER_STACK, 8 << 20);
+        // 6 MiB: past the 2 MiB of a default spawned thread, within 8 MiB.
+        let want = 6 << 20;
+        let used = std::thread::scope(|s| {
+            super::spawn(s, || {
+                let top = black_box(0u8);
+                deep(std::ptr::from_ref(&top) as usize, want)
+            })
+            .unwrap()
+            .join()
+        });
+        assert!(used.unwrap() >= want);
+    }
+
+    #[test]
+    fn threads_are_at_most_the_cores_and_the_runs_with_a_note_when_lowered() {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        assert_eq!(super::thread_count(0, 1000), (cores, None));
+        assert_eq!(super::thread_count(0, 0).0, 1);
+        assert_eq!(super::thread_count(1, 1000), (1, None));
+        let (n, note) = super::thread_count(1_000_000, 3);
+        assert_eq!(n, cores.min(3));
+        let note = note.unwrap();
+        assert!(
+            note.contains(&format!(
+                "lowered to {n} (the machine has {cores} cores, the sweep 3 runs)"
+            )),
+            "{note}"
+        );
+        let (n, note) = super::thread_count(cores + 1, 1000);
+        assert_eq!(n, cores);
+        assert!(note.is_some());
     }
 }
