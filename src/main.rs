@@ -75,6 +75,11 @@ enum Cmd {
         /// Print the evaluation order derived from the FMUs' feedthrough.
         #[arg(long)]
         show_order: bool,
+        /// Let an unpacked SystemStructure.ssd name FMUs and parameter files outside its
+        /// folder (by default a source= that leaves it, by `..`, an absolute path or a
+        /// link, is refused; an .ssp archive's sources are always its own entries).
+        #[arg(long)]
+        allow_outside_sources: bool,
         /// Refuse inputs that are neither connected nor bound; by default they keep their
         /// start values, listed in a note on stderr.
         #[arg(long)]
@@ -154,6 +159,8 @@ enum Loops {
     Iterate,
 }
 
+use diffdrive::quote::clip_lines;
+
 fn main() {
     let cli = Cli::parse();
     // Ctrl-C and SIGTERM set a flag the run loops poll; without the handler they would end
@@ -165,13 +172,14 @@ fn main() {
     // Every temporary file and directory of the run is dropped by now.
     if interrupt::interrupted() {
         match result {
-            Err(e) => eprintln!("error: {e:#}"),
+            Err(e) => eprintln!("error: {}", clip_lines(&format!("{e:#}"))),
             Ok(()) => eprintln!("interrupted"),
         }
         std::process::exit(interrupt::EXIT_STATUS);
     }
     if let Err(e) = result {
-        eprintln!("error: {e:#}");
+        // A message quoting a huge input is cut in its middle, never printed whole.
+        eprintln!("error: {}", clip_lines(&format!("{e:#}")));
         std::process::exit(1);
     }
 }
@@ -195,6 +203,7 @@ fn run(cli: Cli) -> Result<()> {
             every,
             out,
             show_order,
+            allow_outside_sources,
             strict,
             loops,
             loop_tolerance,
@@ -212,6 +221,7 @@ fn run(cli: Cli) -> Result<()> {
                     tolerance: loop_tolerance,
                     max_iterations: loop_iterations,
                 }),
+                sources_outside: allow_outside_sources,
             };
             let loading = std::time::Instant::now();
             let mut sim = diffdrive::master::Simulation::load(&system, options)?;

@@ -319,6 +319,65 @@ fn signal(child: &Child, name: &str) {
     assert!(ok.success());
 }
 
+/// Ctrl-C while a large system file is read (150 MB of a vendor's annotation, inside an
+/// `.ssp`) ends the load at once, before any run, and removes the unpacked archive.
+#[test]
+fn an_interrupt_during_the_load_ends_it_and_leaves_no_temporary_files() {
+    let work = tempfile::tempdir().unwrap();
+    let unpacked = work.path().join("unpacked");
+    let ssd = std::fs::read_to_string(unpacked_pi_loop(&unpacked)).unwrap();
+    let vendor = format!(
+        "<ssd:Annotations><ssc:Annotation type=\"com.example\">{}</ssc:Annotation></ssd:Annotations></ssd:SystemStructureDescription>",
+        "<v a=\"1\"/>\n".repeat(12_000_000)
+    );
+    let big = ssd.replace("</ssd:SystemStructureDescription>", &vendor);
+    let ssp = work.path().join("big.ssp");
+    let mut zip = zip::ZipWriter::new(std::fs::File::create(&ssp).unwrap());
+    // Stored: deflating 150 MB in a test build takes seconds.
+    let opts = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Stored)
+        .large_file(true);
+    zip.start_file("SystemStructure.ssd", opts).unwrap();
+    std::io::Write::write_all(&mut zip, big.as_bytes()).unwrap();
+    for e in std::fs::read_dir(unpacked.join("resources")).unwrap() {
+        let path = e.unwrap().path();
+        let name = format!("resources/{}", path.file_name().unwrap().to_string_lossy());
+        zip.start_file(name, opts).unwrap();
+        std::io::Write::write_all(&mut zip, &std::fs::read(&path).unwrap()).unwrap();
+    }
+    zip.finish().unwrap();
+    let size = big.len() as u64;
+    drop(big);
+    let tmp = tempfile::tempdir().unwrap();
+    let out = work.path().join("out.csv");
+    let mut child = bin()
+        .args(["simulate", s(&ssp), "--stop", "0.01", "-o", s(&out)])
+        .env("TMPDIR", tmp.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The system file is unpacked whole: the reading has begun.
+    let reading = || {
+        std::fs::read_dir(tmp.path()).unwrap().any(|e| {
+            let e = e.unwrap();
+            let ssd = e.path().join("SystemStructure.ssd");
+            e.file_name()
+                .to_string_lossy()
+                .starts_with("diffdrive-ssp-")
+                && std::fs::metadata(ssd).is_ok_and(|m| m.len() == size)
+        })
+    };
+    wait_until(&mut child, reading);
+    signal(&child, "INT");
+    let done = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted while reading it"), "{stderr}");
+    assert!(names(tmp.path()).is_empty(), "{:?}", names(tmp.path()));
+    assert!(!out.exists());
+}
+
 #[test]
 fn an_interrupted_simulation_leaves_the_old_output_and_no_temporary_files() {
     let ssp = pi_loop();
@@ -460,6 +519,29 @@ fn a_replaced_output_keeps_its_mode_and_dev_null_stays_a_device() {
         assert!(dev.is_char_device());
     }
     assert_eq!(names(dir.path()), ["out.csv"]);
+}
+
+#[cfg(unix)]
+#[test]
+fn a_new_output_gets_the_mode_of_the_users_umask() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    for (umask, want) in [("022", 0o644), ("027", 0o640), ("077", 0o600)] {
+        let out = dir.path().join(format!("new-{umask}.csv"));
+        let status = std::process::Command::new("sh")
+            .arg("-c")
+            .arg(format!(
+                "umask {umask} && exec \"$0\" simulate \"$1\" --stop 0.05 -o \"$2\""
+            ))
+            .arg(env!("CARGO_BIN_EXE_diffdrive"))
+            .arg(pi_loop())
+            .arg(&out)
+            .status()
+            .unwrap();
+        assert!(status.success());
+        let mode = std::fs::metadata(&out).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, want, "umask {umask}");
+    }
 }
 
 #[test]
@@ -605,6 +687,22 @@ fn an_output_that_would_destroy_an_input_is_refused_before_the_run() {
     refuse(simulate(&ssd, &fmu), "writing it would destroy it");
     refuse(simulate(&ssd, &ssd), "writing it would destroy it");
     assert_eq!(std::fs::read(&fmu).unwrap(), fmu_bytes, "the FMU changed");
+    // A parameter file the unpacked system reads is an input too.
+    let ssv = unpacked.join("resources").join("robot.ssv");
+    let ssv_text = "<ssv:ParameterSet version=\"1.0\" name=\"robot\" \
+         xmlns:ssv=\"http://ssp-standard.org/SSP1/SystemStructureParameterValues\">\
+         <ssv:Parameters><ssv:Parameter name=\"M\"><ssv:Real value=\"5\"/></ssv:Parameter>\
+         </ssv:Parameters></ssv:ParameterSet>";
+    std::fs::write(&ssv, ssv_text).unwrap();
+    let with_file = std::fs::read_to_string(&ssd).unwrap().replacen(
+        "<ssd:System name=\"PiLoop\">",
+        "<ssd:System name=\"PiLoop\"><ssd:ParameterBindings><ssd:ParameterBinding \
+         source=\"resources/robot.ssv\" prefix=\"robot.\"/></ssd:ParameterBindings>",
+        1,
+    );
+    std::fs::write(&ssd, with_file).unwrap();
+    refuse(simulate(&ssd, &ssv), "writing it would destroy it");
+    assert_eq!(std::fs::read_to_string(&ssv).unwrap(), ssv_text);
 
     refuse(simulate(&ssp, dir.path()), "is a directory");
     refuse(

@@ -12,6 +12,7 @@
 //! closed) is refused, not read as far as it goes. Times and steps must be finite and not
 //! negative, the stop after the start, the step positive; Real parameter values finite.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use super::params::*;
@@ -89,6 +90,8 @@ pub const BASE_UNITS: [&str; 8] = ["kg", "m", "s", "A", "K", "mol", "cd", "rad"]
 pub struct SystemDesc {
     pub name: String,
     pub file: PathBuf,
+    /// The parameter files (`.ssv`, `.ssm`) its bindings read.
+    pub parameter_files: Vec<PathBuf>,
     pub components: Vec<ComponentDesc>,
     pub connections: Vec<ConnectionDesc>,
     /// The units the system defines (`ssd:Units`).
@@ -141,7 +144,11 @@ fn step_annotations(
     Ok(())
 }
 
-fn component(c: &Node, at: &dyn Fn(usize) -> String, dir: &Path) -> Result<ComponentDesc, String> {
+fn component(
+    c: &Node,
+    at: &dyn Fn(usize) -> String,
+    dir: &Within,
+) -> Result<ComponentDesc, String> {
     let mut desc = ComponentDesc {
         name: need(c, "name", at)?.to_string(),
         source: need(c, "source", at)?.to_string(),
@@ -178,7 +185,7 @@ fn component(c: &Node, at: &dyn Fn(usize) -> String, dir: &Path) -> Result<Compo
 fn binding_values(
     binding: &Node,
     at: &dyn Fn(usize) -> String,
-    dir: &Path,
+    dir: &Within,
 ) -> Result<Vec<(String, ParamValue, usize)>, String> {
     let mut values = Vec::new();
     let mut mapped = Vec::new();
@@ -239,7 +246,7 @@ fn binding_values(
 
 /// An end of a connection: a component's connector, or a system's own connector (the
 /// system by its qualified prefix: "" for the root, "sub." for a nested system `sub`).
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
 enum End {
     Component(String, String),
     System(String, String),
@@ -255,13 +262,19 @@ struct RawConnection {
     line: usize,
 }
 
-/// The components and connections of `system` and of the systems nested in it, named with
-/// their systems' names as prefixes (`sub.b` for component `b` of nested system `sub`).
+/// How many systems deep a system may nest others: far beyond any system made by hand or
+/// by a tool, and far below what the threads' stacks (a sweep's workers' too) can hold.
+pub const MAX_SYSTEM_DEPTH: usize = 64;
+
+/// The components and connections of `system` and of the systems nested in it (`depth`
+/// levels below the root), named with their systems' names as prefixes (`sub.b` for
+/// component `b` of nested system `sub`).
 fn collect(
     system: &Node,
     prefix: &str,
+    depth: usize,
     at: &dyn Fn(usize) -> String,
-    dir: &Path,
+    dir: &Within,
     components: &mut Vec<ComponentDesc>,
     raw: &mut Vec<RawConnection>,
 ) -> Result<(), String> {
@@ -279,8 +292,17 @@ fn collect(
             components.push(c);
         } else if e.is(Ns::Ssd, "System") {
             let name = need(e, "name", at)?;
+            if depth >= MAX_SYSTEM_DEPTH {
+                return Err(format!(
+                    "{}: system '{}' is nested more than {MAX_SYSTEM_DEPTH} systems deep, the \
+                     bound of the master",
+                    at(e.line),
+                    crate::quote::clip(name)
+                ));
+            }
             nested.push(name.to_string());
-            collect(e, &format!("{prefix}{name}."), at, dir, components, raw)?;
+            let inner = format!("{prefix}{name}.");
+            collect(e, &inner, depth + 1, at, dir, components, raw)?;
         }
     }
     system_bindings(system, prefix, at, dir, &mut components[first..])?;
@@ -314,7 +336,7 @@ fn system_bindings(
     system: &Node,
     prefix: &str,
     at: &dyn Fn(usize) -> String,
-    dir: &Path,
+    dir: &Within,
     components: &mut [ComponentDesc],
 ) -> Result<(), String> {
     for binding in system.children_in("ParameterBindings", Ns::Ssd, "ParameterBinding") {
@@ -391,78 +413,155 @@ fn mapping_of(t: &Node, at: &dyn Fn(usize) -> String) -> Result<MappingDesc, Str
 /// The connections between components, each traced back through the systems' own
 /// connectors to the component output it starts at (transformations composed along the
 /// way). A chain that starts at a system connector nothing feeds is left out: its input
-/// keeps its start value.
+/// keeps its start value. Each system connector is traced once (linear in the number of
+/// connections, however long the chains).
 fn flatten(
     raw: &[RawConnection],
     at: &dyn Fn(usize) -> String,
 ) -> Result<Vec<ConnectionDesc>, String> {
+    // The connections that end at each system connector, so each hop is one lookup.
+    let mut feeding_of: HashMap<&End, Vec<&RawConnection>> = HashMap::new();
+    for r in raw.iter().filter(|r| matches!(r.to, End::System(..))) {
+        feeding_of.entry(&r.to).or_default().push(r);
+    }
+    let mut traced: HashMap<&End, Traced> = HashMap::new();
     let mut out = Vec::new();
     for c in raw {
         let End::Component(end_element, end_connector) = &c.to else {
             continue;
         };
-        let mut from = c.from.clone();
-        let mut transformation = c.transformation;
-        let mut mapping = c.mapping.clone();
-        let mut suppress = c.suppress;
-        let mut hops = 0;
-        let start = loop {
-            match &from {
-                End::Component(e, k) => break Some((e.clone(), k.clone())),
-                End::System(..) => {
-                    let mut feeding = raw.iter().filter(|r| r.to == from);
-                    let Some(f) = feeding.next() else {
-                        break None;
-                    };
-                    if let Some(g) = feeding.next() {
-                        return Err(format!(
-                            "{}: a system connector is connected twice (also at line {})",
-                            at(g.line),
-                            f.line
-                        ));
-                    }
-                    hops += 1;
-                    if hops > raw.len() {
-                        return Err(format!(
-                            "{}: the connections through system connectors form a cycle",
-                            at(c.line)
-                        ));
-                    }
-                    // This connection follows f: value = t_c(t_f(x)).
-                    transformation = match (f.transformation, transformation) {
-                        (None, t) | (t, None) => t,
-                        (Some((f1, o1)), Some((f2, o2))) => Some((f2 * f1, f2 * o1 + o2)),
-                    };
-                    suppress |= f.suppress;
-                    if let Some(m) = &f.mapping {
-                        if mapping.is_some() {
-                            return Err(format!(
-                                "{}: two mapping transformations on one path through system \
-                                 connectors are not supported (the other at line {})",
-                                at(c.line),
-                                m.line
-                            ));
-                        }
-                        mapping = Some(m.clone());
-                    }
-                    from = f.from.clone();
-                }
-            }
+        let own = Traced {
+            start: None,
+            transformation: c.transformation,
+            mapping: c.mapping.clone(),
+            suppress: c.suppress,
         };
-        if let Some((start_element, start_connector)) = start {
+        let path = trace(&c.from, &feeding_of, &mut traced, c.line, at)?;
+        let whole = path.then(&own, c.line, at)?;
+        if let Some((start_element, start_connector)) = whole.start {
             out.push(ConnectionDesc {
                 start_element,
                 start_connector,
                 end_element: end_element.clone(),
                 end_connector: end_connector.clone(),
-                transformation,
-                suppress_unit_conversion: suppress,
-                mapping,
+                transformation: whole.transformation,
+                suppress_unit_conversion: whole.suppress,
+                mapping: whole.mapping,
                 line: c.line,
             });
         }
     }
     Ok(out)
+}
+
+/// Where the value at an end comes from: the component output a chain of connections
+/// starts at (None: a system connector nothing feeds), and what the chain does to it.
+#[derive(Clone)]
+struct Traced {
+    start: Option<(String, String)>,
+    transformation: Option<(f64, f64)>,
+    mapping: Option<MappingDesc>,
+    suppress: bool,
+}
+
+impl Traced {
+    /// This path followed by `next` (a connection, or a path): value = t_next(t_self(x));
+    /// one mapping at most. `line`: the connection that errors name.
+    fn then(
+        &self,
+        next: &Traced,
+        line: usize,
+        at: &dyn Fn(usize) -> String,
+    ) -> Result<Traced, String> {
+        let transformation = match (self.transformation, next.transformation) {
+            (None, t) | (t, None) => t,
+            (Some((f1, o1)), Some((f2, o2))) => Some((f2 * f1, f2 * o1 + o2)),
+        };
+        let mapping = match (&self.mapping, &next.mapping) {
+            (Some(m), Some(_)) => {
+                return Err(format!(
+                    "{}: two mapping transformations on one path through system connectors \
+                     are not supported (the other at line {})",
+                    at(line),
+                    m.line
+                ));
+            }
+            (m, None) | (None, m) => m.clone(),
+        };
+        Ok(Traced {
+            start: self.start.clone(),
+            transformation,
+            mapping,
+            suppress: self.suppress || next.suppress,
+        })
+    }
+}
+
+/// The path to `end`: followed back hop by hop (no recursion: a chain may be as long as
+/// the file) until a component, a traced end or an end nothing feeds, then each end of the
+/// chain remembered in `traced`.
+fn trace<'a>(
+    end: &'a End,
+    feeding_of: &HashMap<&'a End, Vec<&'a RawConnection>>,
+    traced: &mut HashMap<&'a End, Traced>,
+    line: usize,
+    at: &dyn Fn(usize) -> String,
+) -> Result<Traced, String> {
+    let mut chain: Vec<(&End, &RawConnection)> = Vec::new();
+    let mut on_chain: std::collections::HashSet<&End> = std::collections::HashSet::new();
+    let mut from = end;
+    let mut path = loop {
+        if let End::Component(e, k) = from {
+            break Traced {
+                start: Some((e.clone(), k.clone())),
+                transformation: None,
+                mapping: None,
+                suppress: false,
+            };
+        }
+        if let Some(t) = traced.get(from) {
+            break t.clone();
+        }
+        if !on_chain.insert(from) {
+            return Err(format!(
+                "{}: the connections through system connectors form a cycle",
+                at(line)
+            ));
+        }
+        let feeding = feeding_of.get(from).map(Vec::as_slice).unwrap_or_default();
+        match feeding {
+            [] => {
+                break Traced {
+                    start: None,
+                    transformation: None,
+                    mapping: None,
+                    suppress: false,
+                };
+            }
+            [f] => {
+                chain.push((from, f));
+                from = &f.from;
+            }
+            [f, g, ..] => {
+                return Err(format!(
+                    "{}: a system connector is connected twice (also at line {})",
+                    at(g.line),
+                    f.line
+                ));
+            }
+        }
+    };
+    for (end, f) in chain.into_iter().rev() {
+        let hop = Traced {
+            start: None,
+            transformation: f.transformation,
+            mapping: f.mapping.clone(),
+            suppress: f.suppress,
+        };
+        path = path.then(&hop, line, at)?;
+        traced.insert(end, path.clone());
+    }
+    Ok(path)
 }
 
 /// The units of `ssd:Units`, each defined once.
@@ -518,12 +617,13 @@ impl SystemDesc {
     }
 
     pub fn parse(xml: &str, file: &Path) -> Result<SystemDesc, String> {
-        Self::parse_in(xml, file, file.parent().unwrap_or(Path::new(".")))
+        let dir = file.parent().unwrap_or(Path::new(".")).to_path_buf();
+        Self::parse_in(xml, file, &Within::folder(dir, false))
     }
 
-    /// Reads a system whose relative references (parameter files) resolve in `dir`; `file`
-    /// is the name its errors give.
-    pub fn parse_in(xml: &str, file: &Path, dir: &Path) -> Result<SystemDesc, String> {
+    /// Reads a system whose relative references (parameter files) resolve `within` a
+    /// folder; `file` is the name its errors give.
+    pub fn parse_in(xml: &str, file: &Path, within: &Within) -> Result<SystemDesc, String> {
         let root = read_tree(xml, file, "SystemStructureDescription", Ns::Ssd)?;
         let at = |line: usize| format!("{}:{line}", file.display());
         let mut sys = SystemDesc {
@@ -539,8 +639,9 @@ impl SystemDesc {
             return Err(format!("{}: a second <ssd:System>", at(s.line)));
         }
         let mut raw = Vec::new();
-        collect(system, "", &at, dir, &mut sys.components, &mut raw)?;
+        collect(system, "", 0, &at, within, &mut sys.components, &mut raw)?;
         sys.connections = flatten(&raw, &at)?;
+        sys.parameter_files = within.read.take();
         sys.units = units(&root, &at)?;
         sys.experiment(&root, system, &at)?;
         if sys.components.is_empty() {
