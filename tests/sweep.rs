@@ -488,3 +488,66 @@ fn threads_beyond_the_cores_are_lowered_with_a_note_and_the_workers_share_one_sy
     assert!(Arc::ptr_eq(a.simulation().system(), study.structure()));
     assert!(Arc::ptr_eq(b.simulation().system(), study.structure()));
 }
+
+/// The PI loop as a `.ssd` in `dir` beside its FMUs, with a chain of `depth` empty systems
+/// nested among its elements.
+fn nested_pi_loop(dir: &std::path::Path, depth: usize) -> PathBuf {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let ssd =
+        std::fs::read_to_string(format!("{root}/systems/pi_loop/SystemStructure.ssd")).unwrap();
+    std::fs::create_dir_all(dir.join("resources")).unwrap();
+    for fmu in [
+        "DiffDriveRobot",
+        "LineReference",
+        "PostureNavigator",
+        "PiWheelController",
+    ] {
+        std::fs::copy(
+            common::fmu_file(fmu),
+            dir.join(format!("resources/{fmu}.fmu")),
+        )
+        .unwrap();
+    }
+    let chain: String = (0..depth)
+        .map(|i| format!("<ssd:System name=\"n{i}\"><ssd:Elements>"))
+        .chain((0..depth).map(|_| "</ssd:Elements></ssd:System>".to_string()))
+        .collect();
+    let end = ssd
+        .find("</ssd:Elements>")
+        .expect("the root's elements end");
+    let path = dir.join("SystemStructure.ssd");
+    std::fs::write(&path, format!("{}{chain}\n{}", &ssd[..end], &ssd[end..])).unwrap();
+    path
+}
+
+#[test]
+fn a_nested_system_is_checked_once_and_its_workers_run_it_without_parsing_it_again() {
+    use diffdrive::ssp::MAX_SYSTEM_DEPTH;
+    let dir = tempfile::tempdir().unwrap();
+    let text = |ssd: &std::path::Path| {
+        format!(
+            "system = '{}'\nstop = 0.01\nmetrics = ['final:robot.x']\n[[parameters]]\nname = 'robot.M'\nvalues = [0.4, 0.5, 0.6, 0.7]\n",
+            ssd.display()
+        )
+    };
+    // Nested as deep as the bound: every worker runs it from the one checked system.
+    let ok = nested_pi_loop(&dir.path().join("ok"), MAX_SYSTEM_DEPTH);
+    let study = Study::new(spec(&text(&ok))).unwrap();
+    let table = run_local(&study, &study.all_runs(), 2, false, false).unwrap();
+    assert_eq!(table.rows.len(), 4);
+    for r in &table.rows {
+        assert!(r.error.is_none() && r.values[1].is_finite(), "{r:?}");
+    }
+    // One deeper, and as deep as overflowed a worker's stack before: refused before any
+    // worker, by the system's bound and by the XML's.
+    for depth in [MAX_SYSTEM_DEPTH + 1, 2600] {
+        let deep = nested_pi_loop(&dir.path().join(format!("deep{depth}")), depth);
+        let e = plan_err(&text(&deep));
+        let want = if depth == 2600 {
+            "is nested more than".to_string()
+        } else {
+            format!("is nested more than {MAX_SYSTEM_DEPTH} systems deep")
+        };
+        assert!(e.contains(&want), "want '{want}' in: {e}");
+    }
+}
