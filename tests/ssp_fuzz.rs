@@ -57,7 +57,11 @@ fn read_entries(bytes: &[u8]) -> Entries {
 fn write_entries(entries: &Entries) -> Vec<u8> {
     let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
     let opts = zip::write::SimpleFileOptions::default();
+    let mut written = std::collections::HashSet::new();
     for (name, data, link) in entries {
+        if !written.insert(name) {
+            continue; // the writer refuses a name twice
+        }
         if *link {
             zip.add_symlink(name, String::from_utf8_lossy(data), opts)
                 .unwrap();
