@@ -27,16 +27,24 @@ TARGET = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
 SSP = TARGET / "ssp" / "pi_loop.ssp"
 
 
+LIMIT = 60.0  # seconds: a load slower than this is not waited for
+
+
 def run(binary, system, work, runs):
-    """(median of the CLI's own loading figure [ms], median of the whole process [ms])"""
+    """(median of the CLI's own loading figure [ms], median of the whole process [ms]);
+    None when a run takes longer than LIMIT."""
     loads, walls = [], []
     for _ in range(runs):
         t0 = time.perf_counter()
-        p = subprocess.run(
-            [binary, "simulate", str(system), "--stop", "0.001", "-o", str(work / "o.csv")],
-            capture_output=True,
-            text=True,
-        )
+        try:
+            p = subprocess.run(
+                [binary, "simulate", str(system), "--stop", "0.001", "-o", str(work / "o.csv")],
+                capture_output=True,
+                text=True,
+                timeout=LIMIT,
+            )
+        except subprocess.TimeoutExpired:
+            return None
         walls.append((time.perf_counter() - t0) * 1e3)
         if p.returncode != 0:
             sys.exit(f"{binary} {system}: {p.stderr.strip()}")
@@ -101,12 +109,21 @@ def main():
         print(f"{'system':38} {'binary':9} {'load ms':>9} {'process ms':>11} {'growth':>7}")
         for label, binary in binaries:
             previous = None
+            slow = set()
             for name, system, runs in cases:
-                load, wall = run(binary, system, work, runs)
+                group = name.split(" ")[0]
+                measured = None if group in slow else run(binary, system, work, runs)
+                if measured is None:
+                    # Larger inputs of a group would take longer still.
+                    slow.add(group)
+                    print(f"{name:38} {label:9} {'> ' + str(int(LIMIT * 1e3)):>9} {'':>11}")
+                    previous = None
+                    continue
+                load, wall = measured
                 growth = ""
-                if previous is not None and name.split(",")[0].split(" ")[0] == previous[0]:
+                if previous is not None and group == previous[0]:
                     growth = f"{load / previous[1]:.2f}"
-                previous = (name.split(",")[0].split(" ")[0], load)
+                previous = (group, load)
                 print(f"{name:38} {label:9} {load:9.1f} {wall:11.1f} {growth:>7}")
 
 
