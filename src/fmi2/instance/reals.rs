@@ -87,10 +87,13 @@ impl<M: Model> Instance<M> {
             }
         }
         // A model that overflowed (parameters far out of any sensible range) must say so,
-        // not hand on inf or NaN as a value. In the Error state the values are for
-        // inspection only.
-        if self.core.state != State::Error
-            && let Some(k) = out.iter().position(|v| !v.is_finite())
+        // not hand on inf or NaN as a value. Until Initialization Mode is left the
+        // parameters may be inconsistent (leaving it checks them); in the Error state the
+        // values are for inspection only.
+        if matches!(
+            self.core.state,
+            State::StepComplete | State::StepFailed | State::Terminated
+        ) && let Some(k) = out.iter().position(|v| !v.is_finite())
         {
             let name = self
                 .lookup(vrs[k], VarType::Real)
