@@ -154,8 +154,9 @@ enum Loops {
 fn main() {
     let cli = Cli::parse();
     // Ctrl-C and SIGTERM set a flag the run loops poll; without the handler they would end
-    // the process before the temporary files are removed.
-    if let Err(e) = interrupt::install() {
+    // the process before the temporary files are removed. A signal that ends it at once
+    // (a second one) still removes the unpacked archives.
+    if let Err(e) = interrupt::install(diffdrive::scratch::remove_all) {
         eprintln!("warning: no handler for Ctrl-C and SIGTERM: {e:#}");
     }
     let result = run(cli);

@@ -366,6 +366,91 @@ fn an_interrupted_simulation_leaves_the_old_output_and_no_temporary_files() {
     }
 }
 
+/// `diffdrive simulate` on the PI loop for an hour of simulated time, unpacking into
+/// `tmp`, once its run has begun.
+fn simulating_into(tmp: &Path, out: &Path) -> Child {
+    let ssp = pi_loop();
+    let mut child = bin()
+        .args(["simulate", s(&ssp), "--stop", "3600", "-o", s(out)])
+        .env("TMPDIR", tmp)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let dir = out.parent().unwrap().to_path_buf();
+    wait_until(&mut child, || {
+        std::fs::read_dir(&dir).unwrap().any(|e| {
+            let e = e.unwrap();
+            e.file_name().to_string_lossy().ends_with(".tmp") && e.metadata().unwrap().len() > 0
+        })
+    });
+    assert!(
+        names(tmp).iter().any(|n| n.starts_with("diffdrive-")),
+        "the run unpacks into TMPDIR: {:?}",
+        names(tmp)
+    );
+    child
+}
+
+#[test]
+fn a_second_interrupt_ends_the_run_at_once_and_still_removes_the_unpacked_files() {
+    // The second signal ends the process from the handler, before the run unwinds: the
+    // child is stopped while both arrive, so the handler sees them back to back.
+    let mut at_once = 0;
+    for _ in 0..5 {
+        let tmp = tempfile::tempdir().unwrap();
+        let work = tempfile::tempdir().unwrap();
+        let child = simulating_into(tmp.path(), &work.path().join("run.csv"));
+        signal(&child, "STOP");
+        signal(&child, "INT");
+        // Not coalesced with the first, as a second SIGINT pending beside it would be.
+        signal(&child, "TERM");
+        signal(&child, "CONT");
+        let done = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&done.stderr);
+        assert_eq!(done.status.code(), Some(130), "{stderr}");
+        assert!(
+            names(tmp.path()).is_empty(),
+            "left in TMPDIR: {:?} ({stderr})",
+            names(tmp.path())
+        );
+        // The run's own unwinding prints "error: interrupted at t = ...".
+        at_once += usize::from(!stderr.contains("interrupted"));
+        if at_once > 0 {
+            break;
+        }
+    }
+    assert!(at_once > 0, "the second signal never ended the run at once");
+
+    // Two SIGINTs a moment apart, as a user presses Ctrl-C twice.
+    let tmp = tempfile::tempdir().unwrap();
+    let work = tempfile::tempdir().unwrap();
+    let child = simulating_into(tmp.path(), &work.path().join("run.csv"));
+    signal(&child, "INT");
+    signal(&child, "INT");
+    let done = child.wait_with_output().unwrap();
+    assert_eq!(done.status.code(), Some(130), "{}", report(&done));
+    assert!(names(tmp.path()).is_empty(), "{:?}", names(tmp.path()));
+}
+
+#[test]
+fn sigquit_interrupts_a_run_as_sigterm_does() {
+    let tmp = tempfile::tempdir().unwrap();
+    let work = tempfile::tempdir().unwrap();
+    let out = work.path().join("run.csv");
+    std::fs::write(&out, "old").unwrap();
+    let child = simulating_into(tmp.path(), &out);
+    signal(&child, "QUIT");
+    let done = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    // Not the default action (a core dump, status None).
+    assert_eq!(done.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "old");
+    assert_eq!(names(work.path()), ["run.csv"], "no partial file");
+    assert!(names(tmp.path()).is_empty(), "{:?}", names(tmp.path()));
+}
+
 #[test]
 fn an_interrupted_generator_leaves_the_old_dataset_and_no_temporary_files() {
     common::fmu_file("WheelDrive");

@@ -1,7 +1,7 @@
 //! An embedding's interrupt (the Python package's Ctrl-C) through `interrupt::with_asker`:
-//! it stops a run and every thread of a sweep soon after it is reported, and leaves
-//! nothing set for the next call. Its own test binary: the flag it raises is the
-//! process's.
+//! it stops a run and every thread of a sweep soon after it is reported, leaves nothing
+//! set for the next call, and stops no other call running at the same time. Its own test
+//! binary: the askers count their questions in statics.
 
 mod common;
 
@@ -65,4 +65,55 @@ fn an_asker_stops_runs_and_sweeps_and_leaves_nothing_set() {
         interrupt::with_asker(never, || run_local(&study, &[0, 1, 2], 2, false, false));
     assert!(!asked);
     assert_eq!(table.unwrap().rows.len(), 3);
+}
+
+static OTHER_ASKED: AtomicUsize = AtomicUsize::new(0);
+
+fn tenth() -> bool {
+    OTHER_ASKED.fetch_add(1, Ordering::SeqCst) >= 9
+}
+
+#[test]
+fn an_askers_interrupt_stops_its_own_call_and_no_other() {
+    let ssp = common::ssp_file("pi_loop");
+    let options = |stop: f64| Options {
+        stop_time: Some(stop),
+        record: Some(vec!["robot.x".into()]),
+        record_every: 1000,
+        ..Options::default()
+    };
+    let mut alone = Simulation::load(&ssp, options(600.0)).unwrap();
+    let expected = alone.run_in_memory().unwrap().rows;
+    let spec = Spec::parse(
+        &format!(
+            "system = '{}'\nstop = 10.0\nmetrics = ['final:robot.x']\n[[parameters]]\n\
+             name = 'robot.M'\ngrid = {{ from = 0.3, to = 0.7, count = 2000 }}\n",
+            ssp.display()
+        ),
+        false,
+    )
+    .unwrap();
+    let study = Study::new(spec).unwrap();
+    // Another thread's run of the same length, as a call of its own that nothing
+    // interrupts, while this thread's call (a sweep on two threads) is interrupted.
+    let other = std::thread::spawn(move || {
+        let (result, asked) = interrupt::with_asker(never, || {
+            alone.reset(&[])?;
+            alone.run_in_memory()
+        });
+        (result.map(|r| r.rows), asked, Instant::now())
+    });
+    OTHER_ASKED.store(0, Ordering::SeqCst);
+    let (table, asked) = interrupt::with_asker(tenth, || {
+        run_local(&study, &study.all_runs(), 2, false, false)
+    });
+    let interrupted_at = Instant::now();
+    assert!(asked && table.is_err());
+    let (rows, other_asked, done) = other.join().unwrap();
+    assert!(!other_asked);
+    assert_eq!(rows.expect("the other call runs whole"), expected);
+    assert!(
+        done > interrupted_at,
+        "the other run ended before the interrupt"
+    );
 }

@@ -62,11 +62,11 @@ impl Unpacked {
         let mut archive = zip::ZipArchive::new(file)
             .map_err(|e| format!("{}: not a ZIP archive: {e}", path.display()))?;
         let dir = crate::scratch::ScratchDir::new("diffdrive-fmu-").map_err(|e| {
-                format!(
-                    "cannot create a directory to unpack {}: {e}",
-                    path.display()
-                )
-            })?;
+            format!(
+                "cannot create a directory to unpack {}: {e}",
+                path.display()
+            )
+        })?;
         archive
             .extract(dir.path())
             .map_err(|e| format!("{}: cannot unpack: {e}", path.display()))?;

@@ -350,9 +350,13 @@ pub fn run_pool(
         }
     };
     // The calling thread is one of the workers: its polls reach an embedding's asker
-    // (interrupt::with_asker), and one thread fewer is started.
+    // (interrupt::with_asker), and one thread fewer is started. The others work for the
+    // same call, so its interrupt stops them too.
+    let call = interrupt::Call::current();
     let results: Vec<Result<()>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (1..threads).map(|_| scope.spawn(work)).collect();
+        let handles: Vec<_> = (1..threads)
+            .map(|_| scope.spawn(|| call.enter(work)))
+            .collect();
         let mut results = vec![work()];
         results.extend(handles.into_iter().map(|h| {
             h.join()
