@@ -533,8 +533,8 @@ fn check_connector(
 }
 
 /// A value for the variable `variable` (an index into the FMU's ModelVariables), checked
-/// without calling the FMU: the value has its type (an Enumeration item by name) and lies
-/// in its declared range.
+/// without calling the FMU: the value has its type (an Enumeration item by name), is finite
+/// and lies in its declared range.
 pub fn binding(
     md: &ModelDescription,
     component: &str,
@@ -549,6 +549,15 @@ pub fn binding(
         ParamValue::Integer(v) => Some(f64::from(*v)),
         _ => None,
     };
+    if let Some(x) = number
+        && !x.is_finite()
+    {
+        // The FMU would refuse it only when the run sets it.
+        bail!(
+            "parameter '{component}.{name}' = {}: a value must be a finite number",
+            num(x)
+        );
+    }
     if let Some(x) = number
         && (var.min.is_some_and(|m| x < m) || var.max.is_some_and(|m| x > m))
     {
