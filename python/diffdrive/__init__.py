@@ -22,7 +22,27 @@ if (DATA_DIR / "ssp").is_dir():
     os.environ.setdefault("DIFFDRIVE_SSP_DIR", str(DATA_DIR / "ssp"))
 
 from ._diffdrive import Simulation, SimulationError, Study, SweepWorker, __version__  # noqa: E402
+from ._diffdrive import _remove_scratch  # noqa: E402
 from ._sweep import sweep  # noqa: E402
+
+# The unpacked archives of objects still alive when the process ends: an object is not
+# always dropped by then (a cycle, a module global at shutdown), and a child forked by
+# multiprocessing ends with os._exit, past atexit, after running multiprocessing's own
+# finalizers. Each process removes only the directories it made.
+import atexit  # noqa: E402
+import multiprocessing.util  # noqa: E402
+
+atexit.register(_remove_scratch)
+
+
+class _AfterFork:
+    pass
+
+
+_AFTER_FORK = _AfterFork()
+multiprocessing.util.register_after_fork(
+    _AFTER_FORK, lambda _: multiprocessing.util.Finalize(None, _remove_scratch, exitpriority=0)
+)
 
 __all__ = [
     "Study",

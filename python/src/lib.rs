@@ -6,8 +6,15 @@
 //! caller gave (names, values, a specification) as `ValueError`, a failing run as
 //! `SimulationError`. PyO3 turns a panic into `PanicException`, so none unwinds into
 //! the interpreter.
+//!
+//! Every object may be used, and is freed, on any thread (the core's `Simulation` is
+//! `Send`: FMI 2.0 lets an instance be called from another thread as long as no two calls
+//! overlap). A `Mutex` keeps the calls of a `Simulation` or `SweepWorker` one at a time: a
+//! second call while one runs raises `RuntimeError` rather than waiting (a wait could not
+//! be interrupted, and a signal handler re-entering the same object would wait forever).
 
 use std::path::PathBuf;
+use std::sync::{Mutex, MutexGuard, TryLockError};
 
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
@@ -71,20 +78,19 @@ where
     result.map_err(error)
 }
 
-/// A value that may be moved into `Python::detach` although it is not `Send`.
-///
-/// `detach` only requires `Send` to keep GIL-bound references out of the closure; it runs
-/// the closure on the calling thread, synchronously, and returns before the caller goes
-/// on. A `Simulation` (its `Rc<Fmu>` and the FMUs' raw instance pointers) inside is
-/// therefore still used by the one thread that created it: the pyclasses holding one are
-/// `unsendable`, so PyO3 refuses any access from another thread, and the exclusive
-/// borrow of `&mut self` refuses a second call while one runs.
-struct OnThisThread<T>(T);
-
-#[allow(unsafe_code)] // the crate's only unsafe item
-// SAFETY: see the type's comment: the wrapped value is only moved into closures that
-// `Python::detach` runs on the thread owning it, and never reaches another thread.
-unsafe impl<T> Send for OnThisThread<T> {}
+/// The object's state for one call; `RuntimeError` while another call (on another thread,
+/// or re-entered from a signal handler) holds it. A panic of an earlier call left it as a
+/// run leaves it, and the next run resets every component anyway.
+fn exclusive<'a, T>(state: &'a Mutex<T>, what: &str) -> PyResult<MutexGuard<'a, T>> {
+    match state.try_lock() {
+        Ok(guard) => Ok(guard),
+        Err(TryLockError::Poisoned(e)) => Ok(e.into_inner()),
+        Err(TryLockError::WouldBlock) => Err(PyRuntimeError::new_err(format!(
+            "this {what} is busy with a call on another thread: it runs one call at a \
+             time, so give each thread its own"
+        ))),
+    }
+}
 
 /// A Python value as an FMI value: bool, int (Integer), float (Real), str (String).
 fn param_value(name: &str, v: &Bound<'_, PyAny>) -> PyResult<ParamValue> {
@@ -108,16 +114,24 @@ fn param_value(name: &str, v: &Bound<'_, PyAny>) -> PyResult<ParamValue> {
     match v.extract::<f64>() {
         Ok(x) => Ok(ParamValue::Real(x)),
         Err(_) => Err(PyValueError::new_err(format!(
-            "'{name}': a {} value: give a bool, a str, or a number a float can hold",
+            "'{name}' = {}: a {} value: give a bool, a str, or a number a float can hold",
+            v.repr()?,
             v.get_type().name()?
         ))),
     }
 }
 
 /// A loaded system that runs many times, each run from `fmi2Reset` with its own values.
-#[pyclass(unsendable, module = "diffdrive._diffdrive", name = "Simulation")]
+#[pyclass(frozen, module = "diffdrive._diffdrive", name = "Simulation")]
 struct PySimulation {
-    sim: OnThisThread<Simulation>,
+    sim: Mutex<Simulation>,
+    // What the getters answer, kept outside the lock so they answer during a run.
+    header: Vec<String>,
+    step: f64,
+    stop_time: f64,
+    start_time: f64,
+    /// Why the last finished run ended early.
+    stopped: Mutex<Option<String>>,
 }
 
 #[pymethods]
@@ -139,9 +153,16 @@ impl PySimulation {
         };
         // Unpacking and loading the FMUs: seconds for a large system, without the GIL.
         let sim = py
-            .detach(|| Simulation::load(&path, options).map(OnThisThread))
+            .detach(|| Simulation::load(&path, options))
             .map_err(value_error)?;
-        Ok(PySimulation { sim })
+        Ok(PySimulation {
+            header: sim.header(),
+            step: sim.step(),
+            stop_time: sim.stop_time(),
+            start_time: sim.start_time(),
+            sim: Mutex::new(sim),
+            stopped: Mutex::new(None),
+        })
     }
 
     /// Runs from the start to the stop time after resetting every component and setting
@@ -149,10 +170,11 @@ impl PySimulation {
     /// variable as arrays.
     #[pyo3(signature = (parameters=None))]
     fn run<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         parameters: Option<&Bound<'py, PyDict>>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let mut sim = exclusive(&self.sim, "Simulation")?;
         let mut settings: Vec<Setting> = Vec::new();
         if let Some(parameters) = parameters {
             for (k, v) in parameters.iter() {
@@ -160,19 +182,20 @@ impl PySimulation {
                     PyValueError::new_err("parameter names must be str (component.variable)")
                 })?;
                 let value = param_value(&name, &v)?;
-                settings.push(self.sim.0.setting(&name, value).map_err(value_error)?);
+                settings.push(sim.setting(&name, value).map_err(value_error)?);
             }
         }
-        let sim = &mut self.sim;
+        let sim = &mut *sim;
         let recording = detached(
             py,
-            move || {
-                sim.0.reset(&settings)?;
-                sim.0.run_in_memory().map(OnThisThread)
+            || {
+                let result = sim.reset(&settings).and_then(|()| sim.run_in_memory());
+                *self.stopped.lock().unwrap_or_else(|e| e.into_inner()) =
+                    sim.stopped.as_ref().map(ToString::to_string);
+                result
             },
             run_error,
-        )?
-        .0;
+        )?;
         let out = PyDict::new(py);
         for (i, name) in recording.header.iter().enumerate() {
             let column: Vec<f64> = recording.rows.iter().map(|r| r[i]).collect();
@@ -184,28 +207,31 @@ impl PySimulation {
     /// `time`, then the recorded variables.
     #[getter]
     fn header(&self) -> Vec<String> {
-        self.sim.0.header()
+        self.header.clone()
     }
 
     #[getter]
     fn step(&self) -> f64 {
-        self.sim.0.step()
+        self.step
     }
 
     #[getter]
     fn stop_time(&self) -> f64 {
-        self.sim.0.stop_time()
+        self.stop_time
     }
 
     #[getter]
     fn start_time(&self) -> f64 {
-        self.sim.0.start_time()
+        self.start_time
     }
 
     /// Why the last run ended before the stop time (an FMU asked to), or None.
     #[getter]
     fn stopped(&self) -> Option<String> {
-        self.sim.0.stopped.as_ref().map(ToString::to_string)
+        self.stopped
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
     }
 }
 
@@ -326,9 +352,10 @@ impl PyStudy {
 
 /// One loaded system of a study that runs its runs one after another: a Dask worker
 /// thread keeps one per specification.
-#[pyclass(unsendable, module = "diffdrive._diffdrive", name = "SweepWorker")]
+#[pyclass(frozen, module = "diffdrive._diffdrive", name = "SweepWorker")]
 struct PySweepWorker {
-    worker: OnThisThread<Worker<'static>>,
+    worker: Mutex<Worker<'static>>,
+    width: usize,
 }
 
 #[pymethods]
@@ -336,34 +363,42 @@ impl PySweepWorker {
     #[new]
     fn new(py: Python<'_>, study: &PyStudy) -> PyResult<PySweepWorker> {
         let study = study.study.clone();
-        let worker = py
-            .detach(|| Worker::owning(study).map(OnThisThread))
-            .map_err(value_error)?;
-        Ok(PySweepWorker { worker })
+        let width = study.width();
+        let worker = py.detach(|| Worker::owning(study)).map_err(value_error)?;
+        Ok(PySweepWorker {
+            worker: Mutex::new(worker),
+            width,
+        })
     }
 
     /// Runs `indices`, in that order.
-    fn run<'py>(&mut self, py: Python<'py>, indices: Vec<usize>) -> PyResult<Rows<'py>> {
-        let worker = &mut self.worker;
+    fn run<'py>(&self, py: Python<'py>, indices: Vec<usize>) -> PyResult<Rows<'py>> {
+        let mut worker = exclusive(&self.worker, "SweepWorker")?;
+        let worker = &mut *worker;
         let rows = detached(
             py,
             move || {
                 indices
                     .iter()
-                    .map(|&k| worker.0.run(k, false))
+                    .map(|&k| worker.run(k, false))
                     .collect::<anyhow::Result<Vec<RunRow>>>()
-                    .map(OnThisThread)
             },
             run_error,
-        )?
-        .0;
-        let width = self.worker.0.study().width();
-        rows_to_py(py, width, rows)
+        )?;
+        rows_to_py(py, self.width, rows)
     }
+}
+
+/// Removes this process's unpacked archives that are still live: for the end of a process
+/// whose objects are not dropped (a forked child ends with `os._exit`).
+#[pyfunction]
+fn _remove_scratch() {
+    diffdrive::scratch::remove_all();
 }
 
 #[pymodule]
 fn _diffdrive(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(_remove_scratch, m)?)?;
     m.add_class::<PySimulation>()?;
     m.add_class::<PyStudy>()?;
     m.add_class::<PySweepWorker>()?;

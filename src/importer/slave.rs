@@ -53,6 +53,11 @@ pub struct FmuState {
     owner: fmi2Component,
 }
 
+// SAFETY: a state is only ever handed to its own instance (`owner`), so it goes with that
+// Slave, which moves between threads on the same terms (above): the FMU never touches it
+// except in calls on that instance, one at a time.
+unsafe impl Send for FmuState {}
+
 impl Slave {
     /// The raw component and functions, for tests of the C boundary itself.
     pub fn raw(&self) -> (&Api, fmi2Component) {

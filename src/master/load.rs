@@ -2,7 +2,6 @@
 //! instantiated only once per process: then a copy per component), each component
 //! instantiated and its bindings set.
 
-use std::rc::Rc;
 use std::sync::Arc;
 
 use anyhow::{Result, anyhow};
@@ -15,20 +14,20 @@ use crate::ssp::system::{Binding, Value};
 
 /// The live components of `system`, in its order.
 pub(super) fn components(system: &System) -> Result<Vec<Component>> {
-    let mut loaded: Vec<Option<Rc<Fmu>>> = vec![None; system.fmus.len()];
+    let mut loaded: Vec<Option<Arc<Fmu>>> = vec![None; system.fmus.len()];
     let mut components = Vec::with_capacity(system.components.len());
     for c in &system.components {
         let at = system.desc.at(c.line);
         let fmu = match &loaded[c.fmu] {
             Some(fmu) if !fmu.description.can_be_instantiated_only_once_per_process => {
-                Rc::clone(fmu)
+                Arc::clone(fmu)
             }
             _ => {
-                let fmu = Rc::new(
+                let fmu = Arc::new(
                     load_binary(&system.fmus[c.fmu])
                         .map_err(|e| anyhow!("{at}: component '{}': {e}", c.name))?,
                 );
-                loaded[c.fmu] = Some(Rc::clone(&fmu));
+                loaded[c.fmu] = Some(Arc::clone(&fmu));
                 interrupt::check()?;
                 fmu
             }

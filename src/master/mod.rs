@@ -24,7 +24,6 @@ mod run;
 mod time;
 
 use std::path::Path;
-use std::rc::Rc;
 use std::sync::Arc;
 
 use anyhow::{Result, bail};
@@ -78,7 +77,7 @@ struct Component {
     instance: Slave,
     /// Shared by the components of one source (loaded once) unless the FMU can be
     /// instantiated only once per process.
-    fmu: Rc<Fmu>,
+    fmu: Arc<Fmu>,
 }
 
 /// One batch of the evaluation plan at a communication point.
@@ -124,6 +123,13 @@ pub struct Simulation {
     /// Set by [`Simulation::run`] when an FMU asked to end the run before the stop time.
     pub stopped: Option<Stopped>,
 }
+
+// A Simulation moves to another thread with all it owns: the Python package's objects
+// are used and dropped on whichever thread has them.
+const _: fn() = || {
+    fn send<T: Send>() {}
+    send::<Simulation>();
+};
 
 /// An FMU that ended the run early: its DoStep from `time` returned fmi2Discard or
 /// fmi2Error and its fmi2Terminated status is true. The rows up to `time` are recorded.
@@ -267,8 +273,11 @@ impl Simulation {
     /// How many FMU binaries are loaded: one per source, or one per component for FMUs
     /// that can be instantiated only once per process.
     pub fn loaded_fmus(&self) -> usize {
-        let mut seen: Vec<*const Fmu> =
-            self.components.iter().map(|u| Rc::as_ptr(&u.fmu)).collect();
+        let mut seen: Vec<*const Fmu> = self
+            .components
+            .iter()
+            .map(|u| Arc::as_ptr(&u.fmu))
+            .collect();
         seen.sort();
         seen.dedup();
         seen.len()
