@@ -10,9 +10,9 @@ import pandas as pd
 
 from ._diffdrive import Study, SweepWorker
 
-# The loaded systems of a worker thread, per specification. A SweepWorker holds FMU
-# instances that belong to the thread that made it, so the cache is per thread; the
-# process id guards against a forked child reusing its parent's entries.
+# The loaded systems of a worker thread, per specification. A SweepWorker runs one call
+# at a time, so each thread keeps its own; the process id has a forked child drop its
+# parent's entries (their files stay the parent's) and load its own.
 _LOCAL = threading.local()
 _MAX_CACHED = 4
 # The checked specifications of this process, shared by its threads: a Study holds the
