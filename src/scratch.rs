@@ -23,10 +23,14 @@ pub struct ScratchDir {
 impl ScratchDir {
     /// A new empty directory whose name starts with `prefix`.
     pub fn new(prefix: &str) -> std::io::Result<ScratchDir> {
+        // Made under the lock, so that no signal's `remove_all` runs between the making and
+        // the listing.
+        let mut live = lock();
         let dir = tempfile::Builder::new().prefix(prefix).tempdir()?;
         let path = dir.path().to_path_buf();
         let owner = std::process::id();
-        lock().push((path.clone(), owner));
+        live.push((path.clone(), owner));
+        drop(live);
         Ok(ScratchDir {
             dir: Some(dir),
             path,
@@ -47,8 +51,11 @@ impl Drop for ScratchDir {
             let _ = dir.keep();
             return;
         }
-        lock().retain(|(p, _)| *p != self.path);
+        // Removed before it is unlisted, under the lock: a signal's `remove_all` (then the
+        // exit) waits for a removal under way instead of leaving it half done.
+        let mut live = lock();
         let _ = dir.close();
+        live.retain(|(p, _)| *p != self.path);
     }
 }
 
