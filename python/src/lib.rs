@@ -35,12 +35,17 @@ create_exception!(
     "A run that failed: an FMU error, or a system that cannot be stepped."
 );
 
+/// A message as the CLI prints it: a huge input quoted is cut in its middle.
+fn message(e: &anyhow::Error) -> String {
+    diffdrive::quote::clip_lines(&format!("{e:#}")).into_owned()
+}
+
 fn value_error(e: anyhow::Error) -> PyErr {
-    PyValueError::new_err(format!("{e:#}"))
+    PyValueError::new_err(message(&e))
 }
 
 fn run_error(e: anyhow::Error) -> PyErr {
-    SimulationError::new_err(format!("{e:#}"))
+    SimulationError::new_err(message(&e))
 }
 
 thread_local! {
