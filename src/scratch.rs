@@ -7,7 +7,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-/// The live directories of this process, removed by [`remove_all`].
+/// The live directories (and listed files) of this process, removed by [`remove_all`]:
+/// (path, owner's pid).
 static LIVE: Mutex<Vec<(PathBuf, u32)>> = Mutex::new(Vec::new());
 
 /// A directory under the system's temporary directory, removed with its contents on drop
@@ -59,6 +60,24 @@ impl Drop for ScratchDir {
     }
 }
 
+/// A temporary file listed for [`remove_all`] while the guard lives (an output being
+/// written beside its target, renamed into place at the end).
+#[derive(Debug)]
+pub struct Listed(PathBuf);
+
+impl Listed {
+    pub fn file(path: &Path) -> Listed {
+        lock().push((path.to_path_buf(), std::process::id()));
+        Listed(path.to_path_buf())
+    }
+}
+
+impl Drop for Listed {
+    fn drop(&mut self) {
+        lock().retain(|(p, _)| *p != self.0);
+    }
+}
+
 fn lock() -> std::sync::MutexGuard<'static, Vec<(PathBuf, u32)>> {
     LIVE.lock().unwrap_or_else(|e| e.into_inner())
 }
@@ -70,7 +89,11 @@ pub fn remove_all() {
     let me = std::process::id();
     for (path, owner) in lock().drain(..) {
         if owner == me {
-            let _ = std::fs::remove_dir_all(&path);
+            let _ = if path.is_dir() {
+                std::fs::remove_dir_all(&path)
+            } else {
+                std::fs::remove_file(&path)
+            };
         }
     }
 }
@@ -92,5 +115,12 @@ mod tests {
         remove_all();
         assert!(!path.exists());
         drop(b); // already gone: nothing to do, no panic
+
+        let file = std::env::temp_dir().join(format!("diffdrive-test-{}", std::process::id()));
+        std::fs::write(&file, b"x").unwrap();
+        let listed = Listed::file(&file);
+        remove_all();
+        assert!(!file.exists());
+        drop(listed);
     }
 }

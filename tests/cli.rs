@@ -452,7 +452,7 @@ fn simulating_into(tmp: &Path, out: &Path) -> Child {
 }
 
 #[test]
-fn a_second_interrupt_ends_the_run_at_once_and_still_removes_the_unpacked_files() {
+fn a_second_interrupt_ends_the_run_at_once_and_still_removes_the_temporary_files() {
     // The second signal ends the process from the handler, before the run unwinds: the
     // child is stopped while both arrive, so the handler sees them back to back.
     let mut at_once = 0;
@@ -473,6 +473,8 @@ fn a_second_interrupt_ends_the_run_at_once_and_still_removes_the_unpacked_files(
             "left in TMPDIR: {:?} ({stderr})",
             names(tmp.path())
         );
+        // Neither the partial output beside run.csv (which never existed).
+        assert!(names(work.path()).is_empty(), "{:?}", names(work.path()));
         // The run's own unwinding prints "error: interrupted at t = ...".
         at_once += usize::from(!stderr.contains("interrupted"));
         if at_once > 0 {
@@ -490,6 +492,7 @@ fn a_second_interrupt_ends_the_run_at_once_and_still_removes_the_unpacked_files(
     let done = child.wait_with_output().unwrap();
     assert_eq!(done.status.code(), Some(130), "{}", report(&done));
     assert!(names(tmp.path()).is_empty(), "{:?}", names(tmp.path()));
+    assert!(names(work.path()).is_empty(), "{:?}", names(work.path()));
 }
 
 #[test]

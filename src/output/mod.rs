@@ -34,6 +34,9 @@ pub struct OutputFile {
     /// The file the rename replaces: `path`, or where `path` links to.
     target: PathBuf,
     file: Target,
+    /// The temporary file listed, so a second signal that ends the process at once
+    /// removes it too (dropped after `file`).
+    _listed: Option<crate::scratch::Listed>,
     /// A signal while the temporary file exists only sets the interrupt flag, so the file
     /// is removed before the process ends.
     _polling: Polling,
@@ -113,6 +116,7 @@ impl OutputFile {
                 path: path.to_path_buf(),
                 target,
                 file: Target::Direct(file),
+                _listed: None,
                 _polling: polling,
             });
         }
@@ -149,6 +153,7 @@ impl OutputFile {
         Ok(OutputFile {
             path: path.to_path_buf(),
             target,
+            _listed: Some(crate::scratch::Listed::file(tmp.path())),
             file: Target::Temp(tmp),
             _polling: polling,
         })
