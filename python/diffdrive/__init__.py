@@ -1,9 +1,10 @@
 """The differential-drive robot's FMUs, its co-simulation master and its sweep engine,
 run in the calling process.
 
-- ``Simulation(path, stop=None, step=None, record=None)``: a loaded SSP system; each
-  ``run(parameters)`` starts from fmi2Reset and returns time and the recorded variables
-  as numpy arrays.
+- ``Simulation(path, stop=None, step=None, record=None, allow_outside_sources=False)``: a
+  loaded SSP system; each ``run(parameters)`` starts from fmi2Reset and returns time and
+  the recorded variables as numpy arrays. An unpacked ``SystemStructure.ssd`` may name
+  files outside its folder only with ``allow_outside_sources=True``.
 - ``sweep(spec, client=None)``: one row of metrics per run of a sweep specification, on
   the local cores or over a ``dask.distributed.Client``, as a pandas DataFrame.
 - ``fmu_path(name)``, ``ssp_path(name)``: the FMUs and systems shipped in the package.

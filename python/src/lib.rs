@@ -142,18 +142,20 @@ struct PySimulation {
 #[pymethods]
 impl PySimulation {
     #[new]
-    #[pyo3(signature = (path, stop=None, step=None, record=None))]
+    #[pyo3(signature = (path, stop=None, step=None, record=None, allow_outside_sources=false))]
     fn new(
         py: Python<'_>,
         path: PathBuf,
         stop: Option<f64>,
         step: Option<f64>,
         record: Option<Vec<String>>,
+        allow_outside_sources: bool,
     ) -> PyResult<PySimulation> {
         let options = Options {
             stop_time: stop,
             step,
             record,
+            sources_outside: allow_outside_sources,
             ..Options::default()
         };
         // Unpacking and loading the FMUs: seconds for a large system, without the GIL.

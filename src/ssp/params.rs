@@ -211,7 +211,8 @@ impl Within {
             ),
             None => format!(
                 "{at}: source=\"{quoted}\" leaves the system's folder {} \
-                 (--allow-outside-sources lets a system file name files outside its folder)",
+                 (--allow-outside-sources, allow_outside_sources=True in Python, lets a system \
+                 file name files outside its folder)",
                 self.dir.display()
             ),
         };

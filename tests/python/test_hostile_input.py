@@ -77,3 +77,17 @@ def test_a_huge_value_is_quoted_short(unpacked_pi_loop):
         diffdrive.Simulation(str(path), stop=0.01)
     assert len(str(e.value)) < 5000, len(str(e.value))
     assert "more bytes)" in str(e.value)
+
+
+def test_a_source_outside_the_folder_needs_allow_outside_sources(unpacked_pi_loop, tmp_path):
+    fmu = unpacked_pi_loop.parent / "resources" / "DiffDriveRobot.fmu"
+    outside = tmp_path / "elsewhere.fmu"
+    outside.write_bytes(fmu.read_bytes())
+    path = unpacked_pi_loop.with_name("outside.ssd")
+    path.write_text(
+        unpacked_pi_loop.read_text().replace('source="resources/DiffDriveRobot.fmu"', f'source="{outside}"', 1)
+    )
+    with pytest.raises(ValueError, match="allow_outside_sources=True"):
+        diffdrive.Simulation(str(path), stop=0.01)
+    sim = diffdrive.Simulation(str(path), stop=0.01, allow_outside_sources=True)
+    assert sim.run()["robot.x"][0] == 0.5
