@@ -56,6 +56,20 @@ const _: sys::fmi2GetRealStatusTYPE = Some(fmi2GetRealStatus);
 const _: sys::fmi2GetIntegerStatusTYPE = Some(fmi2GetIntegerStatus);
 const _: sys::fmi2GetBooleanStatusTYPE = Some(fmi2GetBooleanStatus);
 const _: sys::fmi2GetStringStatusTYPE = Some(fmi2GetStringStatus);
+const _: sys::fmi2EnterEventModeTYPE = Some(fmi2EnterEventMode);
+// The event-info struct is nominal too: its layout is checked in the test below.
+const _: unsafe extern "C" fn(
+    sys::fmi2Component,
+    *mut diffdrive::fmi2::types::fmi2EventInfo,
+) -> sys::fmi2Status = fmi2NewDiscreteStates;
+const _: sys::fmi2EnterContinuousTimeModeTYPE = Some(fmi2EnterContinuousTimeMode);
+const _: sys::fmi2CompletedIntegratorStepTYPE = Some(fmi2CompletedIntegratorStep);
+const _: sys::fmi2SetTimeTYPE = Some(fmi2SetTime);
+const _: sys::fmi2SetContinuousStatesTYPE = Some(fmi2SetContinuousStates);
+const _: sys::fmi2GetDerivativesTYPE = Some(fmi2GetDerivatives);
+const _: sys::fmi2GetEventIndicatorsTYPE = Some(fmi2GetEventIndicators);
+const _: sys::fmi2GetContinuousStatesTYPE = Some(fmi2GetContinuousStates);
+const _: sys::fmi2GetNominalsOfContinuousStatesTYPE = Some(fmi2GetNominalsOfContinuousStates);
 
 /// The hand-written callback struct has the header's layout.
 #[test]
@@ -98,6 +112,7 @@ fn callback_struct_matches_the_header() {
     ];
     assert_eq!(statuses, theirs);
     assert_eq!(ours::fmi2CoSimulation, sys::fmi2Type_fmi2CoSimulation);
+    assert_eq!(ours::fmi2ModelExchange, sys::fmi2Type_fmi2ModelExchange);
     assert_eq!(
         [
             ours::fmi2DoStepStatus,
@@ -110,6 +125,34 @@ fn callback_struct_matches_the_header() {
             sys::fmi2StatusKind_fmi2PendingStatus,
             sys::fmi2StatusKind_fmi2LastSuccessfulTime,
             sys::fmi2StatusKind_fmi2Terminated
+        ]
+    );
+}
+
+/// The hand-written event-info struct of fmi2NewDiscreteStates has the header's layout.
+#[test]
+fn event_info_struct_matches_the_header() {
+    use std::mem::{align_of, offset_of, size_of};
+    type Ours = diffdrive::fmi2::types::fmi2EventInfo;
+    type Theirs = sys::fmi2EventInfo;
+    assert_eq!(size_of::<Ours>(), size_of::<Theirs>());
+    assert_eq!(align_of::<Ours>(), align_of::<Theirs>());
+    assert_eq!(
+        [
+            offset_of!(Ours, newDiscreteStatesNeeded),
+            offset_of!(Ours, terminateSimulation),
+            offset_of!(Ours, nominalsOfContinuousStatesChanged),
+            offset_of!(Ours, valuesOfContinuousStatesChanged),
+            offset_of!(Ours, nextEventTimeDefined),
+            offset_of!(Ours, nextEventTime),
+        ],
+        [
+            offset_of!(Theirs, newDiscreteStatesNeeded),
+            offset_of!(Theirs, terminateSimulation),
+            offset_of!(Theirs, nominalsOfContinuousStatesChanged),
+            offset_of!(Theirs, valuesOfContinuousStatesChanged),
+            offset_of!(Theirs, nextEventTimeDefined),
+            offset_of!(Theirs, nextEventTime),
         ]
     );
 }

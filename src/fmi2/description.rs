@@ -1,5 +1,12 @@
 //! The modelDescription.xml, the GUID and the documentation page, all derived from a
 //! model's `ModelInfo` and variable table, plus the checks that keep a table legal.
+//!
+//! Model exchange is derived from the same table: the derivative rows give the states
+//! (`derivative=`), `ModelStructure/Derivatives` and their `InitialUnknowns`, the
+//! nominals give `nominal=`, and the model's event-indicator names give
+//! `numberOfEventIndicators`. All of it is written only for a model whose
+//! `supports_model_exchange()` is true; for the others the description is the
+//! co-simulation one alone, as it was before model exchange existed.
 
 use std::collections::{HashMap, HashSet};
 use std::io::Cursor;
@@ -65,6 +72,16 @@ fn start_text(start: &Start) -> String {
     }
 }
 
+/// The variables the description declares and an instance dispatches: the table, without
+/// its derivative rows for a model without model exchange.
+pub fn declared_variables<M: Model>() -> Vec<Variable<M>> {
+    let me = M::supports_model_exchange();
+    M::variables()
+        .into_iter()
+        .filter(|v| me || v.derivative.is_none())
+        .collect()
+}
+
 /// The 1-based indices of the variables, as ModelStructure refers to them.
 fn indices<M>(vars: &[Variable<M>]) -> HashMap<u32, usize> {
     vars.iter()
@@ -73,21 +90,49 @@ fn indices<M>(vars: &[Variable<M>]) -> HashMap<u32, usize> {
         .collect()
 }
 
-/// The variables of ModelStructure/InitialUnknowns, with their dependencies.
+/// The value references of the continuous states, in state-vector order.
+fn state_refs<M>(vars: &[Variable<M>]) -> Vec<u32> {
+    vars.iter()
+        .filter_map(|v| v.derivative.map(|d| d.of))
+        .collect()
+}
+
+/// The variables of ModelStructure/InitialUnknowns, with their dependencies: outputs and
+/// calculated parameters, and (model exchange, when the table has derivative rows) the
+/// states that are not exact and the derivatives. A derivative's initial value depends
+/// on its inputs, on each state it depends on (the state itself when exact, else what
+/// the state's initial value is computed from) and on its own `initial_deps`.
 pub fn initial_unknowns<M>(vars: &[Variable<M>]) -> Vec<(usize, Vec<usize>)> {
     let index = indices(vars);
+    let by_vr: HashMap<u32, &Variable<M>> = vars.iter().map(|v| (v.vr, v)).collect();
+    let states = state_refs(vars);
+    let calculated = |v: &Variable<M>| {
+        v.initial.is_none() || matches!(v.initial, Some(Initial::Approx | Initial::Calculated))
+    };
     vars.iter()
         .enumerate()
         .filter(|(_, v)| {
             (v.causality == Causality::Output
                 && matches!(v.initial, Some(Initial::Approx | Initial::Calculated)))
                 || v.causality == Causality::CalculatedParameter
+                || (states.contains(&v.vr) && calculated(v))
+                || v.derivative.is_some()
         })
         .map(|(i, v)| {
-            let mut deps: Vec<usize> = v
+            let mut refs: Vec<u32> = v
                 .feedthrough
                 .iter()
                 .chain(v.initial_deps)
+                .copied()
+                .collect();
+            for dep in v.derivative.iter().flat_map(|d| d.depends_on) {
+                match by_vr.get(dep) {
+                    Some(s) if states.contains(dep) && calculated(s) => refs.extend(s.initial_deps),
+                    _ => refs.push(*dep),
+                }
+            }
+            let mut deps: Vec<usize> = refs
+                .iter()
                 .filter_map(|vr| index.get(vr).copied())
                 .collect();
             deps.sort_unstable();
@@ -121,7 +166,13 @@ impl Xml {
 
 fn write_xml<M: Model>(guid: &str) -> String {
     let info = M::info();
-    let vars = M::variables();
+    let vars = declared_variables::<M>();
+    let me = M::supports_model_exchange();
+    let event_indicators = if me {
+        M::event_indicator_names().len()
+    } else {
+        0
+    };
     let mut w = Xml(Writer::new_with_indent(Cursor::new(Vec::new()), b' ', 2));
     w.0.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))
         .expect("write to memory");
@@ -139,11 +190,27 @@ fn write_xml<M: Model>(guid: &str) -> String {
             ("generationTool", GENERATION_TOOL.into()),
             ("generationDateAndTime", info.generation_date.into()),
             ("variableNamingConvention", "flat".into()),
-            ("numberOfEventIndicators", "0".into()),
+            ("numberOfEventIndicators", event_indicators.to_string()),
         ],
     );
     let t = "true".to_string();
     let f = "false".to_string();
+    if me {
+        w.empty(
+            "ModelExchange",
+            &[
+                ("modelIdentifier", info.model_identifier.into()),
+                ("needsExecutionTool", f.clone()),
+                // fmi2CompletedIntegratorStep neither changes the model nor asks for events.
+                ("completedIntegratorStepNotNeeded", t.clone()),
+                ("canBeInstantiatedOnlyOncePerProcess", f.clone()),
+                ("canNotUseMemoryManagementFunctions", t.clone()),
+                ("canGetAndSetFMUstate", t.clone()),
+                ("canSerializeFMUstate", t.clone()),
+                ("providesDirectionalDerivative", f.clone()),
+            ],
+        );
+    }
     w.empty(
         "CoSimulation",
         &[
@@ -197,6 +264,7 @@ fn write_xml<M: Model>(guid: &str) -> String {
             ("stepSize", number(de.step_size)),
         ],
     );
+    let index = indices(&vars);
     w.open("ModelVariables", &[]);
     for (i, v) in vars.iter().enumerate() {
         w.0.write_event(Event::Comment(BytesText::new(&format!(
@@ -230,12 +298,21 @@ fn write_xml<M: Model>(guid: &str) -> String {
         if let Some(max) = v.max {
             type_attrs.push(("max", number(max)));
         }
+        if let Some(nominal) = v.nominal.filter(|_| me) {
+            type_attrs.push(("nominal", number(nominal)));
+        }
+        if let Some(i) = v.derivative.and_then(|d| index.get(&d.of)) {
+            type_attrs.push(("derivative", i.to_string()));
+        }
         w.empty(v.var_type().as_str(), &type_attrs);
         w.close("ScalarVariable");
     }
     w.close("ModelVariables");
     w.open("ModelStructure", &[]);
-    let index = indices(&vars);
+    let states: Vec<usize> = state_refs(&vars)
+        .iter()
+        .filter_map(|vr| index.get(vr).copied())
+        .collect();
     let join = |deps: &[usize]| {
         deps.iter()
             .map(|d| d.to_string())
@@ -250,8 +327,13 @@ fn write_xml<M: Model>(guid: &str) -> String {
     if !outputs.is_empty() {
         w.open("Outputs", &[]);
         for (i, v) in outputs {
+            // In model exchange an output may depend on every state: the table does not
+            // say which, so all are declared (over-declaring costs an importer sparsity,
+            // never correctness).
             let mut deps: Vec<usize> = v.feedthrough.iter().map(|vr| index[vr]).collect();
+            deps.extend(&states);
             deps.sort_unstable();
+            deps.dedup();
             let kinds = vec!["dependent"; deps.len()].join(" ");
             w.empty(
                 "Unknown",
@@ -263,6 +345,33 @@ fn write_xml<M: Model>(guid: &str) -> String {
             );
         }
         w.close("Outputs");
+    }
+    let derivatives: Vec<_> = vars
+        .iter()
+        .enumerate()
+        .filter_map(|(i, v)| v.derivative.map(|d| (i, d)))
+        .collect();
+    if !derivatives.is_empty() {
+        w.open("Derivatives", &[]);
+        for (i, d) in derivatives {
+            let mut deps: Vec<usize> = d
+                .depends_on
+                .iter()
+                .filter_map(|vr| index.get(vr).copied())
+                .collect();
+            deps.sort_unstable();
+            deps.dedup();
+            let kinds = vec!["dependent"; deps.len()].join(" ");
+            w.empty(
+                "Unknown",
+                &[
+                    ("index", (i + 1).to_string()),
+                    ("dependencies", join(&deps)),
+                    ("dependenciesKind", kinds),
+                ],
+            );
+        }
+        w.close("Derivatives");
     }
     let initial = initial_unknowns(&vars);
     if !initial.is_empty() {
@@ -310,6 +419,7 @@ pub fn problems<M: Model>() -> Vec<String> {
     let mut names = HashSet::new();
     let mut vrs = HashSet::new();
     let by_vr: HashMap<u32, &Variable<M>> = vars.iter().map(|v| (v.vr, v)).collect();
+    let states = state_refs(&vars);
     for v in &vars {
         let n = v.name;
         if !names.insert(n) {
@@ -418,6 +528,68 @@ pub fn problems<M: Model>() -> Vec<String> {
                 )),
             }
         }
+        out.extend(exchange_problems(v, &by_vr, &states));
+    }
+    let names = M::event_indicator_names();
+    for (k, name) in names.iter().enumerate() {
+        if name.is_empty() || names[..k].contains(name) {
+            out.push(format!(
+                "event indicator {k} '{name}' is empty or named twice"
+            ));
+        }
+    }
+    out
+}
+
+/// The model-exchange rules of one row: a derivative is a continuous local Real of a
+/// continuous local or output Real state that no other row differentiates, depending on inputs and
+/// states only; a nominal sits on a state and is positive.
+fn exchange_problems<M>(
+    v: &Variable<M>,
+    by_vr: &HashMap<u32, &Variable<M>>,
+    states: &[u32],
+) -> Vec<String> {
+    let n = v.name;
+    let mut out = Vec::new();
+    if let Some(nominal) = v.nominal
+        && !(nominal.is_finite() && nominal > 0.0 && states.contains(&v.vr))
+    {
+        out.push(format!(
+            "'{n}': nominal {nominal} must be positive and finite, on a continuous state"
+        ));
+    }
+    let Some(d) = v.derivative else {
+        return out;
+    };
+    let continuous_real =
+        |x: &Variable<M>| x.var_type() == VarType::Real && x.variability == Variability::Continuous;
+    if !continuous_real(v) || v.causality != Causality::Local {
+        out.push(format!(
+            "'{n}': a derivative must be a continuous local Real variable"
+        ));
+    }
+    let state_causality =
+        |s: &Variable<M>| matches!(s.causality, Causality::Local | Causality::Output);
+    match by_vr.get(&d.of) {
+        Some(s) if continuous_real(s) && state_causality(s) && s.derivative.is_none() => {}
+        _ => out.push(format!(
+            "'{n}': its state {} is not a continuous local or output Real variable",
+            d.of
+        )),
+    }
+    if states.iter().filter(|&&s| s == d.of).count() > 1 {
+        out.push(format!(
+            "'{n}': state {} has more than one derivative",
+            d.of
+        ));
+    }
+    for dep in d.depends_on {
+        match by_vr.get(dep) {
+            Some(x) if x.causality == Causality::Input || states.contains(dep) => {}
+            _ => out.push(format!(
+                "'{n}': dependency {dep} is neither an input nor a continuous state"
+            )),
+        }
     }
     out
 }
@@ -429,7 +601,7 @@ fn escape(s: &str) -> String {
 /// `documentation/index.html`: the model's text and its variable table.
 pub fn documentation_html<M: Model>() -> String {
     let info = M::info();
-    let vars = M::variables();
+    let vars = declared_variables::<M>();
     let mut html = String::new();
     html.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
     html.push_str(&format!("<title>{}</title>\n", escape(info.model_name)));
@@ -445,8 +617,13 @@ pub fn documentation_html<M: Model>() -> String {
     ));
     html.push_str(info.documentation);
     html.push_str(&format!(
-        "\n<h2>Interface</h2>\n<p>FMI 2.0 co-simulation, model identifier <code>{}</code>, \
+        "\n<h2>Interface</h2>\n<p>FMI 2.0 {}, model identifier <code>{}</code>, \
          version {}, GUID <code>{}</code>. Default experiment: {} s to {} s, step {} s.</p>\n",
+        if M::supports_model_exchange() {
+            "co-simulation and model exchange"
+        } else {
+            "co-simulation"
+        },
         info.model_identifier,
         escape(info.version),
         guid::<M>(),
@@ -488,4 +665,194 @@ pub fn documentation_html<M: Model>() -> String {
     }
     html.push_str("</ul>\n</body>\n</html>\n");
     html
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fmi2::test_model::Decay;
+    use quick_xml::events::Event;
+
+    /// Every element of a description in document order: its name, its attributes.
+    fn elements(xml: &str) -> Vec<(String, HashMap<String, String>)> {
+        let mut reader = quick_xml::Reader::from_str(xml);
+        let mut out = Vec::new();
+        loop {
+            match reader.read_event().unwrap() {
+                Event::Start(e) | Event::Empty(e) => {
+                    let attrs = e
+                        .attributes()
+                        .map(|a| {
+                            let a = a.unwrap();
+                            let key = String::from_utf8(a.key.as_ref().to_vec()).unwrap();
+                            (key, a.unescape_value().unwrap().into_owned())
+                        })
+                        .collect();
+                    out.push((
+                        String::from_utf8(e.name().as_ref().to_vec()).unwrap(),
+                        attrs,
+                    ));
+                }
+                Event::Eof => return out,
+                _ => {}
+            }
+        }
+    }
+
+    fn names(els: &[(String, HashMap<String, String>)]) -> Vec<&str> {
+        els.iter().map(|(n, _)| n.as_str()).collect()
+    }
+
+    /// The `Unknown`s under `section` as (index, dependencies).
+    fn unknowns(els: &[(String, HashMap<String, String>)], section: &str) -> Vec<(String, String)> {
+        let start = els.iter().position(|(n, _)| n == section);
+        start
+            .map(|s| {
+                els[s + 1..]
+                    .iter()
+                    .take_while(|(n, _)| n == "Unknown")
+                    .map(|(_, a)| (a["index"].clone(), a["dependencies"].clone()))
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+
+    fn variable<'a>(
+        els: &'a [(String, HashMap<String, String>)],
+        name: &str,
+    ) -> (&'a HashMap<String, String>, &'a HashMap<String, String>) {
+        let k = els
+            .iter()
+            .position(|(n, a)| n == "ScalarVariable" && a["name"] == name)
+            .unwrap_or_else(|| panic!("no variable '{name}'"));
+        (&els[k].1, &els[k + 1].1)
+    }
+
+    /// With model exchange on, the table gives the ME element (before CoSimulation, as the
+    /// schema orders them), the derivative row with `derivative=` the state's index, the
+    /// state's nominal, Derivatives with their dependencies, the derivative among the
+    /// initial unknowns, the states among the outputs' dependencies, and the number of
+    /// event indicators.
+    #[test]
+    fn model_exchange_is_derived_from_the_table() {
+        assert_eq!(problems::<Decay<true>>(), Vec::<String>::new());
+        let els = elements(&model_description::<Decay<true>>());
+        assert_eq!(els[0].1["numberOfEventIndicators"], "1");
+        let order = names(&els);
+        let me = order
+            .iter()
+            .position(|n| *n == "ModelExchange")
+            .expect("ModelExchange");
+        assert_eq!(order[me + 1], "CoSimulation");
+        assert_eq!(els[me].1["modelIdentifier"], "Decay");
+        assert_eq!(els[me].1["canGetAndSetFMUstate"], "true");
+        // Indices: u 1, y 2, events 3, x 4, der(x) 5, a 6.
+        let (der, der_type) = variable(&els, "der(x)");
+        assert_eq!(
+            (der["causality"].as_str(), der["variability"].as_str()),
+            ("local", "continuous")
+        );
+        assert_eq!(der_type["derivative"], "4");
+        assert_eq!(variable(&els, "x").1["nominal"], "2");
+        assert_eq!(unknowns(&els, "Derivatives"), [("5".into(), "1 4".into())]);
+        assert_eq!(
+            unknowns(&els, "Outputs"),
+            [("2".into(), "4".into()), ("3".into(), "4".into())]
+        );
+        let initial = unknowns(&els, "InitialUnknowns");
+        assert!(
+            initial.contains(&("5".into(), "1 4 6".into())),
+            "{initial:?}"
+        );
+        assert!(
+            !initial.iter().any(|(i, _)| i == "4"),
+            "an exact state is known: {initial:?}"
+        );
+        let structure: Vec<&str> = order
+            .iter()
+            .copied()
+            .filter(|n| ["Outputs", "Derivatives", "InitialUnknowns"].contains(n))
+            .collect();
+        assert_eq!(structure, ["Outputs", "Derivatives", "InitialUnknowns"]);
+        assert!(documentation_html::<Decay<true>>().contains("co-simulation and model exchange"));
+    }
+
+    /// With it off the same table gives the co-simulation description alone: no ME
+    /// element, no derivative row, no nominal, no event indicators, so that switching a
+    /// model's table over to model exchange changes nothing its importers see until the
+    /// flag is on.
+    #[test]
+    fn without_model_exchange_the_description_is_co_simulation_only() {
+        let els = elements(&model_description::<Decay<false>>());
+        let order = names(&els);
+        assert!(!order.contains(&"ModelExchange") && !order.contains(&"Derivatives"));
+        assert_eq!(els[0].1["numberOfEventIndicators"], "0");
+        assert!(
+            !els.iter()
+                .any(|(_, a)| a.get("name").is_some_and(|n| n == "der(x)"))
+        );
+        assert!(
+            !els.iter()
+                .any(|(_, a)| a.contains_key("nominal") || a.contains_key("derivative"))
+        );
+        assert_eq!(
+            unknowns(&els, "Outputs"),
+            [("2".into(), "".into()), ("3".into(), "".into())]
+        );
+        assert_ne!(guid::<Decay<false>>(), guid::<Decay<true>>());
+        assert!(!documentation_html::<Decay<false>>().contains("model exchange"));
+    }
+
+    /// A table whose model-exchange rows break the rules: each fault is named.
+    #[derive(Clone, Default, serde::Serialize, serde::Deserialize)]
+    struct Broken {
+        u: f64,
+        p: f64,
+        d: f64,
+        e: f64,
+    }
+
+    impl Model for Broken {
+        fn info() -> crate::fmi2::model::ModelInfo {
+            Decay::<true>::info()
+        }
+        fn variables() -> Vec<Variable<Self>> {
+            use crate::fmi2::model::Start;
+            vec![
+                Variable::real("u", 1, |m: &mut Self| &mut m.u).input(Start::Real(0.0)),
+                Variable::real("p", 2, |m: &mut Self| &mut m.p)
+                    .parameter(Variability::Fixed, Start::Real(1.0))
+                    .nominal(-1.0),
+                // The derivative of an input, depending on a parameter.
+                Variable::real("d", 3, |m: &mut Self| &mut m.d).derivative_of(1, &[2]),
+                // A second derivative of the same input.
+                Variable::real("e", 4, |m: &mut Self| &mut m.e).derivative_of(1, &[]),
+            ]
+        }
+        fn calculate(&mut self) {}
+        fn do_step(
+            &mut self,
+            _t: f64,
+            _h: f64,
+            _log: &mut dyn crate::fmi2::model::Log,
+        ) -> Result<(), crate::fmi2::model::StepError> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn broken_model_exchange_rows_are_problems() {
+        let found = problems::<Broken>().join("\n");
+        for expected in [
+            "'p': nominal -1 must be positive and finite, on a continuous state",
+            "'d': dependency 2 is neither an input nor a continuous state",
+            "'d': state 1 has more than one derivative",
+            "'d': its state 1 is not a continuous local or output Real variable",
+        ] {
+            assert!(
+                found.contains(expected),
+                "missing '{expected}' in:\n{found}"
+            );
+        }
+    }
 }

@@ -123,6 +123,18 @@ pub struct Variable<M> {
     pub feedthrough: &'static [u32],
     /// Exact parameters (by value reference) this initial unknown is computed from.
     pub initial_deps: &'static [u32],
+    /// Set on a state derivative (model exchange): the state it is the derivative of.
+    pub derivative: Option<Derivative>,
+    /// The nominal value of a continuous state, for the solver's error scaling.
+    pub nominal: Option<f64>,
+}
+
+/// What a state-derivative row of the table declares: its state, and the states and
+/// inputs (by value reference) it depends on, for `ModelStructure/Derivatives`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Derivative {
+    pub of: u32,
+    pub depends_on: &'static [u32],
 }
 
 impl<M> Variable<M> {
@@ -141,6 +153,8 @@ impl<M> Variable<M> {
             description: "",
             feedthrough: &[],
             initial_deps: &[],
+            derivative: None,
+            nominal: None,
         }
     }
     pub fn real(name: &'static str, vr: u32, field: fn(&mut M) -> &mut f64) -> Self {
@@ -177,6 +191,12 @@ impl<M> Variable<M> {
         self.initial = Some(Initial::Calculated);
         self
     }
+    /// A start value the model begins from (`initial = "exact"`), as a local state has.
+    pub fn exact_start(mut self, start: Start) -> Self {
+        self.initial = Some(Initial::Exact);
+        self.start = Some(start);
+        self
+    }
     /// An output the model computes (`initial = "calculated"`).
     pub fn output(mut self) -> Self {
         self.causality = Causality::Output;
@@ -209,6 +229,20 @@ impl<M> Variable<M> {
     }
     pub fn initial_deps(mut self, params: &'static [u32]) -> Self {
         self.initial_deps = params;
+        self
+    }
+    /// The derivative of the continuous state `state`, depending on `depends_on` (states
+    /// and inputs). The rows of the derivatives, in table order, give the order of the
+    /// state vector of model exchange.
+    pub fn derivative_of(mut self, state: u32, depends_on: &'static [u32]) -> Self {
+        self.derivative = Some(Derivative {
+            of: state,
+            depends_on,
+        });
+        self
+    }
+    pub fn nominal(mut self, nominal: f64) -> Self {
+        self.nominal = Some(nominal);
         self
     }
 
@@ -315,7 +349,21 @@ pub enum StepError {
 /// Messages a model logs during a call; the layer filters them by category.
 pub use crate::log::Log;
 
-/// A model that the export layer can turn into an FMI 2.0 co-simulation FMU.
+/// What fmi2NewDiscreteStates reports after the model's event update.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EventUpdate {
+    /// Another round of fmi2NewDiscreteStates is needed at this instant.
+    pub discrete_states_need_update: bool,
+    pub terminate_simulation: bool,
+    pub nominals_changed: bool,
+    /// The event changed the continuous states (a reinit); the solver must read them again.
+    pub values_changed: bool,
+    /// The next time event, if one is scheduled.
+    pub next_event_time: Option<f64>,
+}
+
+/// A model that the export layer can turn into an FMI 2.0 co-simulation FMU, and into a
+/// model-exchange one where [`Model::supports_model_exchange`] says so.
 ///
 /// `Default` gives the raw struct; the layer then writes every declared start value into
 /// it, so the variable table is the one place start values live.
@@ -356,4 +404,41 @@ pub trait Model: Default + Clone + Serialize + DeserializeOwned + Send + 'static
 
     /// Advances from `t` by `h`. On `Err(StepError::Discard)` the state must be unchanged.
     fn do_step(&mut self, t: f64, h: f64, log: &mut dyn Log) -> Result<(), StepError>;
+
+    // Model exchange. The continuous states are the variables the table's derivative rows
+    // name (`Variable::derivative_of`), read and written through their fields; the
+    // derivatives are those rows, brought up to date by `calculate`. The defaults fit a
+    // model without states, event indicators or time events.
+
+    /// Whether the model's description carries `<ModelExchange>` and fmi2Instantiate
+    /// accepts fmi2ModelExchange. Off until the model's ME side is complete: with it off,
+    /// the description is the co-simulation one alone (no derivative rows, no nominals).
+    fn supports_model_exchange() -> bool {
+        false
+    }
+
+    /// The names of the event indicators (their number is `numberOfEventIndicators`).
+    fn event_indicator_names() -> &'static [&'static str] {
+        &[]
+    }
+
+    /// The importer set the time (fmi2SetTime); a model whose equations read `t` keeps it.
+    fn set_time(&mut self, _t: f64) {}
+
+    /// After fmi2SetContinuousStates wrote the state variables' fields, so that a model
+    /// that keeps its state elsewhere (a plant) takes them over.
+    fn continuous_states_changed(&mut self) {}
+
+    /// The event indicators at the current time, inputs and states (after `calculate`);
+    /// `z` has one element per [`Model::event_indicator_names`].
+    fn event_indicators(&mut self, _z: &mut [f64]) {}
+
+    /// fmi2NewDiscreteStates: the discrete update at an event at time `t`.
+    fn update_discrete_states(
+        &mut self,
+        _t: f64,
+        _log: &mut dyn Log,
+    ) -> Result<EventUpdate, String> {
+        Ok(EventUpdate::default())
+    }
 }

@@ -1,7 +1,10 @@
 //! The `export_fmu!` macro: the `#[no_mangle]` functions of the FMI 2.0 co-simulation
-//! interface, each a one-line forwarder to its shim in [`crate::fmi2::ffi`].
+//! and model-exchange interfaces, each a one-line forwarder to its shim in
+//! [`crate::fmi2::ffi`].
 
-/// Exports every function of the FMI 2.0 co-simulation interface for `$model`.
+/// Exports every function of the FMI 2.0 co-simulation and model-exchange interfaces for
+/// `$model` (an instance of a model without model exchange is never in a state the
+/// model-exchange functions allow, so they answer it fmi2Error, logged).
 /// Put it once in an FMU's cdylib crate: `diffdrive::export_fmu!(MyModel);`.
 ///
 /// The expansion carries its own `#[allow(unsafe_code)]` (the exports are `no_mangle`
@@ -474,6 +477,128 @@ macro_rules! export_fmu {
             ) -> fmi2Status {
                 // SAFETY: the importer's arguments, valid as this function requires.
                 unsafe { ffi::string_status::<M>(c, kind, value) }
+            }
+            /// fmi2OK into Event Mode, from Continuous-Time or Event Mode; fmi2Error otherwise.
+            ///
+            /// # Safety
+            /// `c` is NULL or a live component.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2EnterEventMode(c: fmi2Component) -> fmi2Status {
+                // SAFETY: the importer's argument, valid as this function requires.
+                unsafe { ffi::simple::<M>(c, Instance::enter_event_mode) }
+            }
+            /// fmi2OK with `*info` written, in Event Mode; fmi2Error for a NULL `info` and in
+            /// other states.
+            ///
+            /// # Safety
+            /// `c` is NULL or a live component; `info` is NULL or writable.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2NewDiscreteStates(
+                c: fmi2Component,
+                info: *mut fmi2EventInfo,
+            ) -> fmi2Status {
+                // SAFETY: the importer's arguments, valid as this function requires.
+                unsafe { ffi::new_discrete_states::<M>(c, info) }
+            }
+            /// fmi2OK from Event Mode; fmi2Error otherwise.
+            ///
+            /// # Safety
+            /// `c` is NULL or a live component.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(c: fmi2Component) -> fmi2Status {
+                // SAFETY: the importer's argument, valid as this function requires.
+                unsafe { ffi::simple::<M>(c, Instance::enter_continuous_time_mode) }
+            }
+            /// fmi2OK with both flags written, in Continuous-Time Mode; fmi2Error for a NULL
+            /// flag and in other states.
+            ///
+            /// # Safety
+            /// `c` is NULL or a live component; the flags are NULL or writable.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
+                c: fmi2Component,
+                _no_set_prior: fmi2Boolean,
+                enter_event_mode: *mut fmi2Boolean,
+                terminate: *mut fmi2Boolean,
+            ) -> fmi2Status {
+                // SAFETY: the importer's arguments, valid as this function requires.
+                unsafe { ffi::completed_integrator_step::<M>(c, enter_event_mode, terminate) }
+            }
+            /// fmi2OK in Event or Continuous-Time Mode; fmi2Error for a time that is not
+            /// finite and in other states.
+            ///
+            /// # Safety
+            /// `c` is NULL or a live component.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetTime(c: fmi2Component, time: fmi2Real) -> fmi2Status {
+                // SAFETY: the importer's argument, valid as this function requires.
+                unsafe { ffi::set_time::<M>(c, time) }
+            }
+            /// fmi2OK in Continuous-Time Mode; fmi2Error for an nx other than the number of
+            /// states, a NaN or infinite state (nothing stored) and in other states.
+            ///
+            /// # Safety
+            /// `x` is NULL or holds `nx` elements.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetContinuousStates(
+                c: fmi2Component,
+                x: *const fmi2Real,
+                nx: usize,
+            ) -> fmi2Status {
+                // SAFETY: the importer's arguments, valid as this function requires.
+                unsafe { ffi::set_continuous_states::<M>(c, x, nx) }
+            }
+            /// fmi2OK with the derivatives written; fmi2Error for a wrong nx.
+            ///
+            /// # Safety
+            /// `dx` is NULL or holds `nx` writable elements.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetDerivatives(
+                c: fmi2Component,
+                dx: *mut fmi2Real,
+                nx: usize,
+            ) -> fmi2Status {
+                // SAFETY: the importer's arguments, valid as this function requires.
+                unsafe { ffi::get_derivatives::<M>(c, dx, nx) }
+            }
+            /// fmi2OK with the event indicators written; fmi2Error for a wrong ni.
+            ///
+            /// # Safety
+            /// `z` is NULL or holds `ni` writable elements.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetEventIndicators(
+                c: fmi2Component,
+                z: *mut fmi2Real,
+                ni: usize,
+            ) -> fmi2Status {
+                // SAFETY: the importer's arguments, valid as this function requires.
+                unsafe { ffi::get_event_indicators::<M>(c, z, ni) }
+            }
+            /// fmi2OK with the states written; fmi2Error for a wrong nx.
+            ///
+            /// # Safety
+            /// `x` is NULL or holds `nx` writable elements.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetContinuousStates(
+                c: fmi2Component,
+                x: *mut fmi2Real,
+                nx: usize,
+            ) -> fmi2Status {
+                // SAFETY: the importer's arguments, valid as this function requires.
+                unsafe { ffi::get_continuous_states::<M>(c, x, nx) }
+            }
+            /// fmi2OK with the nominals written; fmi2Error for a wrong nx.
+            ///
+            /// # Safety
+            /// `x` is NULL or holds `nx` writable elements.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
+                c: fmi2Component,
+                x: *mut fmi2Real,
+                nx: usize,
+            ) -> fmi2Status {
+                // SAFETY: the importer's arguments, valid as this function requires.
+                unsafe { ffi::get_nominals::<M>(c, x, nx) }
             }
         }
     };

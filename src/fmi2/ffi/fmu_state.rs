@@ -70,10 +70,7 @@ pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate) -> 
     // SAFETY: NULL or a live state of this FMU, by the contract.
     let saved = unsafe { ptr::saved_state::<M>(state) };
     guard(component, |comp| match saved {
-        Some(saved) => {
-            comp.instance.restore_state(&saved.core);
-            Status::Ok
-        }
+        Some(saved) => comp.instance.restore_state(&saved.core),
         None => comp
             .instance
             .error("fmi2SetFMUstate: the FMUstate is NULL or not a live state of this FMU"),

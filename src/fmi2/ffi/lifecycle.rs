@@ -101,10 +101,16 @@ pub unsafe fn instantiate<M: Model>(
         if name.is_empty() {
             return refuse("instanceName is NULL or empty".into());
         }
-        if fmu_type != fmi2CoSimulation {
+        let model_exchange = fmu_type == fmi2ModelExchange && M::supports_model_exchange();
+        if fmu_type != fmi2CoSimulation && !model_exchange {
             return refuse(format!(
-                "fmuType {fmu_type} requested, but {} supports only fmi2CoSimulation",
-                M::info().model_identifier
+                "fmuType {fmu_type} requested, but {} supports only {}",
+                M::info().model_identifier,
+                if M::supports_model_exchange() {
+                    "fmi2ModelExchange and fmi2CoSimulation"
+                } else {
+                    "fmi2CoSimulation"
+                }
             ));
         }
         let Some(guid) = guid else {
@@ -125,7 +131,12 @@ pub unsafe fn instantiate<M: Model>(
                 Err(_) => None,
             },
         };
-        match Instance::<M>::new(&name, &guid, resource_dir, logging_on != 0, Box::new(sink)) {
+        let new = if model_exchange {
+            Instance::<M>::new_model_exchange
+        } else {
+            Instance::<M>::new
+        };
+        match new(&name, &guid, resource_dir, logging_on != 0, Box::new(sink)) {
             Ok(instance) => {
                 instance.trace(|| format!("fmi2Instantiate('{name}')"));
                 Box::into_raw(Box::new(Component {

@@ -1,9 +1,11 @@
-//! One FMU instance as safe Rust: the co-simulation state machine, value dispatch through
-//! the variable table, time keeping, logging filters and FMU state. The C shims in
-//! `ffi/` only convert pointers and call into this. The parts: `machine` (states, the
-//! legal-call masks, the clock), `log` (categories, filter, sink), `values` (the general
-//! Get/Set dispatch), `reals` (the packed Real table of the hot path).
+//! One FMU instance as safe Rust: the co-simulation and model-exchange state machines,
+//! value dispatch through the variable table, time keeping, logging filters and FMU
+//! state. The C shims in `ffi/` only convert pointers and call into this. The parts:
+//! `machine` (states, the legal-call masks, the clock), `log` (categories, filter, sink),
+//! `values` (the general Get/Set dispatch), `reals` (the packed Real table of the hot
+//! path), `exchange` (the model-exchange calls).
 
+mod exchange;
 mod log;
 mod machine;
 mod reals;
@@ -21,7 +23,7 @@ pub use self::machine::*;
 use self::reals::RealSlot;
 pub use self::values::Value;
 use super::description;
-use super::model::{Access, InstantiateContext, Model, Start, StepError, Variable};
+use super::model::{Access, InstantiateContext, Model, Start, StepError, VarType, Variable};
 use super::types::Status;
 
 /// Everything an FMU state captures: the model and the layer's own bookkeeping.
@@ -75,6 +77,11 @@ pub struct Instance<M: Model> {
     /// The Real variables by value reference, packed for the hot path of fmi2GetReal and
     /// fmi2SetReal (`None` where no Real variable has that reference).
     reals: Vec<Option<RealSlot<M>>>,
+    /// The interface fmi2Instantiate asked for; which states the instance can enter.
+    interface: Interface,
+    /// Model exchange's state vector: per continuous state, the indices into `vars` of
+    /// the state and of its derivative, in the table order of the derivatives.
+    states: Vec<(usize, usize)>,
     pub core: Core<M>,
 }
 
@@ -109,8 +116,22 @@ fn fresh_core<M: Model>(vars: &[Variable<M>], ctx: &InstantiateContext) -> Resul
 
 const NO_VAR: usize = usize::MAX;
 
+/// The state vector of model exchange from the table's derivative rows.
+fn continuous_states<M>(vars: &[Variable<M>]) -> Result<Vec<(usize, usize)>, String> {
+    vars.iter()
+        .enumerate()
+        .filter_map(|(d, v)| v.derivative.map(|der| (d, v.name, der.of)))
+        .map(|(d, name, of)| {
+            vars.iter()
+                .position(|s| s.vr == of && s.var_type() == VarType::Real)
+                .map(|s| (s, d))
+                .ok_or_else(|| format!("'{name}' is the derivative of {of}, not a Real variable"))
+        })
+        .collect()
+}
+
 impl<M: Model> Instance<M> {
-    /// `fmi2Instantiate` after the C arguments were read.
+    /// `fmi2Instantiate` for co-simulation, after the C arguments were read.
     pub fn new(
         name: &str,
         guid: &str,
@@ -118,7 +139,49 @@ impl<M: Model> Instance<M> {
         logging_on: bool,
         sink: Box<dyn LogSink>,
     ) -> Result<Self, String> {
+        Self::with_interface(
+            Interface::CoSimulation,
+            name,
+            guid,
+            resource_dir,
+            logging_on,
+            sink,
+        )
+    }
+
+    /// `fmi2Instantiate` for model exchange; refused for a model without it.
+    pub fn new_model_exchange(
+        name: &str,
+        guid: &str,
+        resource_dir: Option<PathBuf>,
+        logging_on: bool,
+        sink: Box<dyn LogSink>,
+    ) -> Result<Self, String> {
+        Self::with_interface(
+            Interface::ModelExchange,
+            name,
+            guid,
+            resource_dir,
+            logging_on,
+            sink,
+        )
+    }
+
+    fn with_interface(
+        interface: Interface,
+        name: &str,
+        guid: &str,
+        resource_dir: Option<PathBuf>,
+        logging_on: bool,
+        sink: Box<dyn LogSink>,
+    ) -> Result<Self, String> {
         let info = M::info();
+        if interface == Interface::ModelExchange && !M::supports_model_exchange() {
+            return Err(format!(
+                "fmuType fmi2ModelExchange requested, but {} supports only fmi2CoSimulation",
+                info.model_identifier
+            ));
+        }
         let expected = description::guid::<M>();
         if guid != expected {
             return Err(format!(
@@ -133,7 +196,8 @@ impl<M: Model> Instance<M> {
                 info.model_identifier
             ));
         }
-        let vars = M::variables();
+        let vars = description::declared_variables::<M>();
+        let states = continuous_states(&vars)?;
         let mut by_vr = vec![NO_VAR; vars.iter().map(|v| v.vr as usize + 1).max().unwrap_or(0)];
         let mut reals = vec![None; by_vr.len()];
         for (i, v) in vars.iter().enumerate() {
@@ -155,12 +219,18 @@ impl<M: Model> Instance<M> {
             vars,
             by_vr,
             reals,
+            interface,
+            states,
             core,
         })
     }
 
     pub fn guid(&self) -> &str {
         &self.guid
+    }
+
+    pub fn interface(&self) -> Interface {
+        self.interface
     }
 
     pub fn state(&self) -> State {
@@ -173,10 +243,12 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    /// Logs an fmi2Error and moves to the Error state.
+    /// Logs an fmi2Error and moves to the Error state (Fatal is never left).
     pub fn error(&mut self, message: &str) -> Status {
         self.emit(Status::Error, ERROR, message);
-        self.core.state = State::Error;
+        if self.core.state != State::Fatal {
+            self.core.state = State::Error;
+        }
         Status::Error
     }
 
@@ -295,7 +367,11 @@ impl<M: Model> Instance<M> {
         {
             return self.error(&format!("fmi2ExitInitializationMode: {e}"));
         }
-        self.core.state = State::StepComplete;
+        // Model exchange leaves initialization into Event Mode (FMI 2.0.4 section 3.2.3).
+        self.core.state = match self.interface {
+            Interface::CoSimulation => State::StepComplete,
+            Interface::ModelExchange => State::EventMode,
+        };
         self.core.outputs_stale = true;
         self.emit(
             Status::Ok,
@@ -314,6 +390,9 @@ impl<M: Model> Instance<M> {
     }
 
     pub fn reset(&mut self) -> Status {
+        if let Err(s) = self.allowed("fmi2Reset", ANY) {
+            return s;
+        }
         let ctx = InstantiateContext {
             instance_name: &self.name,
             resource_dir: self.resource_dir.as_deref(),
@@ -397,9 +476,30 @@ impl<M: Model> Instance<M> {
         self.core.clone()
     }
 
-    pub fn restore_state(&mut self, core: &Core<M>) {
+    /// fmi2SetFMUstate: refused for a state of the other interface's machine (a state
+    /// saved by an instance of the same FMU instantiated for the other interface).
+    pub fn restore_state(&mut self, core: &Core<M>) -> Status {
+        if let Err(s) = self.allowed("fmi2SetFMUstate", ANY) {
+            return s;
+        }
+        if let Err(e) = self.check_interface(core) {
+            return self.error(&format!("fmi2SetFMUstate: {e}"));
+        }
         self.core = core.clone();
         self.core.outputs_stale = true;
+        Status::Ok
+    }
+
+    fn check_interface(&self, core: &Core<M>) -> Result<(), String> {
+        if core.state.belongs_to(self.interface) {
+            Ok(())
+        } else {
+            Err(format!(
+                "the state was saved in {:?}, a state of the other interface than this \
+                 instance's {:?}",
+                core.state, self.interface
+            ))
+        }
     }
 
     pub fn serialize_state(&self, core: &Core<M>) -> Result<Vec<u8>, String> {
@@ -425,6 +525,7 @@ impl<M: Model> Instance<M> {
             ));
         }
         core.clock.check()?;
+        self.check_interface(core)?;
         for var in self.vars.iter().filter(|v| v.is_settable()) {
             let value = match var.access {
                 Access::Real(f) => *f(&mut core.model),

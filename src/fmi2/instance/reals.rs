@@ -89,7 +89,7 @@ impl<M: Model> Instance<M> {
         // A model that overflowed (parameters far out of any sensible range) must say so,
         // not hand on inf or NaN as a value. In the Error state the values are for
         // inspection only.
-        if self.core.state != State::Error
+        if !matches!(self.core.state, State::Error | State::Fatal)
             && let Some(k) = out.iter().position(|v| !v.is_finite())
         {
             let name = self

@@ -12,6 +12,9 @@ use super::machine::{GET, SET, State};
 pub(super) enum SetRule {
     Never,
     Always,
+    /// Tunable parameters and discrete inputs: at events, not while the solver
+    /// integrates (model exchange's Continuous-Time Mode).
+    OutsideContinuousTime,
     /// Fixed parameters: until initialization is left.
     BeforeStepping,
 }
@@ -20,7 +23,10 @@ impl SetRule {
     pub(super) fn of<M>(var: &Variable<M>) -> SetRule {
         match (var.causality, var.variability) {
             (_, Variability::Constant) => SetRule::Never,
-            (Causality::Input, _) | (Causality::Parameter, Variability::Tunable) => SetRule::Always,
+            (Causality::Input, Variability::Continuous) => SetRule::Always,
+            (Causality::Input, _) | (Causality::Parameter, Variability::Tunable) => {
+                SetRule::OutsideContinuousTime
+            }
             (Causality::Parameter, _) => SetRule::BeforeStepping,
             _ => SetRule::Never,
         }
@@ -29,7 +35,8 @@ impl SetRule {
         match self {
             SetRule::Never => false,
             SetRule::Always => true,
-            SetRule::BeforeStepping => state != State::StepComplete,
+            SetRule::OutsideContinuousTime => state != State::ContinuousTimeMode,
+            SetRule::BeforeStepping => !state.is_running(),
         }
     }
 }
@@ -79,8 +86,17 @@ impl<M: Model> Instance<M> {
     }
 
     fn check_settable(&self, var: &Variable<M>, value: Value) -> Result<(), Refusal> {
-        if !SetRule::of(var).allows(self.core.state) {
-            let what = if var.is_settable() {
+        let rule = SetRule::of(var);
+        if !rule.allows(self.core.state) {
+            let what = if rule == SetRule::OutsideContinuousTime {
+                format!(
+                    "'{}' is a {} {} and can change only in Event Mode, not in \
+                     Continuous-Time Mode",
+                    var.name,
+                    var.variability.as_str(),
+                    var.causality.as_str()
+                )
+            } else if var.is_settable() {
                 format!(
                     "'{}' is a {} {} and cannot change after initialization",
                     var.name,
@@ -177,8 +193,7 @@ impl<M: Model> Instance<M> {
 
     /// The model before a parameter change while stepping, to roll an inconsistent set back.
     pub(super) fn snapshot_if_stepping(&self, touched_parameter: bool) -> Option<M> {
-        (touched_parameter && self.core.state == State::StepComplete)
-            .then(|| self.core.model.clone())
+        (touched_parameter && self.core.state.is_running()).then(|| self.core.model.clone())
     }
 
     /// After the values of a Set are stored: the model hears of a parameter change, and a
@@ -241,7 +256,7 @@ impl<M: Model> Instance<M> {
     /// Lazy evaluation: the outputs are computed when read after a change, except in the
     /// Error state where the model may be inconsistent.
     pub(super) fn refresh_outputs(&mut self) {
-        if self.core.outputs_stale && self.core.state != State::Error {
+        if self.core.outputs_stale && !matches!(self.core.state, State::Error | State::Fatal) {
             self.core.model.calculate();
             self.core.outputs_stale = false;
         }

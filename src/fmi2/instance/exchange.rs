@@ -1,0 +1,242 @@
+//! The model-exchange calls: the mode changes of the ME state machine, time, the state
+//! vector, derivatives, event indicators and nominals. The states and derivatives are
+//! variables of the table (see [`Model`]'s model-exchange methods), read and written
+//! through their fields, so the same lazy `calculate` serves fmi2GetReal and
+//! fmi2GetDerivatives.
+
+use super::super::model::{Access, EventUpdate, Model};
+use super::super::types::Status;
+use super::log::{EVENTS, ModelLog};
+use super::machine::{
+    CONTINUOUS_TIME, ENTER_EVENT_MODE, EVENT_MODE, GET_CONTINUOUS, GET_NOMINALS, SET_TIME,
+};
+use super::{Clock, Instance, State};
+
+/// What fmi2CompletedIntegratorStep answers.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StepCompleted {
+    pub enter_event_mode: bool,
+    pub terminate_simulation: bool,
+}
+
+impl<M: Model> Instance<M> {
+    /// The number of continuous states (the table's derivative rows).
+    pub fn number_of_states(&self) -> usize {
+        self.states.len()
+    }
+
+    pub fn number_of_event_indicators(&self) -> usize {
+        M::event_indicator_names().len()
+    }
+
+    /// The length check of every array argument: `n` as the importer passed it against
+    /// the number the description declares.
+    fn check_length(
+        &mut self,
+        function: &str,
+        what: &str,
+        n: usize,
+        expected: usize,
+    ) -> Result<(), Status> {
+        if n == expected {
+            return Ok(());
+        }
+        Err(self.error(&format!(
+            "{function}: {what} = {n}, but this FMU has {expected} (the description's \
+             number; the importer's array does not match it)"
+        )))
+    }
+
+    fn real_field(&self, var: usize) -> fn(&mut M) -> &mut f64 {
+        match self.vars[var].access {
+            Access::Real(f) => f,
+            // `continuous_states` admits Real states only, and derivatives are checked
+            // Real by the description's `problems`.
+            _ => unreachable!("states and derivatives are Real variables"),
+        }
+    }
+
+    pub fn enter_event_mode(&mut self) -> Status {
+        if let Err(s) = self.allowed("fmi2EnterEventMode", ENTER_EVENT_MODE) {
+            return s;
+        }
+        self.core.state = State::EventMode;
+        Status::Ok
+    }
+
+    /// fmi2NewDiscreteStates: the model's event update at the current time.
+    pub fn new_discrete_states(&mut self) -> Result<EventUpdate, Status> {
+        const F: &str = "fmi2NewDiscreteStates";
+        self.allowed(F, EVENT_MODE)?;
+        let mut log = ModelLog {
+            sink: &*self.sink,
+            filter: self.filter,
+        };
+        let t = self.core.clock.time;
+        let update = match self.core.model.update_discrete_states(t, &mut log) {
+            Ok(update) => update,
+            Err(e) => return Err(self.error(&format!("{F} at t = {t}: {e}"))),
+        };
+        if let Some(next) = update.next_event_time
+            && !(next.is_finite() && next >= t)
+        {
+            return Err(self.error(&format!(
+                "{F} at t = {t}: the model scheduled its next time event at {next}, not a \
+                 finite time from now on"
+            )));
+        }
+        self.core.outputs_stale = true;
+        if update.terminate_simulation {
+            self.core.terminated = true;
+            self.emit(
+                Status::Ok,
+                EVENTS,
+                &format!("{F}: the model asks to terminate at t = {t}"),
+            );
+        }
+        Ok(update)
+    }
+
+    pub fn enter_continuous_time_mode(&mut self) -> Status {
+        if let Err(s) = self.allowed("fmi2EnterContinuousTimeMode", EVENT_MODE) {
+            return s;
+        }
+        self.core.state = State::ContinuousTimeMode;
+        Status::Ok
+    }
+
+    /// fmi2CompletedIntegratorStep: the models need no step events, so it only checks.
+    pub fn completed_integrator_step(&mut self) -> Result<StepCompleted, Status> {
+        self.allowed("fmi2CompletedIntegratorStep", CONTINUOUS_TIME)?;
+        Ok(StepCompleted {
+            enter_event_mode: false,
+            terminate_simulation: self.core.terminated,
+        })
+    }
+
+    /// fmi2SetTime: any finite time (a solver may go back within a rejected step).
+    pub fn set_time(&mut self, t: f64) -> Status {
+        const F: &str = "fmi2SetTime";
+        if let Err(s) = self.allowed(F, SET_TIME) {
+            return s;
+        }
+        self.trace(|| format!("{F}(time = {t})"));
+        if !t.is_finite() {
+            return self.error(&format!("{F}: time {t} is not finite"));
+        }
+        self.core.clock = Clock::at(t);
+        self.core.model.set_time(t);
+        self.core.outputs_stale = true;
+        Status::Ok
+    }
+
+    /// fmi2SetContinuousStates: all values are checked before any is stored; a NaN or
+    /// infinite state is an error naming the state.
+    pub fn set_continuous_states(&mut self, x: &[f64]) -> Status {
+        const F: &str = "fmi2SetContinuousStates";
+        if let Err(s) = self.allowed(F, CONTINUOUS_TIME) {
+            return s;
+        }
+        if let Err(s) = self.check_length(F, "nx", x.len(), self.states.len()) {
+            return s;
+        }
+        if let Some(k) = x.iter().position(|v| !v.is_finite()) {
+            let name = self.vars[self.states[k].0].name;
+            return self.error(&format!(
+                "{F}: x[{k}] ('{name}') = {} is not a finite number; no state was changed",
+                x[k]
+            ));
+        }
+        for (k, &value) in x.iter().enumerate() {
+            let field = self.real_field(self.states[k].0);
+            *field(&mut self.core.model) = value;
+        }
+        self.core.model.continuous_states_changed();
+        self.core.outputs_stale = true;
+        Status::Ok
+    }
+
+    /// Reads the state (`state = true`) or derivative field of every continuous state,
+    /// the outputs brought up to date first; a non-finite value is an error.
+    fn read_states(&mut self, function: &str, state: bool, out: &mut [f64]) -> Status {
+        if let Err(s) = self.allowed(function, GET_CONTINUOUS) {
+            return s;
+        }
+        if let Err(s) = self.check_length(function, "nx", out.len(), self.states.len()) {
+            return s;
+        }
+        self.refresh_outputs();
+        for (k, o) in out.iter_mut().enumerate() {
+            let (s, d) = self.states[k];
+            let field = self.real_field(if state { s } else { d });
+            *o = *field(&mut self.core.model);
+        }
+        self.check_finite(function, out, |inst, k| {
+            let (s, d) = inst.states[k];
+            inst.vars[if state { s } else { d }].name
+        })
+    }
+
+    /// In the Error state the values are for inspection only; otherwise a model that
+    /// overflowed must say so rather than hand on inf or NaN.
+    fn check_finite(
+        &mut self,
+        function: &str,
+        values: &[f64],
+        name: impl Fn(&Self, usize) -> &'static str,
+    ) -> Status {
+        if self.core.state == State::Error {
+            return Status::Ok;
+        }
+        match values.iter().position(|v| !v.is_finite()) {
+            None => Status::Ok,
+            Some(k) => {
+                let name = name(self, k);
+                self.error(&format!(
+                    "{function}: '{name}' = {} is not a finite number: the model overflowed \
+                     (check the parameters' magnitudes and the states)",
+                    values[k]
+                ))
+            }
+        }
+    }
+
+    pub fn get_continuous_states(&mut self, x: &mut [f64]) -> Status {
+        self.read_states("fmi2GetContinuousStates", true, x)
+    }
+
+    pub fn get_derivatives(&mut self, dx: &mut [f64]) -> Status {
+        self.read_states("fmi2GetDerivatives", false, dx)
+    }
+
+    pub fn get_event_indicators(&mut self, z: &mut [f64]) -> Status {
+        const F: &str = "fmi2GetEventIndicators";
+        if let Err(s) = self.allowed(F, GET_CONTINUOUS) {
+            return s;
+        }
+        let expected = self.number_of_event_indicators();
+        if let Err(s) = self.check_length(F, "ni", z.len(), expected) {
+            return s;
+        }
+        self.refresh_outputs();
+        if self.core.state != State::Error {
+            self.core.model.event_indicators(z);
+        }
+        self.check_finite(F, z, |_, k| M::event_indicator_names()[k])
+    }
+
+    /// The declared nominal of each state (1 where none is declared).
+    pub fn get_nominals_of_continuous_states(&mut self, nominals: &mut [f64]) -> Status {
+        const F: &str = "fmi2GetNominalsOfContinuousStates";
+        if let Err(s) = self.allowed(F, GET_NOMINALS) {
+            return s;
+        }
+        if let Err(s) = self.check_length(F, "nx", nominals.len(), self.states.len()) {
+            return s;
+        }
+        for (o, &(s, _)) in nominals.iter_mut().zip(&self.states) {
+            *o = self.vars[s].nominal.unwrap_or(1.0);
+        }
+        Status::Ok
+    }
+}
