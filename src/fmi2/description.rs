@@ -40,6 +40,8 @@ pub const UNITS: &[(&str, [i32; 5])] = &[
     ("V.s/rad", [1, 2, -2, -1, -1]),
     ("V/rad", [1, 2, -3, -1, -1]),
     ("rad/(s.V)", [-1, -2, 2, 1, 1]),
+    ("rad/s2", [0, 0, -2, 0, 1]),
+    ("A/s", [0, 0, -1, 1, 0]),
 ];
 
 /// The namespace of this project's GUIDs (UUID v5 over the description).
@@ -75,7 +77,10 @@ fn start_text(start: &Start) -> String {
 /// The variables the description declares and an instance dispatches: the table, without
 /// its derivative rows for a model without model exchange.
 pub fn declared_variables<M: Model>() -> Vec<Variable<M>> {
-    let me = M::supports_model_exchange();
+    variables_for::<M>(M::supports_model_exchange())
+}
+
+fn variables_for<M: Model>(me: bool) -> Vec<Variable<M>> {
     M::variables()
         .into_iter()
         .filter(|v| me || v.derivative.is_none())
@@ -165,9 +170,19 @@ impl Xml {
 }
 
 fn write_xml<M: Model>(guid: &str) -> String {
+    write_description::<M>(guid, M::supports_model_exchange())
+}
+
+/// The description a model's table gives once its `supports_model_exchange()` is on
+/// (GUID empty), to test a model's model-exchange side before its flag is.
+#[cfg(test)]
+pub(crate) fn with_model_exchange<M: Model>() -> String {
+    write_description::<M>("", true)
+}
+
+fn write_description<M: Model>(guid: &str, me: bool) -> String {
     let info = M::info();
-    let vars = declared_variables::<M>();
-    let me = M::supports_model_exchange();
+    let vars = variables_for::<M>(me);
     let event_indicators = if me {
         M::event_indicator_names().len()
     } else {

@@ -188,6 +188,13 @@ impl<P: Plant> PlantSlot<P> {
         self.0.as_ref().map_or_else(initial, P::state)
     }
 
+    /// Model exchange: the solver's state replaces the plant's (once it started).
+    pub fn set_state(&mut self, state: P::State) {
+        if let Some(plant) = self.0.as_mut() {
+            plant.set_state(state);
+        }
+    }
+
     /// One step with the parameters as they are now (tunable ones may have changed); a
     /// numerical failure is a discard, the state kept.
     pub fn step(&mut self, params: P::Params, inputs: &P::Inputs, h: f64) -> Result<(), StepError> {

@@ -8,7 +8,9 @@ use crate::fmi2::model::{
     DefaultExperiment, Log, Model, ModelInfo, Start, StepError, Variability::*, Variable,
 };
 use crate::models::drive::DriveParams;
-use crate::models::wheel::{WheelInputs, WheelParams, WheelPlant, WheelState};
+use crate::models::wheel::{
+    self, WheelInputs, WheelParams, WheelPlant, WheelState, rate, switching_functions,
+};
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct WheelOutputs {
@@ -23,6 +25,10 @@ pub struct WheelDrive {
     pub omega0: f64,
     pub inputs: WheelInputs,
     pub out: WheelOutputs,
+    /// The state derivatives of model exchange, computed with the outputs; not saved in
+    /// an FMU state, as `calculate` gives them again.
+    #[serde(skip)]
+    pub der: WheelState,
     pub plant: PlantSlot<WheelPlant>,
 }
 
@@ -36,10 +42,21 @@ mod vr {
     pub const OMEGA: u32 = 10;
     pub const I: u32 = 11;
     pub const U_APPLIED: u32 = 12;
+    /// The state derivatives (model exchange), locals.
+    pub const DER_OMEGA: u32 = 30;
+    pub const DER_I: u32 = 31;
     pub const J_E: u32 = 100;
     pub const ROTOR_INERTIA: u32 = 101;
     pub const OMEGA0: u32 = 110;
     pub const DRIVE: DriveRefs = DriveRefs::from(120);
+    const D: DriveRefs = DRIVE;
+    /// Every exact parameter a derivative's initial value is computed from.
+    pub const PARAMETERS: [u32; 12] = crate::fmu_models::join(&[
+        &[OMEGA0, J_E, ROTOR_INERTIA],
+        &[
+            D.n, D.k_tau, D.r_a, D.l_a, D.b_e, D.j_r, D.u_min, D.u_max, D.i_max,
+        ],
+    ]);
 }
 
 const DOCUMENTATION: &str = r#"
@@ -95,16 +112,28 @@ impl Model for WheelDrive {
                 .output()
                 .unit("rad/s")
                 .initial_deps(&[vr::OMEGA0])
+                .nominal(50.0)
                 .describe("Wheel angular velocity"),
             Variable::real("i", vr::I, |m: &mut M| &mut m.out.i)
                 .output()
                 .unit("A")
+                .nominal(1.0)
                 .describe("Armature current"),
             Variable::real("u_applied", vr::U_APPLIED, |m: &mut M| &mut m.out.u_applied)
                 .output()
                 .unit("V")
                 .feedthrough(&[vr::U])
                 .describe("Voltage the driver applies after its voltage and current limits"),
+            Variable::real("der(omega)", vr::DER_OMEGA, |m: &mut M| &mut m.der.omega)
+                .derivative_of(vr::OMEGA, &[vr::OMEGA, vr::I, vr::TAU_Z])
+                .initial_deps(&vr::PARAMETERS)
+                .unit("rad/s2")
+                .describe("Wheel angular acceleration, eq. (14)"),
+            Variable::real("der(i)", vr::DER_I, |m: &mut M| &mut m.der.i)
+                .derivative_of(vr::I, &[vr::OMEGA, vr::I, vr::U])
+                .initial_deps(&vr::PARAMETERS)
+                .unit("A/s")
+                .describe("Rate of the armature current, eq. (15) with the driver's limits"),
             Variable::real("J_e", vr::J_E, |m: &mut M| &mut m.params.j_e)
                 .parameter(Fixed, Start::Real(1.5625e-4))
                 .unit("kg.m2")
@@ -143,10 +172,28 @@ impl Model for WheelDrive {
                 .drive
                 .applied_voltage(self.inputs.u, state.omega),
         };
+        self.der = rate(&self.params, &state, &self.inputs);
     }
 
     fn do_step(&mut self, _t: f64, h: f64, _log: &mut dyn Log) -> Result<(), StepError> {
         self.plant.step(self.params, &self.inputs, h)
+    }
+
+    fn event_indicator_names() -> &'static [&'static str] {
+        &wheel::SWITCHES
+    }
+
+    /// fmi2SetContinuousStates wrote the outputs `omega` and `i`: the plant takes them.
+    fn continuous_states_changed(&mut self) {
+        self.plant.set_state(WheelState {
+            omega: self.out.omega,
+            i: self.out.i,
+        });
+    }
+
+    fn event_indicators(&mut self, z: &mut [f64]) {
+        let state = self.plant.state_or(|| self.initial_state());
+        z.copy_from_slice(&switching_functions(&self.params, &state, &self.inputs));
     }
 }
 
@@ -173,6 +220,174 @@ mod tests {
             plant.step(&inputs, 2e-3).unwrap();
             let s = plant.state();
             assert_eq!([fmu.get("omega"), fmu.get("i")], [s.omega, s.i], "k = {k}");
+        }
+    }
+
+    /// The model-exchange rows of the table (kept out of the description until every FMU
+    /// has its model-exchange side), read through their fields as the export layer
+    /// reads them: the states and their derivatives, in state-vector order.
+    fn states_and_derivatives(model: &mut WheelDrive) -> (Vec<f64>, Vec<f64>) {
+        use crate::fmi2::model::Access;
+        let vars = WheelDrive::variables();
+        let read = |model: &mut WheelDrive, vr: u32| match vars.iter().find(|v| v.vr == vr) {
+            Some(Variable {
+                access: Access::Real(f),
+                ..
+            }) => *f(model),
+            _ => panic!("no Real variable {vr}"),
+        };
+        model.calculate();
+        let rows: Vec<_> = vars
+            .iter()
+            .filter_map(|v| v.derivative.map(|d| (d.of, v.vr)))
+            .collect();
+        assert_eq!(rows.len(), 2);
+        let states = rows.iter().map(|&(s, _)| read(model, s)).collect();
+        let derivatives = rows.iter().map(|&(_, d)| read(model, d)).collect();
+        (states, derivatives)
+    }
+
+    /// The derivatives are the slope of the co-simulation trajectory: a step of 1 ns from
+    /// the same state moves each state by its derivative times the step (to the curvature
+    /// of the 23 us electrical mode), in every mode of the limiter and the clamp.
+    #[test]
+    fn derivatives_are_the_slope_of_the_co_simulation_step() {
+        for (omega0, u, tau_z) in [
+            (0.0, 4.0, 0.0),    // current limit high
+            (30.0, 3.0, 2e-3),  // free
+            (80.0, 0.0, 0.0),   // current limit low
+            (84.0, 6.0, -1e-3), // command clamped to U_max
+        ] {
+            let mut fmu =
+                InProcess::<WheelDrive>::initialized("wheel_drive", &[("omega0", omega0)]);
+            fmu.set(&[("u", u), ("tau_z", tau_z)]);
+            let mut t = 0.0;
+            // About one electrical time constant in: the current still moving.
+            for _ in 0..3 {
+                fmu.step(t, 1e-5);
+                t += 1e-5;
+            }
+            let (x0, dx) = states_and_derivatives(&mut fmu.inst.core.model);
+            let h = 1e-9;
+            fmu.step(t, h);
+            let (x1, _) = states_and_derivatives(&mut fmu.inst.core.model);
+            for k in 0..2 {
+                let slope = (x1[k] - x0[k]) / h;
+                assert!(
+                    (slope - dx[k]).abs() <= 1e-3 * dx[k].abs() + 1e-3,
+                    "omega0 = {omega0}, u = {u}: state {k}: slope {slope} vs derivative {}",
+                    dx[k]
+                );
+            }
+            assert!(dx.iter().any(|d| d.abs() > 10.0), "the state moves: {dx:?}");
+        }
+    }
+
+    /// Along a co-simulation run each event indicator has the sign of its side of the
+    /// switch, read off the voltage the driver applies, and the current limit's margins
+    /// change sign where the limiter engages or releases.
+    #[test]
+    fn event_indicators_change_sign_where_the_driver_switches() {
+        assert_eq!(WheelDrive::event_indicator_names().len(), 4);
+        let mut fmu = InProcess::<WheelDrive>::initialized("wheel_drive", &[]);
+        let drive = DriveParams::default();
+        let mut z = [0.0; 4];
+        let (mut t, mut signs) = (0.0, Vec::new());
+        for k in 0..600 {
+            // Full voltage from rest (limited high, then released), then none (limited
+            // low, then released), then a command above U_max and one below U_min.
+            let u = match k {
+                0..300 => 4.0,
+                300..500 => 0.0,
+                500..550 => 7.0,
+                _ => -3.0,
+            };
+            fmu.set(&[("u", u)]);
+            let applied = fmu.get("u_applied");
+            fmu.inst.core.model.event_indicators(&mut z);
+            let u_c = drive.clamp_command(u);
+            assert_eq!(z[0] < 0.0, u < drive.u_min, "k = {k}");
+            assert_eq!(z[1] < 0.0, u > drive.u_max, "k = {k}");
+            assert_eq!(
+                z[2] > 0.0,
+                applied < u_c,
+                "k = {k}: z = {z:?}, applied {applied}"
+            );
+            assert_eq!(
+                z[3] < 0.0,
+                applied > u_c,
+                "k = {k}: z = {z:?}, applied {applied}"
+            );
+            signs.push((z[2] > 0.0, z[3] < 0.0));
+            fmu.step(t, 1e-3);
+            t += 1e-3;
+        }
+        let changes = |pick: fn(&(bool, bool)) -> bool| {
+            signs
+                .windows(2)
+                .filter(|w| pick(&w[0]) != pick(&w[1]))
+                .count()
+        };
+        assert!(changes(|s| s.0) >= 2, "the high limit engages and releases");
+        assert!(changes(|s| s.1) >= 2, "the low limit engages and releases");
+    }
+
+    /// A state set from outside (model exchange's solver) becomes the plant's: the
+    /// outputs and the derivatives follow it.
+    #[test]
+    fn states_set_from_outside_go_to_the_plant() {
+        let mut fmu = InProcess::<WheelDrive>::initialized("wheel_drive", &[]);
+        fmu.set(&[("u", 2.0)]);
+        let model = &mut fmu.inst.core.model;
+        (model.out.omega, model.out.i) = (10.0, 0.5);
+        model.continuous_states_changed();
+        let (x, dx) = states_and_derivatives(model);
+        assert_eq!(x, [10.0, 0.5]);
+        let expected = rate(
+            &model.params,
+            &WheelState {
+                omega: 10.0,
+                i: 0.5,
+            },
+            &model.inputs,
+        );
+        assert_eq!(dx, [expected.omega, expected.i]);
+        fmu.inst.core.outputs_stale = true;
+        assert_eq!(fmu.get("omega"), 10.0);
+    }
+
+    /// The model-exchange description the table gives once the flag is on: the two
+    /// derivative rows of omega and i with the dependencies of eqs. (14)-(15), the
+    /// nominal of omega, the four switches as event indicators; and none of it now.
+    #[test]
+    fn the_table_gives_the_model_exchange_description() {
+        use crate::fmi2::description;
+        let xml = description::with_model_exchange::<WheelDrive>();
+        // Indices: u 1, tau_z 2, omega 3, i 4, u_applied 5, der(omega) 6, der(i) 7.
+        for expected in [
+            r#"numberOfEventIndicators="4""#,
+            r#"<ModelExchange modelIdentifier="WheelDrive""#,
+            r#"<Real unit="rad/s" nominal="50"/>"#,
+            r#"<Real unit="rad/s2" derivative="3"/>"#,
+            r#"<Real unit="A/s" derivative="4"/>"#,
+            r#"<Unknown index="6" dependencies="2 3 4" "#,
+            r#"<Unknown index="7" dependencies="1 3 4" "#,
+            r#"<Unknown index="5" dependencies="1 3 4" "#,
+        ] {
+            assert!(xml.contains(expected), "missing {expected}");
+        }
+        assert!(description::problems::<WheelDrive>().is_empty());
+        let packaged = description::model_description::<WheelDrive>();
+        for absent in [
+            "ModelExchange",
+            "der(omega)",
+            "nominal=",
+            r#"numberOfEventIndicators="4""#,
+        ] {
+            assert!(
+                !packaged.contains(absent),
+                "{absent} in the packaged description"
+            );
         }
     }
 }

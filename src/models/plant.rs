@@ -13,6 +13,8 @@ pub trait Plant {
     fn state(&self) -> Self::State;
     /// The parameters of the next step (tunable ones may change between steps).
     fn set_params(&mut self, params: Self::Params);
+    /// A state set from outside (model exchange's solver owns the state).
+    fn set_state(&mut self, state: Self::State);
     /// Advance by `h` seconds with the inputs held; on failure the state is unchanged.
     fn step(&mut self, inputs: &Self::Inputs, h: f64) -> Result<(), StepFailure>;
 }

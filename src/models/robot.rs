@@ -485,6 +485,9 @@ impl Plant for RobotPlant {
     fn set_params(&mut self, params: RobotParams) {
         self.params = params;
     }
+    fn set_state(&mut self, state: RobotState) {
+        self.state = state;
+    }
     fn step(&mut self, inputs: &RobotInputs, h: f64) -> Result<(), StepFailure> {
         RobotPlant::step(self, inputs, h)
     }

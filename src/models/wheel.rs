@@ -76,6 +76,39 @@ pub fn derivatives(p: &WheelParams, s: &WheelState, inp: &WheelInputs) -> WheelS
     }
 }
 
+/// The right-hand side the integrator steps, `A_m x + g_m` in the limiter mode the state
+/// is in: the derivatives of model exchange come from here, so both interfaces integrate
+/// one right-hand side. (The limiter is continuous, so at a switching surface either
+/// mode gives the same value.) [`derivatives`] writes the equations out directly, as an
+/// independent check of this decomposition.
+pub fn rate(p: &WheelParams, s: &WheelState, inp: &WheelInputs) -> WheelState {
+    let system = WheelSystem::new(p, inp);
+    let x = SVector::<f64, 2>::new(s.omega, s.i);
+    let mode = system.mode_at(&x);
+    let xdot = system.linear_part(mode) * x + system.remainder(mode, &x);
+    WheelState {
+        omega: xdot[0],
+        i: xdot[1],
+    }
+}
+
+/// The names of [`switching_functions`], in order.
+pub const SWITCHES: [&str; 4] = [
+    "u - U_min (the command clamp's lower bound)",
+    "U_max - u (the command clamp's upper bound)",
+    "u_c - e_b - R_a I_max (the current limit's high margin, positive while it limits)",
+    "u_c - e_b + R_a I_max (the current limit's low margin, negative while it limits)",
+];
+
+/// Every switch of the right-hand side as a function that changes sign where the right-
+/// hand side switches: the command clamp to `[U_min, U_max]` and both margins of the
+/// current limiter (the integrator's guards, from [`DriveParams::limiter_margins`]).
+pub fn switching_functions(p: &WheelParams, s: &WheelState, inp: &WheelInputs) -> [f64; 4] {
+    let d = &p.drive;
+    let (high, low) = d.limiter_margins(d.clamp_command(inp.u), s.omega);
+    [inp.u - d.u_min, d.u_max - inp.u, high, low]
+}
+
 /// `x' = A_m x + g_m` with `x = [omega, i]`; affine in every mode (no nonlinear terms), so
 /// ETDRK4 is exact up to rounding between switches.
 struct WheelSystem<'a> {
@@ -240,6 +273,9 @@ impl Plant for WheelPlant {
     fn set_params(&mut self, params: WheelParams) {
         self.params = params;
     }
+    fn set_state(&mut self, state: WheelState) {
+        self.state = state;
+    }
     fn step(&mut self, inputs: &WheelInputs, h: f64) -> Result<(), StepFailure> {
         WheelPlant::step(self, inputs, h)
     }
@@ -306,5 +342,64 @@ mod tests {
         assert!(plant.integrator_stats().switches_located >= 1);
         let tf = plant.params.transfer_function();
         assert!((plant.state.omega - 4.0 * tf.z).abs() < 0.05 * 4.0 * tf.z);
+    }
+
+    /// The integrator's decomposition `A_m x + g_m` is the right-hand side written out,
+    /// in every limiter mode and on both sides of the command clamp.
+    #[test]
+    fn rate_is_the_right_hand_side_in_every_mode() {
+        let p = WheelParams::default();
+        let d = p.drive;
+        let mut modes = Vec::new();
+        for (u, omega, i) in [
+            (4.0, 0.0, 0.2),   // High: at rest, full voltage
+            (0.0, 80.0, -0.3), // Low: fast, no voltage
+            (1.5, 30.0, 0.5),  // Normal
+            (6.0, 84.0, 0.1),  // clamped to U_max, Normal
+            (-2.0, 1.0, 0.0),  // clamped to U_min, Normal
+        ] {
+            let s = WheelState { omega, i };
+            let inp = WheelInputs { u, tau_z: 1e-3 };
+            let (a, b) = (rate(&p, &s, &inp), derivatives(&p, &s, &inp));
+            for (x, y) in [(a.omega, b.omega), (a.i, b.i)] {
+                assert!(
+                    (x - y).abs() <= 1e-12 * y.abs().max(1.0),
+                    "{x} vs {y} at {s:?}, u = {u}"
+                );
+            }
+            modes.push(d.limiter_mode(u, omega));
+        }
+        for mode in [LimiterMode::High, LimiterMode::Low, LimiterMode::Normal] {
+            assert!(modes.contains(&mode), "{mode:?} not covered");
+        }
+    }
+
+    /// Each switching function's sign says which side of its switch the state is on.
+    #[test]
+    fn switching_functions_have_the_sign_of_their_side() {
+        let p = WheelParams::default();
+        let z = |u: f64, omega: f64| {
+            switching_functions(
+                &p,
+                &WheelState { omega, i: 0.0 },
+                &WheelInputs { u, tau_z: 0.0 },
+            )
+        };
+        assert!(z(-1.0, 0.0)[0] < 0.0 && z(0.5, 0.0)[0] > 0.0);
+        assert!(z(5.0, 0.0)[1] < 0.0 && z(3.0, 0.0)[1] > 0.0);
+        for (u, omega) in [(4.0, 0.0), (0.0, 80.0), (1.5, 30.0)] {
+            let [_, _, high, low] = z(u, omega);
+            let mode = p.drive.limiter_mode(u, omega);
+            assert_eq!(
+                high > 0.0,
+                mode == LimiterMode::High,
+                "u = {u}, omega = {omega}"
+            );
+            assert_eq!(
+                low < 0.0,
+                mode == LimiterMode::Low,
+                "u = {u}, omega = {omega}"
+            );
+        }
     }
 }
