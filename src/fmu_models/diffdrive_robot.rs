@@ -6,7 +6,9 @@ use super::PlantSlot;
 use crate::fmi2::model::{
     DefaultExperiment, Log, Model, ModelInfo, Start, StepError, Variability::*, Variable,
 };
-use crate::models::robot::{RobotInputs, RobotParams, RobotPlant, RobotState};
+use crate::models::robot::{
+    self, RobotInputs, RobotParams, RobotPlant, RobotState, rate, switching_functions,
+};
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RobotOutputs {
@@ -31,6 +33,10 @@ pub struct DiffDriveRobot {
     pub phi0: f64,
     pub inputs: RobotInputs,
     pub out: RobotOutputs,
+    /// The state derivatives of model exchange, computed with the outputs; not saved in
+    /// an FMU state, as `calculate` gives them again.
+    #[serde(skip)]
+    pub der: RobotState,
     /// Present from leaving Initialization Mode on.
     pub plant: PlantSlot<RobotPlant>,
 }
@@ -66,6 +72,14 @@ mod vr {
     pub const I_L: u32 = 18;
     pub const U_R_APPLIED: u32 = 19;
     pub const U_L_APPLIED: u32 = 20;
+    /// The state derivatives (model exchange), locals.
+    pub const DER_X: u32 = 30;
+    pub const DER_Y: u32 = 31;
+    pub const DER_PHI: u32 = 32;
+    pub const DER_V: u32 = 33;
+    pub const DER_OMEGA: u32 = 34;
+    pub const DER_I_R: u32 = 35;
+    pub const DER_I_L: u32 = 36;
     pub const R: u32 = 100;
     pub const B: u32 = 101;
     pub const D: u32 = 102;
@@ -76,6 +90,20 @@ mod vr {
     pub const Y0: u32 = 141;
     pub const PHI0: u32 = 142;
     pub const DRIVE: DriveRefs = DriveRefs::from(120);
+    const DR: DriveRefs = DRIVE;
+    /// Every exact parameter a derivative's initial value is computed from.
+    pub const PARAMETERS: [u32; 18] = crate::fmu_models::join(&[
+        &[R, B, D, M, I_C, ROTOR_INERTIA, X0, Y0, PHI0],
+        &[
+            DR.n, DR.k_tau, DR.r_a, DR.l_a, DR.b_e, DR.j_r, DR.u_min, DR.u_max, DR.i_max,
+        ],
+    ]);
+    /// What each derivative depends on: eq. (2) for the posture, (10)-(11) with the
+    /// torques (12) for the velocities, (15)-(16) for the currents.
+    pub const POSTURE_RATE: &[u32] = &[PHI, V, OMEGA];
+    pub const ACCELERATION: &[u32] = &[V, OMEGA, I_R, I_L, TAU_ZR, TAU_ZL];
+    pub const RIGHT_CURRENT_RATE: &[u32] = &[V, OMEGA, I_R, U_R];
+    pub const LEFT_CURRENT_RATE: &[u32] = &[V, OMEGA, I_L, U_L];
 }
 
 const DOCUMENTATION: &str = r#"
@@ -190,6 +218,41 @@ impl Model for DiffDriveRobot {
             .unit("V")
             .feedthrough(&[vr::U_L])
             .describe("Voltage the left driver applies after its voltage and current limits"),
+            Variable::real("der(x)", vr::DER_X, |m: &mut M| &mut m.der.x)
+                .derivative_of(vr::X, vr::POSTURE_RATE)
+                .initial_deps(&vr::PARAMETERS)
+                .unit("m/s")
+                .describe("Rate of x, eq. (2)"),
+            Variable::real("der(y)", vr::DER_Y, |m: &mut M| &mut m.der.y)
+                .derivative_of(vr::Y, vr::POSTURE_RATE)
+                .initial_deps(&vr::PARAMETERS)
+                .unit("m/s")
+                .describe("Rate of y, eq. (2)"),
+            Variable::real("der(phi)", vr::DER_PHI, |m: &mut M| &mut m.der.phi)
+                .derivative_of(vr::PHI, &[vr::OMEGA])
+                .initial_deps(&vr::PARAMETERS)
+                .unit("rad/s")
+                .describe("Rate of the heading, omega"),
+            Variable::real("der(v)", vr::DER_V, |m: &mut M| &mut m.der.v)
+                .derivative_of(vr::V, vr::ACCELERATION)
+                .initial_deps(&vr::PARAMETERS)
+                .unit("m/s2")
+                .describe("Forward acceleration, eq. (10)"),
+            Variable::real("der(omega)", vr::DER_OMEGA, |m: &mut M| &mut m.der.omega)
+                .derivative_of(vr::OMEGA, vr::ACCELERATION)
+                .initial_deps(&vr::PARAMETERS)
+                .unit("rad/s2")
+                .describe("Angular acceleration, eq. (11)"),
+            Variable::real("der(i_R)", vr::DER_I_R, |m: &mut M| &mut m.der.i_r)
+                .derivative_of(vr::I_R, vr::RIGHT_CURRENT_RATE)
+                .initial_deps(&vr::PARAMETERS)
+                .unit("A/s")
+                .describe("Rate of the right current, eq. (15) with the driver's limits"),
+            Variable::real("der(i_L)", vr::DER_I_L, |m: &mut M| &mut m.der.i_l)
+                .derivative_of(vr::I_L, vr::LEFT_CURRENT_RATE)
+                .initial_deps(&vr::PARAMETERS)
+                .unit("A/s")
+                .describe("Rate of the left current, eq. (16) with the driver's limits"),
             Variable::real("r", vr::R, |m: &mut M| &mut m.params.r)
                 .parameter(Fixed, Start::Real(0.025))
                 .unit("m")
@@ -266,10 +329,35 @@ impl Model for DiffDriveRobot {
             u_r_applied: drive.applied_voltage(self.inputs.u_r, omega_r),
             u_l_applied: drive.applied_voltage(self.inputs.u_l, omega_l),
         };
+        self.der = rate(&self.params, &state, &self.inputs);
     }
 
     fn do_step(&mut self, _t: f64, h: f64, _log: &mut dyn Log) -> Result<(), StepError> {
         self.plant.step(self.params, &self.inputs, h)
+    }
+
+    fn event_indicator_names() -> &'static [&'static str] {
+        &robot::SWITCHES
+    }
+
+    /// fmi2SetContinuousStates wrote the posture, velocity and current outputs: the plant
+    /// takes them.
+    fn continuous_states_changed(&mut self) {
+        let o = self.out;
+        self.plant.set_state(RobotState {
+            x: o.x,
+            y: o.y,
+            phi: o.phi,
+            v: o.v,
+            omega: o.omega,
+            i_r: o.i_r,
+            i_l: o.i_l,
+        });
+    }
+
+    fn event_indicators(&mut self, z: &mut [f64]) {
+        let state = self.plant.state_or(|| self.initial_state());
+        z.copy_from_slice(&switching_functions(&self.params, &state, &self.inputs));
     }
 }
 
@@ -336,5 +424,155 @@ mod tests {
         }
         // The driver limited the start to I_max.
         assert!(fmu.get("i_R") <= 1.0 + 1e-9);
+    }
+
+    /// The model-exchange rows of the table read through their fields, as the export
+    /// layer reads them: the states and their derivatives, in state-vector order.
+    fn states_and_derivatives(model: &mut DiffDriveRobot) -> (Vec<f64>, Vec<f64>) {
+        use crate::fmi2::model::Access;
+        let vars = DiffDriveRobot::variables();
+        let read = |model: &mut DiffDriveRobot, vr: u32| match vars.iter().find(|v| v.vr == vr) {
+            Some(Variable {
+                access: Access::Real(f),
+                ..
+            }) => *f(model),
+            _ => panic!("no Real variable {vr}"),
+        };
+        model.calculate();
+        let rows: Vec<_> = vars
+            .iter()
+            .filter_map(|v| v.derivative.map(|d| (d.of, v.vr)))
+            .collect();
+        assert_eq!(rows.len(), 7);
+        let states = rows.iter().map(|&(s, _)| read(model, s)).collect();
+        let derivatives = rows.iter().map(|&(_, d)| read(model, d)).collect();
+        (states, derivatives)
+    }
+
+    /// The derivatives are the slope of the co-simulation trajectory: a step of 1 ns
+    /// moves each of the seven states by its derivative times the step, with either
+    /// wheel limited or free.
+    #[test]
+    fn derivatives_are_the_slope_of_the_co_simulation_step() {
+        for (u_r, u_l) in [(4.0, 1.0), (2.5, 3.0), (0.0, 4.0)] {
+            let mut fmu = Fmu::initialized("diffdrive_robot", &[("phi0", 0.4)]);
+            fmu.set(&[("u_R", 4.0), ("u_L", 3.0)]);
+            let mut t = 0.0;
+            for _ in 0..100 {
+                fmu.step(t, 1e-3);
+                t += 1e-3;
+            }
+            fmu.set(&[("u_R", u_r), ("u_L", u_l), ("tau_zL", 1e-3)]);
+            for _ in 0..3 {
+                fmu.step(t, 1e-5);
+                t += 1e-5;
+            }
+            let (x0, dx) = states_and_derivatives(&mut fmu.inst.core.model);
+            let h = 1e-9;
+            fmu.step(t, h);
+            let (x1, _) = states_and_derivatives(&mut fmu.inst.core.model);
+            for k in 0..7 {
+                let slope = (x1[k] - x0[k]) / h;
+                assert!(
+                    (slope - dx[k]).abs() <= 1e-3 * dx[k].abs() + 1e-3,
+                    "u = ({u_r}, {u_l}): state {k}: slope {slope} vs derivative {}",
+                    dx[k]
+                );
+            }
+            assert!(dx.iter().any(|d| d.abs() > 10.0), "the state moves: {dx:?}");
+        }
+    }
+
+    /// Along a run each wheel's event indicators have the sign of their side of the
+    /// switch, read off the voltage its driver applies, and both current limits' margins
+    /// change sign where the limiters engage and release.
+    #[test]
+    fn event_indicators_change_sign_where_the_drivers_switch() {
+        assert_eq!(DiffDriveRobot::event_indicator_names().len(), 8);
+        let mut fmu = Fmu::initialized("diffdrive_robot", &[]);
+        let drive = crate::models::drive::DriveParams::default();
+        let mut z = [0.0; 8];
+        let (mut t, mut signs) = (0.0, Vec::new());
+        for k in 0..600 {
+            // Limited high from rest, released, limited low when the command drops,
+            // released, high again above U_max, then a command below U_min.
+            let (u_r, u_l) = match k {
+                0..300 => (4.0, 3.0),
+                300..450 => (0.0, 0.5),
+                450..520 => (7.0, 7.0),
+                _ => (-2.0, -2.0),
+            };
+            fmu.set(&[("u_R", u_r), ("u_L", u_l)]);
+            let applied = [fmu.get("u_R_applied"), fmu.get("u_L_applied")];
+            fmu.inst.core.model.event_indicators(&mut z);
+            for (w, u) in [u_r, u_l].into_iter().enumerate() {
+                let (u_c, z) = (drive.clamp_command(u), &z[4 * w..4 * w + 4]);
+                assert_eq!(z[0] < 0.0, u < drive.u_min, "k = {k}, wheel {w}");
+                assert_eq!(z[1] < 0.0, u > drive.u_max, "k = {k}, wheel {w}");
+                assert_eq!(z[2] > 0.0, applied[w] < u_c, "k = {k}, wheel {w}: {z:?}");
+                assert_eq!(z[3] < 0.0, applied[w] > u_c, "k = {k}, wheel {w}: {z:?}");
+            }
+            signs.push([z[2] > 0.0, z[3] < 0.0, z[6] > 0.0, z[7] < 0.0]);
+            fmu.step(t, 1e-3);
+            t += 1e-3;
+        }
+        for j in 0..4 {
+            let changes = signs.windows(2).filter(|w| w[0][j] != w[1][j]).count();
+            assert!(
+                changes >= 2,
+                "margin {j} engages and releases: {changes} changes"
+            );
+        }
+    }
+
+    /// The model-exchange description the table gives once the flag is on, and none of
+    /// it in the packaged one.
+    #[test]
+    fn the_table_gives_the_model_exchange_description() {
+        use crate::fmi2::description;
+        let xml = description::with_model_exchange::<DiffDriveRobot>();
+        // Indices: u_R 1, u_L 2, tau_zR 3, tau_zL 4, x 5, y 6, phi 7, v 8, omega 9,
+        // omega_R 10, omega_L 11, i_R 12, i_L 13, u_R_applied 14, u_L_applied 15,
+        // der(x) 16 .. der(i_L) 22.
+        for expected in [
+            r#"numberOfEventIndicators="8""#,
+            r#"<Real unit="m/s" derivative="5"/>"#,
+            r#"<Real unit="A/s" derivative="13"/>"#,
+            r#"<Unknown index="16" dependencies="7 8 9" "#,
+            r#"<Unknown index="18" dependencies="9" "#,
+            r#"<Unknown index="19" dependencies="3 4 8 9 12 13" "#,
+            r#"<Unknown index="21" dependencies="1 8 9 12" "#,
+            r#"<Unknown index="22" dependencies="2 8 9 13" "#,
+        ] {
+            assert!(xml.contains(expected), "missing {expected}");
+        }
+        assert!(description::problems::<DiffDriveRobot>().is_empty());
+        let packaged = description::model_description::<DiffDriveRobot>();
+        assert!(!packaged.contains("ModelExchange") && !packaged.contains("der(x)"));
+    }
+
+    /// A state set from outside (model exchange's solver) becomes the plant's, each
+    /// variable to its own state: the states read back and the derivatives follow it.
+    #[test]
+    fn states_set_from_outside_go_to_the_plant() {
+        let mut fmu = Fmu::initialized("diffdrive_robot", &[]);
+        fmu.set(&[("u_R", 2.0), ("u_L", 1.0)]);
+        let model = &mut fmu.inst.core.model;
+        let set = RobotState {
+            x: 0.1,
+            y: 0.2,
+            phi: 0.3,
+            v: 0.4,
+            omega: 0.5,
+            i_r: 0.6,
+            i_l: 0.7,
+        };
+        let o = &mut model.out;
+        (o.x, o.y, o.phi, o.v, o.omega, o.i_r, o.i_l) =
+            (set.x, set.y, set.phi, set.v, set.omega, set.i_r, set.i_l);
+        model.continuous_states_changed();
+        let (x, dx) = states_and_derivatives(model);
+        assert_eq!(x, set.to_array());
+        assert_eq!(dx, rate(&model.params, &set, &model.inputs).to_array());
     }
 }

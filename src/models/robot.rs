@@ -165,6 +165,49 @@ pub fn derivatives(p: &RobotParams, s: &RobotState, inp: &RobotInputs) -> RobotS
     }
 }
 
+/// The right-hand side the integrator steps: `A_m x + g_m` in the limiter modes the state
+/// is in, and the quadrature rates of `x, y`. The derivatives of model exchange come from
+/// here, so both interfaces integrate one right-hand side; [`derivatives`] writes the
+/// equations out directly, as an independent check of this decomposition.
+pub fn rate(p: &RobotParams, s: &RobotState, inp: &RobotInputs) -> RobotState {
+    let system = RobotSystem::new(p, inp);
+    let point = to_point(s);
+    let mode = system.mode_at(&point.x);
+    from_point(&Point {
+        x: system.linear_part(mode) * point.x + system.remainder(mode, &point.x),
+        q: system.quadrature(mode, &point.x),
+    })
+}
+
+/// The names of [`switching_functions`], in order: the right wheel's four, then the left's.
+pub const SWITCHES: [&str; 8] = [
+    "u_R - U_min (right command clamp, lower bound)",
+    "U_max - u_R (right command clamp, upper bound)",
+    "u_Rc - e_bR - R_a I_max (right current limit's high margin, positive while it limits)",
+    "u_Rc - e_bR + R_a I_max (right current limit's low margin, negative while it limits)",
+    "u_L - U_min (left command clamp, lower bound)",
+    "U_max - u_L (left command clamp, upper bound)",
+    "u_Lc - e_bL - R_a I_max (left current limit's high margin, positive while it limits)",
+    "u_Lc - e_bL + R_a I_max (left current limit's low margin, negative while it limits)",
+];
+
+/// Every switch of the right-hand side, per wheel, as a function that changes sign where
+/// it switches: the command clamp to `[U_min, U_max]` and both margins of the current
+/// limiter (the integrator's guards, from [`DriveParams::limiter_margins`]).
+pub fn switching_functions(p: &RobotParams, s: &RobotState, inp: &RobotInputs) -> [f64; 8] {
+    let d = &p.drive;
+    let (omega_r, omega_l) = s.wheel_speeds(p);
+    let mut z = [0.0; 8];
+    for (k, (u, omega_wheel)) in [(inp.u_r, omega_r), (inp.u_l, omega_l)]
+        .into_iter()
+        .enumerate()
+    {
+        let (high, low) = d.limiter_margins(d.clamp_command(u), omega_wheel);
+        z[4 * k..4 * k + 4].copy_from_slice(&[u - d.u_min, d.u_max - u, high, low]);
+    }
+    z
+}
+
 /// `(v', omega')` by eqs. (7)-(8) with the wheel torques of (9) (sign fixed), (12), (14).
 fn body_accelerations(p: &RobotParams, s: &RobotState, inp: &RobotInputs) -> (f64, f64) {
     let drive = &p.drive;
@@ -641,5 +684,56 @@ mod tests {
         let back: RobotPlant = postcard::from_bytes(&bytes).unwrap();
         assert_eq!(back.params, plant.params);
         assert_eq!(back.state, plant.state);
+    }
+
+    /// The integrator's right-hand side is the equations written out, with each
+    /// switching function's sign on its side of the switch.
+    #[test]
+    fn rate_and_switching_functions_agree_with_the_equations() {
+        let p = RobotParams::default();
+        let s = RobotState {
+            x: 0.3,
+            y: -0.2,
+            phi: 0.7,
+            v: 0.4,
+            omega: -1.3,
+            i_r: 0.2,
+            i_l: -0.4,
+        };
+        let fast = RobotState { v: 1.5, ..s };
+        let mut modes = Vec::new();
+        for (s, (u_r, u_l)) in [
+            (s, (4.0, 0.0)),
+            (s, (1.3, 2.0)),
+            (s, (-1.0, 6.0)),
+            (fast, (0.0, 3.0)),
+        ] {
+            let inp = RobotInputs {
+                u_r,
+                u_l,
+                tau_zr: 1e-3,
+                tau_zl: -2e-3,
+            };
+            let (a, b) = (
+                rate(&p, &s, &inp).to_array(),
+                derivatives(&p, &s, &inp).to_array(),
+            );
+            for (x, y) in a.iter().zip(&b) {
+                assert!((x - y).abs() <= 1e-9 * y.abs().max(1.0), "{a:?} vs {b:?}");
+            }
+            let z = switching_functions(&p, &s, &inp);
+            let (omega_r, omega_l) = s.wheel_speeds(&p);
+            for (k, (u, w)) in [(u_r, omega_r), (u_l, omega_l)].into_iter().enumerate() {
+                let mode = p.drive.limiter_mode(u, w);
+                modes.push(mode);
+                assert_eq!(z[4 * k] < 0.0, u < p.drive.u_min);
+                assert_eq!(z[4 * k + 1] < 0.0, u > p.drive.u_max);
+                assert_eq!(z[4 * k + 2] > 0.0, mode == LimiterMode::High, "u = {u}");
+                assert_eq!(z[4 * k + 3] < 0.0, mode == LimiterMode::Low, "u = {u}");
+            }
+        }
+        for mode in [LimiterMode::High, LimiterMode::Low, LimiterMode::Normal] {
+            assert!(modes.contains(&mode), "{mode:?} not covered");
+        }
     }
 }
