@@ -422,8 +422,11 @@ pub trait Model: Default + Clone + Serialize + DeserializeOwned + Send + 'static
         &[]
     }
 
-    /// The importer set the time (fmi2SetTime); a model whose equations read `t` keeps it.
-    fn set_time(&mut self, _t: f64) {}
+    /// The importer set the time (fmi2SetTime); a model whose equations read `t` keeps it
+    /// (a sampled controller commits a sample it leaves). An error is an fmi2Error.
+    fn set_time(&mut self, _t: f64, _log: &mut dyn Log) -> Result<(), String> {
+        Ok(())
+    }
 
     /// After fmi2SetContinuousStates wrote the state variables' fields, so that a model
     /// that keeps its state elsewhere (a plant) takes them over.

@@ -11,11 +11,11 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::fmi2::model::{
-    DefaultExperiment, InstantiateContext, Log, Model, ModelInfo, Start, StepError, Variability::*,
-    Variable,
+    DefaultExperiment, EventUpdate, InstantiateContext, Log, Model, ModelInfo, Start, StepError,
+    Variability::*, Variable,
 };
 use crate::models::inverse_model::{InverseController, Mlp, Workspace};
-use crate::models::sampling::SampleHold;
+use crate::models::sampling::{Advance, SampleHold};
 use crate::models::weights::WeightsFile;
 
 /// The shipped weights, inside the resource directory.
@@ -231,18 +231,40 @@ impl Model for InverseNeuralController {
     }
 
     fn do_step(&mut self, t: f64, h: f64, log: &mut dyn Log) -> Result<(), StepError> {
-        self.hold
-            .step(t, h, log, || {
-                self.controller.update(
-                    &self.net,
-                    &mut self.ws,
-                    self.omega_ref,
-                    self.omega,
-                    self.u_min,
-                    self.u_max,
-                )
-            })
+        self.advance(Advance::Step { t, h }, log)
             .map_err(StepError::Error)
+    }
+
+    fn set_time(&mut self, t: f64, log: &mut dyn Log) -> Result<(), String> {
+        self.advance(Advance::To(t), log)
+    }
+
+    /// The time event of the next sample instant.
+    fn update_discrete_states(
+        &mut self,
+        _t: f64,
+        _log: &mut dyn Log,
+    ) -> Result<EventUpdate, String> {
+        Ok(EventUpdate {
+            next_event_time: self.hold.next_instant(),
+            ..EventUpdate::default()
+        })
+    }
+}
+
+impl InverseNeuralController {
+    /// Time moves on in either interface; leaving a sample instant commits the sample.
+    fn advance(&mut self, by: Advance, log: &mut dyn Log) -> Result<(), String> {
+        self.hold.advance(by, log, || {
+            self.controller.update(
+                &self.net,
+                &mut self.ws,
+                self.omega_ref,
+                self.omega,
+                self.u_min,
+                self.u_max,
+            )
+        })
     }
 }
 

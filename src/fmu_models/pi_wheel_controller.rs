@@ -4,13 +4,14 @@
 use serde::{Deserialize, Serialize};
 
 use crate::fmi2::model::{
-    DefaultExperiment, Log, Model, ModelInfo, Start, StepError, Variability::*, Variable,
+    DefaultExperiment, EventUpdate, Log, Model, ModelInfo, Start, StepError, Variability::*,
+    Variable,
 };
 use crate::models::drive::{DriveParams, TransferFunction, wheel_transfer_function};
 use crate::models::pi::{
     DiscreteGains, Discretization, PiController, PiGains, discretize, pole_placement,
 };
-use crate::models::sampling::SampleHold;
+use crate::models::sampling::{Advance, SampleHold};
 
 /// The parameters a user sets.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -401,15 +402,37 @@ impl Model for PiWheelController {
     }
 
     fn do_step(&mut self, t: f64, h: f64, log: &mut dyn Log) -> Result<(), StepError> {
+        self.advance(Advance::Step { t, h }, log)
+            .map_err(StepError::Error)
+    }
+
+    fn set_time(&mut self, t: f64, log: &mut dyn Log) -> Result<(), String> {
+        self.advance(Advance::To(t), log)
+    }
+
+    /// The time event of the next sample instant.
+    fn update_discrete_states(
+        &mut self,
+        _t: f64,
+        _log: &mut dyn Log,
+    ) -> Result<EventUpdate, String> {
+        Ok(EventUpdate {
+            next_event_time: self.hold.next_instant(),
+            ..EventUpdate::default()
+        })
+    }
+}
+
+impl PiWheelController {
+    /// Time moves on in either interface; leaving a sample instant commits the sample.
+    fn advance(&mut self, by: Advance, log: &mut dyn Log) -> Result<(), String> {
         self.refresh_design();
         let e = self.omega_ref - self.omega;
         let (pi, derived, params) = (&mut self.pi, &self.derived, &self.params);
-        self.hold
-            .step(t, h, log, || {
-                *pi = controller(pi, derived, params);
-                pi.update(e)
-            })
-            .map_err(StepError::Error)
+        self.hold.advance(by, log, || {
+            *pi = controller(pi, derived, params);
+            pi.update(e)
+        })
     }
 }
 
@@ -472,5 +495,53 @@ mod tests {
         fmu.set(&[("r0_user", 0.2), ("r_1_user", 3.0)]);
         fmu.set_boolean("use_pole_placement", false);
         assert_eq!((fmu.get("r0"), fmu.get("r_1")), (0.2, 3.0));
+    }
+
+    /// Model exchange's way through time gives the co-simulation outputs: at each time
+    /// event (every Ts) the output follows the inputs, the sample is committed when time
+    /// moves on, u is held between, and the next time event is the next sample instant,
+    /// also with the solver's rejected steps going back between instants.
+    #[test]
+    fn model_exchange_time_events_give_the_co_simulation_outputs() {
+        struct Quiet;
+        impl Log for Quiet {
+            fn event(&mut self, _: &str) {}
+            fn warning(&mut self, m: &str) {
+                panic!("warning: {m}")
+            }
+        }
+        let mut cs = Fmu::initialized("pi_wheel_controller", &[]);
+        let mut me = Fmu::initialized("pi_wheel_controller", &[]);
+        let omega = |k: usize| 5.0 + (k as f64 * 0.7).sin();
+        let ts = 2e-3;
+        let update = |fmu: &mut Fmu| {
+            let m = &mut fmu.inst.core.model;
+            m.update_discrete_states(0.0, &mut Quiet)
+                .unwrap()
+                .next_event_time
+        };
+        assert_eq!(update(&mut me), Some(ts), "the first event after the start");
+        for k in 0..20 {
+            let t = k as f64 * 1e-3;
+            let inputs = [("omega_ref", 10.0), ("omega", omega(k))];
+            cs.set(&inputs);
+            me.set(&inputs);
+            assert_eq!(me.get("u"), cs.get("u"), "t = {t}");
+            if k % 2 == 0 {
+                let next = update(&mut me).unwrap();
+                assert!(
+                    (next - (t + ts)).abs() < 1e-12,
+                    "next event {next} at t = {t}"
+                );
+            }
+            cs.step(t, 1e-3);
+            // The solver: a step to 0.8 ms rejected, back to 0.5 ms, then on to 1 ms.
+            for to in [t + 0.8e-3, t + 0.5e-3, t + 1e-3] {
+                me.inst.core.model.set_time(to, &mut Quiet).unwrap();
+            }
+            me.inst.core.outputs_stale = true;
+            assert_eq!(me.get("u"), cs.get("u"), "after t = {t}");
+        }
+        assert!(cs.get("u") > 0.0, "the controller drives");
     }
 }

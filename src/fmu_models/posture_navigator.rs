@@ -4,10 +4,11 @@
 use serde::{Deserialize, Serialize};
 
 use crate::fmi2::model::{
-    DefaultExperiment, Log, Model, ModelInfo, Start, StepError, Variability::*, Variable,
+    DefaultExperiment, EventUpdate, Log, Model, ModelInfo, Start, StepError, Variability::*,
+    Variable,
 };
 use crate::models::navigator::{NavOutputs, NavigatorParams, Posture, check_gains, navigate};
-use crate::models::sampling::SampleHold;
+use crate::models::sampling::{Advance, SampleHold};
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct PostureNavigator {
@@ -311,11 +312,33 @@ impl Model for PostureNavigator {
     }
 
     fn do_step(&mut self, t: f64, h: f64, log: &mut dyn Log) -> Result<(), StepError> {
-        self.hold
-            .step(t, h, log, || {
-                navigate(&self.params, &self.robot, &self.reference)
-            })
+        self.advance(Advance::Step { t, h }, log)
             .map_err(StepError::Error)
+    }
+
+    fn set_time(&mut self, t: f64, log: &mut dyn Log) -> Result<(), String> {
+        self.advance(Advance::To(t), log)
+    }
+
+    /// The time event of the next sample instant.
+    fn update_discrete_states(
+        &mut self,
+        _t: f64,
+        _log: &mut dyn Log,
+    ) -> Result<EventUpdate, String> {
+        Ok(EventUpdate {
+            next_event_time: self.hold.next_instant(),
+            ..EventUpdate::default()
+        })
+    }
+}
+
+impl PostureNavigator {
+    /// Time moves on in either interface; leaving a sample instant commits the sample.
+    fn advance(&mut self, by: Advance, log: &mut dyn Log) -> Result<(), String> {
+        self.hold.advance(by, log, || {
+            navigate(&self.params, &self.robot, &self.reference)
+        })
     }
 }
 

@@ -245,6 +245,15 @@ fn time_limit(ts: f64) -> f64 {
     }
 }
 
+/// How a controller's time moves on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Advance {
+    /// fmi2DoStep from `t` by `h` (co-simulation).
+    Step { t: f64, h: f64 },
+    /// fmi2SetTime to a time (model exchange).
+    To(f64),
+}
+
 /// The sample-and-hold every discrete controller of the project shares: its sample grid,
 /// its own clock (the communication point it is at) and the output of the last sample.
 ///
@@ -397,6 +406,69 @@ impl<T: Copy> SampleHold<T> {
         }
         self.time = end;
         Ok(())
+    }
+
+    /// Time moves on by `by`, committing a sample it leaves: the one entry point of both
+    /// interfaces, so a controller writes its commit once.
+    pub fn advance(
+        &mut self,
+        by: Advance,
+        log: &mut dyn Log,
+        commit: impl FnOnce() -> T,
+    ) -> Result<(), String> {
+        match by {
+            Advance::Step { t, h } => self.step(t, h, log, commit),
+            Advance::To(t) => self.move_to(t, log, commit),
+        }
+    }
+
+    /// Model exchange's fmi2SetTime: time moves to `t`. Leaving a sample instant commits
+    /// it, as a step that leaves it does, so in Event Mode at the instant the output
+    /// follows the inputs and the memory is committed only once the solver moves on.
+    /// Between two instants the time may also go back (a solver's rejected step), but not
+    /// before the last instant taken; that, and a `t` where the grid is not resolved, is
+    /// refused, changing nothing.
+    pub fn move_to(
+        &mut self,
+        t: f64,
+        log: &mut dyn Log,
+        commit: impl FnOnce() -> T,
+    ) -> Result<(), String> {
+        if self.checked_limit == 0.0 {
+            self.check_once()?;
+        }
+        // NaN fails the comparison.
+        let inside = t.abs() < self.checked_limit;
+        if !inside {
+            return Err(self.beyond_limit(self.time, t - self.time));
+        }
+        let now = self.time;
+        let sampler = self
+            .sampler
+            .as_mut()
+            .ok_or("the controller is not initialized")?;
+        let tol = sampler.tolerance(now);
+        if sampler.next > 0 && t < sampler.instant(sampler.next - 1) - tol {
+            return Err(format!(
+                "time {t} s is before the sample instant {} s already taken",
+                sampler.instant(sampler.next - 1)
+            ));
+        }
+        if t > now + tol && sampler.is_due(now) {
+            sampler.take_resolved(now, log)?;
+            self.held = commit();
+        }
+        self.time = t;
+        Ok(())
+    }
+
+    /// Model exchange's next time event: the first sample instant after the controller's
+    /// time (the instant it is at, if any, is taken when time moves on). None before the
+    /// grid starts or where it cannot be computed.
+    pub fn next_instant(&self) -> Option<f64> {
+        let s = self.sampler.as_ref()?;
+        let k = s.first_after(self.time + s.tolerance(self.time))?;
+        Some(s.instant(k))
     }
 }
 
@@ -745,5 +817,54 @@ mod tests {
         assert!(h.check().is_ok());
         h.step(h.time, 0.001, &mut log, || 7.0).unwrap();
         assert_eq!((h.held, h.sampler.unwrap().next), (7.0, 3));
+    }
+
+    /// Model exchange moves time by fmi2SetTime: a sample is committed when time leaves
+    /// its instant, exactly where and with what a co-simulation step commits it; time may
+    /// go back between instants but not before one taken; the next time event is always
+    /// the instant after the controller's time.
+    #[test]
+    fn model_exchange_commits_where_co_simulation_does() {
+        let mut log = Recorder::default();
+        let (mut me, mut cs) = (SampleHold::<f64>::default(), SampleHold::<f64>::default());
+        me.start(0.002, 0.0).unwrap();
+        cs.start(0.002, 0.0).unwrap();
+        assert_eq!(me.next_instant(), Some(0.002));
+        let mut commits = (Vec::new(), Vec::new());
+        for n in 0..10 {
+            let t = n as f64 * 1e-3;
+            // The solver's steps: on to t + 1 ms in two pieces, one rejected and retried.
+            let value = n as f64;
+            me.move_to(t + 0.6e-3, &mut log, || {
+                commits.0.push(t);
+                value
+            })
+            .unwrap();
+            me.move_to(t + 0.4e-3, &mut log, || panic!("no instant left"))
+                .unwrap();
+            me.move_to(t + 1e-3, &mut log, || panic!("no instant left"))
+                .unwrap();
+            cs.step(t, 1e-3, &mut log, || {
+                commits.1.push(t);
+                value
+            })
+            .unwrap();
+            assert_eq!(me.held(), cs.held(), "t = {t}");
+            assert_eq!(me.is_due(), cs.is_due(), "t = {t}");
+            let next = me.next_instant().unwrap();
+            assert!(
+                next > t + 1e-3 && next <= t + 1e-3 + 0.002 + 1e-12,
+                "next {next} at {t}"
+            );
+        }
+        assert_eq!(commits.0, commits.1);
+        assert_eq!(commits.0.len(), 5);
+        // Back before the last instant taken (8 ms): refused, nothing changed.
+        let before = (me.time, me.held());
+        let e = me.move_to(0.007, &mut log, || 0.0).unwrap_err();
+        assert!(e.contains("already taken"), "{e}");
+        assert_eq!((me.time, me.held()), before);
+        assert!(me.move_to(f64::NAN, &mut log, || 0.0).is_err());
+        assert!(log.0.is_empty(), "{:?}", log.0);
     }
 }

@@ -124,8 +124,14 @@ impl<M: Model> Instance<M> {
         if !t.is_finite() {
             return self.error(&format!("{F}: time {t} is not finite"));
         }
+        let mut log = ModelLog {
+            sink: &*self.sink,
+            filter: self.filter,
+        };
+        if let Err(e) = self.core.model.set_time(t, &mut log) {
+            return self.error(&format!("{F}({t}): {e}"));
+        }
         self.core.clock = Clock::at(t);
-        self.core.model.set_time(t);
         self.core.outputs_stale = true;
         Status::Ok
     }
