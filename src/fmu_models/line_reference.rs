@@ -4,7 +4,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::fmi2::model::{
-    DefaultExperiment, Log, Model, ModelInfo, Start, StepError, Variability::*, Variable,
+    DefaultExperiment, EventUpdate, Log, Model, ModelInfo, Start, StepError, Variability::*,
+    Variable,
 };
 use crate::models::navigator::Posture;
 use crate::models::reference::{ReferenceParams, Shape};
@@ -191,6 +192,26 @@ impl Model for LineReference {
         self.elapsed = t + h - start;
         Ok(())
     }
+
+    /// Model exchange: the outputs are functions of the time set.
+    fn set_time(&mut self, t: f64, _log: &mut dyn Log) -> Result<(), String> {
+        let start = self.start.ok_or("the reference is not initialized")?;
+        self.elapsed = t - start;
+        Ok(())
+    }
+
+    /// The time event where the reference stops (its velocity jumps to zero).
+    fn update_discrete_states(
+        &mut self,
+        t: f64,
+        _log: &mut dyn Log,
+    ) -> Result<EventUpdate, String> {
+        let stop = self.start.map(|start| start + self.duration);
+        Ok(EventUpdate {
+            next_event_time: stop.filter(|&stop| stop > t + 1e-9 * t.abs().max(1.0)),
+            ..EventUpdate::default()
+        })
+    }
 }
 
 #[cfg(test)]
@@ -242,5 +263,42 @@ mod tests {
         );
         // The instance is in the Error state: a further step is refused, nothing crashes.
         assert_eq!(fmu.inst.do_step(5.0, 1.0), Status::Error);
+    }
+
+    /// Model exchange's time gives the co-simulation outputs at the same times, with one
+    /// time event where the reference stops and none after.
+    #[test]
+    fn model_exchange_time_gives_the_co_simulation_outputs() {
+        struct Quiet;
+        impl Log for Quiet {
+            fn event(&mut self, _: &str) {}
+            fn warning(&mut self, m: &str) {
+                panic!("warning: {m}")
+            }
+        }
+        let mut cs = InProcess::<LineReference>::initialized("line_reference", &[]);
+        let mut me = InProcess::<LineReference>::initialized("line_reference", &[]);
+        let names = ["x_ref", "y_ref", "phi_ref"];
+        let mut events = Vec::new();
+        for k in 0..400 {
+            let t = k as f64 * 0.01;
+            let next = me
+                .inst
+                .core
+                .model
+                .update_discrete_states(t, &mut Quiet)
+                .unwrap();
+            events.push(next.next_event_time);
+            cs.step(t, 0.01);
+            me.inst.core.model.set_time(t + 0.01, &mut Quiet).unwrap();
+            me.inst.core.outputs_stale = true;
+            for n in names {
+                assert_eq!(me.get(n), cs.get(n), "{n} at t = {}", t + 0.01);
+            }
+        }
+        assert_eq!(events[0], Some(3.0));
+        assert_eq!(events[299], Some(3.0));
+        assert_eq!(events[300], None, "at the stop itself no event is left");
+        assert!(cs.get("x_ref") > 1.0, "the reference moved");
     }
 }
