@@ -7,7 +7,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-/// The live directories of this process, removed by [`remove_all`].
+/// The live directories (and listed files) of this process, removed by [`remove_all`]:
+/// (path, owner's pid).
 static LIVE: Mutex<Vec<(PathBuf, u32)>> = Mutex::new(Vec::new());
 
 /// A directory under the system's temporary directory, removed with its contents on drop
@@ -23,10 +24,14 @@ pub struct ScratchDir {
 impl ScratchDir {
     /// A new empty directory whose name starts with `prefix`.
     pub fn new(prefix: &str) -> std::io::Result<ScratchDir> {
+        // Made under the lock, so that no signal's `remove_all` runs between the making and
+        // the listing.
+        let mut live = lock();
         let dir = tempfile::Builder::new().prefix(prefix).tempdir()?;
         let path = dir.path().to_path_buf();
         let owner = std::process::id();
-        lock().push((path.clone(), owner));
+        live.push((path.clone(), owner));
+        drop(live);
         Ok(ScratchDir {
             dir: Some(dir),
             path,
@@ -47,8 +52,29 @@ impl Drop for ScratchDir {
             let _ = dir.keep();
             return;
         }
-        lock().retain(|(p, _)| *p != self.path);
+        // Removed before it is unlisted, under the lock: a signal's `remove_all` (then the
+        // exit) waits for a removal under way instead of leaving it half done.
+        let mut live = lock();
         let _ = dir.close();
+        live.retain(|(p, _)| *p != self.path);
+    }
+}
+
+/// A temporary file listed for [`remove_all`] while the guard lives (an output being
+/// written beside its target, renamed into place at the end).
+#[derive(Debug)]
+pub struct Listed(PathBuf);
+
+impl Listed {
+    pub fn file(path: &Path) -> Listed {
+        lock().push((path.to_path_buf(), std::process::id()));
+        Listed(path.to_path_buf())
+    }
+}
+
+impl Drop for Listed {
+    fn drop(&mut self) {
+        lock().retain(|(p, _)| *p != self.0);
     }
 }
 
@@ -63,7 +89,11 @@ pub fn remove_all() {
     let me = std::process::id();
     for (path, owner) in lock().drain(..) {
         if owner == me {
-            let _ = std::fs::remove_dir_all(&path);
+            let _ = if path.is_dir() {
+                std::fs::remove_dir_all(&path)
+            } else {
+                std::fs::remove_file(&path)
+            };
         }
     }
 }
@@ -85,5 +115,12 @@ mod tests {
         remove_all();
         assert!(!path.exists());
         drop(b); // already gone: nothing to do, no panic
+
+        let file = std::env::temp_dir().join(format!("diffdrive-test-{}", std::process::id()));
+        std::fs::write(&file, b"x").unwrap();
+        let listed = Listed::file(&file);
+        remove_all();
+        assert!(!file.exists());
+        drop(listed);
     }
 }

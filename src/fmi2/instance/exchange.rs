@@ -183,15 +183,15 @@ impl<M: Model> Instance<M> {
         })
     }
 
-    /// In the Error state the values are for inspection only; otherwise a model that
-    /// overflowed must say so rather than hand on inf or NaN.
+    /// A model that overflowed must say so rather than hand on inf or NaN, where
+    /// fmi2GetReal says so too ([`State::checks_finite_values`]).
     fn check_finite(
         &mut self,
         function: &str,
         values: &[f64],
         name: impl Fn(&Self, usize) -> &'static str,
     ) -> Status {
-        if self.core.state == State::Error {
+        if !self.core.state.checks_finite_values() {
             return Status::Ok;
         }
         match values.iter().position(|v| !v.is_finite()) {

@@ -44,6 +44,16 @@ impl State {
         }
     }
 
+    /// Where a non-finite value read from the model is an error: past initialization
+    /// (before it, the parameters may still be inconsistent; leaving it checks them) and
+    /// short of Error and Fatal, where values are for inspection only.
+    pub fn checks_finite_values(self) -> bool {
+        matches!(
+            self,
+            StepComplete | StepFailed | Terminated | EventMode | ContinuousTimeMode
+        )
+    }
+
     /// Past initialization and not terminated: fixed parameters are frozen, and a
     /// tunable change is checked against the others and rolled back when inconsistent.
     pub fn is_running(self) -> bool {
