@@ -428,6 +428,13 @@ pub trait Model: Default + Clone + Serialize + DeserializeOwned + Send + 'static
         Ok(())
     }
 
+    /// fmi2EnterContinuousTimeMode at time `t`: the event iteration is over (a sampled
+    /// controller takes its sample with the inputs it converged to). An error is an
+    /// fmi2Error.
+    fn enter_continuous_time_mode(&mut self, _t: f64, _log: &mut dyn Log) -> Result<(), String> {
+        Ok(())
+    }
+
     /// After fmi2SetContinuousStates wrote the state variables' fields, so that a model
     /// that keeps its state elsewhere (a plant) takes them over.
     fn continuous_states_changed(&mut self) {}

@@ -239,6 +239,11 @@ impl Model for InverseNeuralController {
         self.advance(Advance::To(t), log)
     }
 
+    /// The sample of a time event is taken when its event iteration ends.
+    fn enter_continuous_time_mode(&mut self, _t: f64, log: &mut dyn Log) -> Result<(), String> {
+        self.advance(Advance::EndOfEvent, log)
+    }
+
     /// The time event of the next sample instant.
     fn update_discrete_states(
         &mut self,

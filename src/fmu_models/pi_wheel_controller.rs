@@ -410,6 +410,11 @@ impl Model for PiWheelController {
         self.advance(Advance::To(t), log)
     }
 
+    /// The sample of a time event is taken when its event iteration ends.
+    fn enter_continuous_time_mode(&mut self, _t: f64, log: &mut dyn Log) -> Result<(), String> {
+        self.advance(Advance::EndOfEvent, log)
+    }
+
     /// The time event of the next sample instant.
     fn update_discrete_states(
         &mut self,
@@ -498,9 +503,10 @@ mod tests {
     }
 
     /// Model exchange's way through time gives the co-simulation outputs: at each time
-    /// event (every Ts) the output follows the inputs, the sample is committed when time
-    /// moves on, u is held between, and the next time event is the next sample instant,
-    /// also with the solver's rejected steps going back between instants.
+    /// event (every Ts) the output follows the inputs, the sample is taken when the event
+    /// ends (inputs set afterwards are not its), u is held between, and the next time
+    /// event is the next sample instant, also with the solver's rejected steps going back
+    /// between instants.
     #[test]
     fn model_exchange_time_events_give_the_co_simulation_outputs() {
         struct Quiet;
@@ -533,6 +539,10 @@ mod tests {
                     (next - (t + ts)).abs() < 1e-12,
                     "next event {next} at t = {t}"
                 );
+                let m = &mut me.inst.core.model;
+                m.enter_continuous_time_mode(t, &mut Quiet).unwrap();
+                // Inputs set after the event are not the sample's.
+                me.set(&[("omega", 999.0)]);
             }
             cs.step(t, 1e-3);
             // The solver: a step to 0.8 ms rejected, back to 0.5 ms, then on to 1 ms.

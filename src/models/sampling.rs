@@ -252,6 +252,9 @@ pub enum Advance {
     Step { t: f64, h: f64 },
     /// fmi2SetTime to a time (model exchange).
     To(f64),
+    /// fmi2EnterContinuousTimeMode (model exchange): the event iteration at the current
+    /// time is over, so a sample due now is taken with the inputs it converged to.
+    EndOfEvent,
 }
 
 /// The sample-and-hold every discrete controller of the project shares: its sample grid,
@@ -419,15 +422,35 @@ impl<T: Copy> SampleHold<T> {
         match by {
             Advance::Step { t, h } => self.step(t, h, log, commit),
             Advance::To(t) => self.move_to(t, log, commit),
+            Advance::EndOfEvent => self.take_due(log, commit),
         }
     }
 
-    /// Model exchange's fmi2SetTime: time moves to `t`. Leaving a sample instant commits
-    /// it, as a step that leaves it does, so in Event Mode at the instant the output
-    /// follows the inputs and the memory is committed only once the solver moves on.
-    /// Between two instants the time may also go back (a solver's rejected step), but not
-    /// before the last instant taken; that, and a `t` where the grid is not resolved, is
-    /// refused, changing nothing.
+    /// Takes the sample due at the controller's time, if one is: the end of an event
+    /// iteration at a sample instant. Refuses, changing nothing, a hold that fails
+    /// [`Self::check`].
+    fn take_due(&mut self, log: &mut dyn Log, commit: impl FnOnce() -> T) -> Result<(), String> {
+        if self.checked_limit == 0.0 {
+            self.check_once()?;
+        }
+        let now = self.time;
+        let sampler = self
+            .sampler
+            .as_mut()
+            .ok_or("the controller is not initialized")?;
+        if sampler.is_due(now) {
+            sampler.take_resolved(now, log)?;
+            self.held = commit();
+        }
+        Ok(())
+    }
+
+    /// Model exchange's fmi2SetTime: time moves to `t`. A sample is normally taken at the
+    /// end of its event ([`Advance::EndOfEvent`]); one still due when time leaves its
+    /// instant (an importer that did not stop at the time event) is taken then, as a step
+    /// that leaves it takes it. Between two instants the time may also go back (a solver's
+    /// rejected step), but not before the last instant taken; that, and a `t` where the
+    /// grid is not resolved, is refused, changing nothing.
     pub fn move_to(
         &mut self,
         t: f64,
@@ -819,31 +842,36 @@ mod tests {
         assert_eq!((h.held, h.sampler.unwrap().next), (7.0, 3));
     }
 
-    /// Model exchange moves time by fmi2SetTime: a sample is committed when time leaves
-    /// its instant, exactly where and with what a co-simulation step commits it; time may
-    /// go back between instants but not before one taken; the next time event is always
-    /// the instant after the controller's time.
+    /// Model exchange: a sample is taken at the end of its event, exactly where and with
+    /// what a co-simulation step takes it, and nothing is taken while the solver moves
+    /// (also back, in a rejected step) between instants; the next time event is always
+    /// the instant after the controller's time. An importer that does not stop at an
+    /// instant has its sample taken when time leaves it.
     #[test]
-    fn model_exchange_commits_where_co_simulation_does() {
+    fn model_exchange_takes_samples_where_co_simulation_does() {
         let mut log = Recorder::default();
         let (mut me, mut cs) = (SampleHold::<f64>::default(), SampleHold::<f64>::default());
         me.start(0.002, 0.0).unwrap();
         cs.start(0.002, 0.0).unwrap();
         assert_eq!(me.next_instant(), Some(0.002));
         let mut commits = (Vec::new(), Vec::new());
+        let idle = || -> f64 { panic!("no sample is due") };
         for n in 0..10 {
             let t = n as f64 * 1e-3;
-            // The solver's steps: on to t + 1 ms in two pieces, one rejected and retried.
             let value = n as f64;
-            me.move_to(t + 0.6e-3, &mut log, || {
-                commits.0.push(t);
-                value
-            })
-            .unwrap();
-            me.move_to(t + 0.4e-3, &mut log, || panic!("no instant left"))
-                .unwrap();
-            me.move_to(t + 1e-3, &mut log, || panic!("no instant left"))
-                .unwrap();
+            if me.is_due() {
+                let commit = || {
+                    commits.0.push(t);
+                    value
+                };
+                me.advance(Advance::EndOfEvent, &mut log, commit).unwrap();
+            } else {
+                me.advance(Advance::EndOfEvent, &mut log, idle).unwrap();
+            }
+            // The solver: on to t + 1 ms, a step to 0.6 ms rejected and retried from 0.4.
+            for to in [t + 0.6e-3, t + 0.4e-3, t + 1e-3] {
+                me.advance(Advance::To(to), &mut log, idle).unwrap();
+            }
             cs.step(t, 1e-3, &mut log, || {
                 commits.1.push(t);
                 value
@@ -865,6 +893,11 @@ mod tests {
         assert!(e.contains("already taken"), "{e}");
         assert_eq!((me.time, me.held()), before);
         assert!(me.move_to(f64::NAN, &mut log, || 0.0).is_err());
+        // Past an instant without stopping: taken when time leaves it.
+        let mut hold = SampleHold::<f64>::default();
+        hold.start(0.002, 0.0).unwrap();
+        hold.move_to(0.5e-3, &mut log, || 42.0).unwrap();
+        assert_eq!((hold.held(), hold.is_due()), (42.0, false));
         assert!(log.0.is_empty(), "{:?}", log.0);
     }
 }

@@ -98,10 +98,20 @@ impl<M: Model> Instance<M> {
     }
 
     pub fn enter_continuous_time_mode(&mut self) -> Status {
-        if let Err(s) = self.allowed("fmi2EnterContinuousTimeMode", EVENT_MODE) {
+        const F: &str = "fmi2EnterContinuousTimeMode";
+        if let Err(s) = self.allowed(F, EVENT_MODE) {
             return s;
         }
+        let mut log = ModelLog {
+            sink: &*self.sink,
+            filter: self.filter,
+        };
+        let t = self.core.clock.time;
+        if let Err(e) = self.core.model.enter_continuous_time_mode(t, &mut log) {
+            return self.error(&format!("{F} at t = {t}: {e}"));
+        }
         self.core.state = State::ContinuousTimeMode;
+        self.core.outputs_stale = true;
         Status::Ok
     }
 
