@@ -245,6 +245,18 @@ fn time_limit(ts: f64) -> f64 {
     }
 }
 
+/// How a controller's time moves on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Advance {
+    /// fmi2DoStep from `t` by `h` (co-simulation).
+    Step { t: f64, h: f64 },
+    /// fmi2SetTime to a time (model exchange).
+    To(f64),
+    /// fmi2EnterContinuousTimeMode (model exchange): the event iteration at the current
+    /// time is over, so a sample due now is taken with the inputs it converged to.
+    EndOfEvent,
+}
+
 /// The sample-and-hold every discrete controller of the project shares: its sample grid,
 /// its own clock (the communication point it is at) and the output of the last sample.
 ///
@@ -397,6 +409,89 @@ impl<T: Copy> SampleHold<T> {
         }
         self.time = end;
         Ok(())
+    }
+
+    /// Time moves on by `by`, committing a sample it leaves: the one entry point of both
+    /// interfaces, so a controller writes its commit once.
+    pub fn advance(
+        &mut self,
+        by: Advance,
+        log: &mut dyn Log,
+        commit: impl FnOnce() -> T,
+    ) -> Result<(), String> {
+        match by {
+            Advance::Step { t, h } => self.step(t, h, log, commit),
+            Advance::To(t) => self.move_to(t, log, commit),
+            Advance::EndOfEvent => self.take_due(log, commit),
+        }
+    }
+
+    /// Takes the sample due at the controller's time, if one is: the end of an event
+    /// iteration at a sample instant. Refuses, changing nothing, a hold that fails
+    /// [`Self::check`].
+    fn take_due(&mut self, log: &mut dyn Log, commit: impl FnOnce() -> T) -> Result<(), String> {
+        if self.checked_limit == 0.0 {
+            self.check_once()?;
+        }
+        let now = self.time;
+        let sampler = self
+            .sampler
+            .as_mut()
+            .ok_or("the controller is not initialized")?;
+        if sampler.is_due(now) {
+            sampler.take_resolved(now, log)?;
+            self.held = commit();
+        }
+        Ok(())
+    }
+
+    /// Model exchange's fmi2SetTime: time moves to `t`. A sample is normally taken at the
+    /// end of its event ([`Advance::EndOfEvent`]); one still due when time leaves its
+    /// instant (an importer that did not stop at the time event) is taken then, as a step
+    /// that leaves it takes it. Between two instants the time may also go back (a solver's
+    /// rejected step), but not before the last instant taken; that, and a `t` where the
+    /// grid is not resolved, is refused, changing nothing.
+    pub fn move_to(
+        &mut self,
+        t: f64,
+        log: &mut dyn Log,
+        commit: impl FnOnce() -> T,
+    ) -> Result<(), String> {
+        if self.checked_limit == 0.0 {
+            self.check_once()?;
+        }
+        // NaN fails the comparison.
+        let inside = t.abs() < self.checked_limit;
+        if !inside {
+            return Err(self.beyond_limit(self.time, t - self.time));
+        }
+        let now = self.time;
+        let sampler = self
+            .sampler
+            .as_mut()
+            .ok_or("the controller is not initialized")?;
+        let tol = sampler.tolerance(now);
+        if sampler.next > 0 && t < sampler.instant(sampler.next - 1) - tol {
+            return Err(format!(
+                "time {t} s is before the sample instant {} s already taken",
+                sampler.instant(sampler.next - 1)
+            ));
+        }
+        if t > now + tol && sampler.is_due(now) {
+            sampler.take_resolved(now, log)?;
+            self.held = commit();
+        }
+        self.time = t;
+        Ok(())
+    }
+
+    /// Model exchange's next time event: the first sample instant after the controller's
+    /// time (the instant it is at, if any, is taken when time moves on). None before the
+    /// grid starts or where it cannot be computed.
+    pub fn next_instant(&self) -> Option<f64> {
+        let s = self.sampler.as_ref()?;
+        let k = s.first_after(self.time + s.tolerance(self.time))?;
+        Some(s.instant(k))
     }
 }
 
@@ -745,5 +840,64 @@ mod tests {
         assert!(h.check().is_ok());
         h.step(h.time, 0.001, &mut log, || 7.0).unwrap();
         assert_eq!((h.held, h.sampler.unwrap().next), (7.0, 3));
+    }
+
+    /// Model exchange: a sample is taken at the end of its event, exactly where and with
+    /// what a co-simulation step takes it, and nothing is taken while the solver moves
+    /// (also back, in a rejected step) between instants; the next time event is always
+    /// the instant after the controller's time. An importer that does not stop at an
+    /// instant has its sample taken when time leaves it.
+    #[test]
+    fn model_exchange_takes_samples_where_co_simulation_does() {
+        let mut log = Recorder::default();
+        let (mut me, mut cs) = (SampleHold::<f64>::default(), SampleHold::<f64>::default());
+        me.start(0.002, 0.0).unwrap();
+        cs.start(0.002, 0.0).unwrap();
+        assert_eq!(me.next_instant(), Some(0.002));
+        let mut commits = (Vec::new(), Vec::new());
+        let idle = || -> f64 { panic!("no sample is due") };
+        for n in 0..10 {
+            let t = n as f64 * 1e-3;
+            let value = n as f64;
+            if me.is_due() {
+                let commit = || {
+                    commits.0.push(t);
+                    value
+                };
+                me.advance(Advance::EndOfEvent, &mut log, commit).unwrap();
+            } else {
+                me.advance(Advance::EndOfEvent, &mut log, idle).unwrap();
+            }
+            // The solver: on to t + 1 ms, a step to 0.6 ms rejected and retried from 0.4.
+            for to in [t + 0.6e-3, t + 0.4e-3, t + 1e-3] {
+                me.advance(Advance::To(to), &mut log, idle).unwrap();
+            }
+            cs.step(t, 1e-3, &mut log, || {
+                commits.1.push(t);
+                value
+            })
+            .unwrap();
+            assert_eq!(me.held(), cs.held(), "t = {t}");
+            assert_eq!(me.is_due(), cs.is_due(), "t = {t}");
+            let next = me.next_instant().unwrap();
+            assert!(
+                next > t + 1e-3 && next <= t + 1e-3 + 0.002 + 1e-12,
+                "next {next} at {t}"
+            );
+        }
+        assert_eq!(commits.0, commits.1);
+        assert_eq!(commits.0.len(), 5);
+        // Back before the last instant taken (8 ms): refused, nothing changed.
+        let before = (me.time, me.held());
+        let e = me.move_to(0.007, &mut log, || 0.0).unwrap_err();
+        assert!(e.contains("already taken"), "{e}");
+        assert_eq!((me.time, me.held()), before);
+        assert!(me.move_to(f64::NAN, &mut log, || 0.0).is_err());
+        // Past an instant without stopping: taken when time leaves it.
+        let mut hold = SampleHold::<f64>::default();
+        hold.start(0.002, 0.0).unwrap();
+        hold.move_to(0.5e-3, &mut log, || 42.0).unwrap();
+        assert_eq!((hold.held(), hold.is_due()), (42.0, false));
+        assert!(log.0.is_empty(), "{:?}", log.0);
     }
 }

@@ -90,10 +90,8 @@ impl<M: Model> Instance<M> {
         // not hand on inf or NaN as a value. Until Initialization Mode is left the
         // parameters may be inconsistent (leaving it checks them); in the Error state the
         // values are for inspection only.
-        if matches!(
-            self.core.state,
-            State::StepComplete | State::StepFailed | State::Terminated
-        ) && let Some(k) = out.iter().position(|v| !v.is_finite())
+        if self.core.state.checks_finite_values()
+            && let Some(k) = out.iter().position(|v| !v.is_finite())
         {
             let name = self
                 .lookup(vrs[k], VarType::Real)
