@@ -365,6 +365,7 @@ impl Model for DiffDriveRobot {
 mod tests {
     use super::*;
     use crate::fmu_models::testing::InProcess;
+    use crate::fmu_models::testing::states_and_derivatives;
     use crate::models::plant::Plant;
 
     type Fmu = InProcess<DiffDriveRobot>;
@@ -426,29 +427,6 @@ mod tests {
         assert!(fmu.get("i_R") <= 1.0 + 1e-9);
     }
 
-    /// The model-exchange rows of the table read through their fields, as the export
-    /// layer reads them: the states and their derivatives, in state-vector order.
-    fn states_and_derivatives(model: &mut DiffDriveRobot) -> (Vec<f64>, Vec<f64>) {
-        use crate::fmi2::model::Access;
-        let vars = DiffDriveRobot::variables();
-        let read = |model: &mut DiffDriveRobot, vr: u32| match vars.iter().find(|v| v.vr == vr) {
-            Some(Variable {
-                access: Access::Real(f),
-                ..
-            }) => *f(model),
-            _ => panic!("no Real variable {vr}"),
-        };
-        model.calculate();
-        let rows: Vec<_> = vars
-            .iter()
-            .filter_map(|v| v.derivative.map(|d| (d.of, v.vr)))
-            .collect();
-        assert_eq!(rows.len(), 7);
-        let states = rows.iter().map(|&(s, _)| read(model, s)).collect();
-        let derivatives = rows.iter().map(|&(_, d)| read(model, d)).collect();
-        (states, derivatives)
-    }
-
     /// The derivatives are the slope of the co-simulation trajectory: a step of 1 ns
     /// moves each of the seven states by its derivative times the step, with either
     /// wheel limited or free.
@@ -467,10 +445,10 @@ mod tests {
                 fmu.step(t, 1e-5);
                 t += 1e-5;
             }
-            let (x0, dx) = states_and_derivatives(&mut fmu.inst.core.model);
+            let (x0, dx) = states_and_derivatives(&mut fmu.inst.core.model, 7);
             let h = 1e-9;
             fmu.step(t, h);
-            let (x1, _) = states_and_derivatives(&mut fmu.inst.core.model);
+            let (x1, _) = states_and_derivatives(&mut fmu.inst.core.model, 7);
             for k in 0..7 {
                 let slope = (x1[k] - x0[k]) / h;
                 assert!(
@@ -571,7 +549,7 @@ mod tests {
         (o.x, o.y, o.phi, o.v, o.omega, o.i_r, o.i_l) =
             (set.x, set.y, set.phi, set.v, set.omega, set.i_r, set.i_l);
         model.continuous_states_changed();
-        let (x, dx) = states_and_derivatives(model);
+        let (x, dx) = states_and_derivatives(model, 7);
         assert_eq!(x, set.to_array());
         assert_eq!(dx, rate(&model.params, &set, &model.inputs).to_array());
     }

@@ -107,3 +107,26 @@ impl<M: Model> InProcess<M> {
         self.log.0.lock().unwrap().clone()
     }
 }
+
+/// The model-exchange rows of `M`'s table, read through their fields as the export layer
+/// reads them: the states and their derivatives, in state-vector order (`count` of them).
+pub fn states_and_derivatives<M: Model>(model: &mut M, count: usize) -> (Vec<f64>, Vec<f64>) {
+    use crate::fmi2::model::{Access, Variable};
+    let vars = M::variables();
+    let read = |model: &mut M, vr: u32| match vars.iter().find(|v| v.vr == vr) {
+        Some(Variable {
+            access: Access::Real(f),
+            ..
+        }) => *f(model),
+        _ => panic!("no Real variable {vr}"),
+    };
+    model.calculate();
+    let rows: Vec<_> = vars
+        .iter()
+        .filter_map(|v| v.derivative.map(|d| (d.of, v.vr)))
+        .collect();
+    assert_eq!(rows.len(), count);
+    let states = rows.iter().map(|&(s, _)| read(model, s)).collect();
+    let derivatives = rows.iter().map(|&(_, d)| read(model, d)).collect();
+    (states, derivatives)
+}

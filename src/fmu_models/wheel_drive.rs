@@ -201,6 +201,7 @@ impl Model for WheelDrive {
 mod tests {
     use super::*;
     use crate::fmu_models::testing::InProcess;
+    use crate::fmu_models::testing::states_and_derivatives;
     use crate::models::plant::Plant;
 
     /// Each step is the plant's step, to the bit, from the table's defaults.
@@ -223,30 +224,6 @@ mod tests {
         }
     }
 
-    /// The model-exchange rows of the table (kept out of the description until every FMU
-    /// has its model-exchange side), read through their fields as the export layer
-    /// reads them: the states and their derivatives, in state-vector order.
-    fn states_and_derivatives(model: &mut WheelDrive) -> (Vec<f64>, Vec<f64>) {
-        use crate::fmi2::model::Access;
-        let vars = WheelDrive::variables();
-        let read = |model: &mut WheelDrive, vr: u32| match vars.iter().find(|v| v.vr == vr) {
-            Some(Variable {
-                access: Access::Real(f),
-                ..
-            }) => *f(model),
-            _ => panic!("no Real variable {vr}"),
-        };
-        model.calculate();
-        let rows: Vec<_> = vars
-            .iter()
-            .filter_map(|v| v.derivative.map(|d| (d.of, v.vr)))
-            .collect();
-        assert_eq!(rows.len(), 2);
-        let states = rows.iter().map(|&(s, _)| read(model, s)).collect();
-        let derivatives = rows.iter().map(|&(_, d)| read(model, d)).collect();
-        (states, derivatives)
-    }
-
     /// The derivatives are the slope of the co-simulation trajectory: a step of 1 ns from
     /// the same state moves each state by its derivative times the step (to the curvature
     /// of the 23 us electrical mode), in every mode of the limiter and the clamp.
@@ -267,10 +244,10 @@ mod tests {
                 fmu.step(t, 1e-5);
                 t += 1e-5;
             }
-            let (x0, dx) = states_and_derivatives(&mut fmu.inst.core.model);
+            let (x0, dx) = states_and_derivatives(&mut fmu.inst.core.model, 2);
             let h = 1e-9;
             fmu.step(t, h);
-            let (x1, _) = states_and_derivatives(&mut fmu.inst.core.model);
+            let (x1, _) = states_and_derivatives(&mut fmu.inst.core.model, 2);
             for k in 0..2 {
                 let slope = (x1[k] - x0[k]) / h;
                 assert!(
@@ -341,7 +318,7 @@ mod tests {
         let model = &mut fmu.inst.core.model;
         (model.out.omega, model.out.i) = (10.0, 0.5);
         model.continuous_states_changed();
-        let (x, dx) = states_and_derivatives(model);
+        let (x, dx) = states_and_derivatives(model, 2);
         assert_eq!(x, [10.0, 0.5]);
         let expected = rate(
             &model.params,
