@@ -159,27 +159,41 @@ impl System {
     }
 
     fn check(desc: SystemDesc, sources: &mut Sources) -> Result<System> {
-        let mut fmus: Vec<Arc<Unpacked>> = Vec::new();
-        let mut components: Vec<Component> = Vec::new();
         let mut names: HashSet<&str> = HashSet::new();
+        // Each component's FMU by its distinct source, and the first component naming it.
         let mut opened: HashMap<String, usize> = HashMap::new();
-        for c in &desc.components {
+        let mut fmu_of = Vec::with_capacity(desc.components.len());
+        let mut packed: Vec<(Packed, usize)> = Vec::new();
+        for (u, c) in desc.components.iter().enumerate() {
             let at = desc.at(c.line);
             if !names.insert(&c.name) {
                 bail!("{at}: component name '{}' is used twice", c.name);
             }
-            let fmu = match sources.key(&c.source, &c.name, &at)? {
-                (key, _) if opened.contains_key(&key) => opened[&key],
-                (key, found) => {
-                    let unpacked = sources
-                        .open(found)
+            let (key, found) = sources.key(&c.source, &c.name, &at)?;
+            let fmu = match opened.get(&key) {
+                Some(&i) => i,
+                None => {
+                    let p = sources
+                        .take(found)
                         .map_err(|e| anyhow!("{at}: component '{}': {e}", c.name))?;
-                    interrupt::check()?;
-                    fmus.push(Arc::new(unpacked));
-                    opened.insert(key, fmus.len() - 1);
-                    fmus.len() - 1
+                    packed.push((p, u));
+                    opened.insert(key, packed.len() - 1);
+                    packed.len() - 1
                 }
             };
+            fmu_of.push(fmu);
+        }
+        drop(names);
+        let mut fmus: Vec<Arc<Unpacked>> = Vec::with_capacity(packed.len());
+        for (result, (_, u)) in unpack_all(&packed).into_iter().zip(&packed) {
+            let c = &desc.components[*u];
+            let unpacked =
+                result.map_err(|e| anyhow!("{}: component '{}': {e}", desc.at(c.line), c.name))?;
+            fmus.push(Arc::new(unpacked));
+        }
+        interrupt::check()?;
+        let mut components: Vec<Component> = Vec::with_capacity(desc.components.len());
+        for (c, &fmu) in desc.components.iter().zip(&fmu_of) {
             let md = &fmus[fmu].description;
             for con in &c.connectors {
                 check_connector(md, &c.name, &c.source, con, &desc.at(con.line))?;
@@ -200,7 +214,6 @@ impl System {
                 line: c.line,
             });
         }
-        drop(names);
         let by_name = components
             .iter()
             .enumerate()
@@ -557,20 +570,69 @@ impl Sources {
         }
     }
 
-    /// The FMU unpacked (only what a run needs) and its description read.
-    fn open(&mut self, found: Found) -> Result<Unpacked, String> {
+    /// What an FMU is unpacked from: its file, or its bytes read from the archive (the
+    /// archive is read by one thread; the unpacking of distinct FMUs is shared out).
+    fn take(&mut self, found: Found) -> Result<Packed, String> {
         match found {
-            Found::File(path) => Unpacked::open(&path),
+            Found::File(path) => Ok(Packed::File(path)),
             Found::Entry(name) => {
                 let Sources::Archive(archive) = self else {
                     return Err(format!("{name}: not an entry of an archive"));
                 };
                 let bytes = archive.read(&name)?;
-                let shown = archive.name().join(&name);
-                Unpacked::from_bytes(Arc::new(bytes), &shown)
+                Ok(Packed::Bytes(Arc::new(bytes), archive.name().join(&name)))
             }
         }
     }
+}
+
+/// An FMU not yet unpacked.
+enum Packed {
+    File(PathBuf),
+    /// Its bytes and what messages call it.
+    Bytes(Arc<Vec<u8>>, PathBuf),
+}
+
+/// Each FMU unpacked (only what a run needs) and its description read, on up to one
+/// thread per core: inflating the binaries is most of the time a system takes to load.
+fn unpack_all(packed: &[(Packed, usize)]) -> Vec<Result<Unpacked, String>> {
+    let unpack = |p: &Packed| match p {
+        Packed::File(path) => Unpacked::open(path),
+        Packed::Bytes(bytes, shown) => Unpacked::from_bytes(Arc::clone(bytes), shown),
+    };
+    let threads = std::thread::available_parallelism()
+        .map_or(1, usize::from)
+        .min(packed.len());
+    if threads <= 1 {
+        return packed.iter().map(|(p, _)| unpack(p)).collect();
+    }
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut results: Vec<Option<Result<Unpacked, String>>> = Vec::new();
+    results.resize_with(packed.len(), || None);
+    let done: Vec<(usize, Result<Unpacked, String>)> = std::thread::scope(|scope| {
+        let work = || {
+            let mut done = Vec::new();
+            loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some((p, _)) = packed.get(i) else {
+                    break done;
+                };
+                done.push((i, unpack(p)));
+            }
+        };
+        let handles: Vec<_> = (0..threads).map(|_| scope.spawn(work)).collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_default())
+            .collect()
+    });
+    for (i, r) in done {
+        results[i] = Some(r);
+    }
+    results
+        .into_iter()
+        .map(|r| r.unwrap_or_else(|| Err("its unpacking failed".into())))
+        .collect()
 }
 
 /// An SSD connector against its FMU's variable: it exists, and its kind and type agree.
