@@ -11,8 +11,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::fmi2::model::{
-    DefaultExperiment, EventUpdate, InstantiateContext, Log, Model, ModelInfo, Start, StepError,
-    Variability::*, Variable,
+    DefaultExperiment, InstantiateContext, Log, Model, ModelInfo, Start, Variability::*, Variable,
 };
 use crate::models::inverse_model::{InverseController, Mlp, Workspace};
 use crate::models::sampling::{Advance, SampleHold};
@@ -230,31 +229,7 @@ impl Model for InverseNeuralController {
         });
     }
 
-    fn do_step(&mut self, t: f64, h: f64, log: &mut dyn Log) -> Result<(), StepError> {
-        self.advance(Advance::Step { t, h }, log)
-            .map_err(StepError::Error)
-    }
-
-    fn set_time(&mut self, t: f64, log: &mut dyn Log) -> Result<(), String> {
-        self.advance(Advance::To(t), log)
-    }
-
-    /// The sample of a time event is taken when its event iteration ends.
-    fn enter_continuous_time_mode(&mut self, _t: f64, log: &mut dyn Log) -> Result<(), String> {
-        self.advance(Advance::EndOfEvent, log)
-    }
-
-    /// The time event of the next sample instant.
-    fn update_discrete_states(
-        &mut self,
-        _t: f64,
-        _log: &mut dyn Log,
-    ) -> Result<EventUpdate, String> {
-        Ok(EventUpdate {
-            next_event_time: self.hold.next_instant(),
-            ..EventUpdate::default()
-        })
-    }
+    super::sampled_time!();
 }
 
 impl InverseNeuralController {

@@ -1,6 +1,54 @@
 //! The FMUs of this project: each a `Model` (its variable table and its step) wrapping a
 //! plain model from `crate::models`. `ALL` lists them for the packager and the tests.
 
+/// The time of a sampled FMU in either interface, inside its `impl Model`: a CS step, an
+/// ME time, the end of an event iteration (which commits the sample of a time event) all
+/// go through the model's own `advance(Advance, log)`, and the next time event is its
+/// `hold`'s next sample instant.
+macro_rules! sampled_time {
+    () => {
+        fn do_step(
+            &mut self,
+            t: f64,
+            h: f64,
+            log: &mut dyn crate::fmi2::model::Log,
+        ) -> Result<(), crate::fmi2::model::StepError> {
+            self.advance(crate::models::sampling::Advance::Step { t, h }, log)
+                .map_err(crate::fmi2::model::StepError::Error)
+        }
+
+        fn set_time(
+            &mut self,
+            t: f64,
+            log: &mut dyn crate::fmi2::model::Log,
+        ) -> Result<(), String> {
+            self.advance(crate::models::sampling::Advance::To(t), log)
+        }
+
+        /// The sample of a time event is taken when its event iteration ends.
+        fn enter_continuous_time_mode(
+            &mut self,
+            _t: f64,
+            log: &mut dyn crate::fmi2::model::Log,
+        ) -> Result<(), String> {
+            self.advance(crate::models::sampling::Advance::EndOfEvent, log)
+        }
+
+        /// The time event of the next sample instant.
+        fn update_discrete_states(
+            &mut self,
+            _t: f64,
+            _log: &mut dyn crate::fmi2::model::Log,
+        ) -> Result<crate::fmi2::model::EventUpdate, String> {
+            Ok(crate::fmi2::model::EventUpdate {
+                next_event_time: self.hold.next_instant(),
+                ..Default::default()
+            })
+        }
+    };
+}
+use sampled_time;
+
 pub mod diffdrive_robot;
 pub mod inverse_neural_controller;
 pub mod line_reference;

@@ -4,8 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::fmi2::model::{
-    DefaultExperiment, EventUpdate, Log, Model, ModelInfo, Start, StepError, Variability::*,
-    Variable,
+    DefaultExperiment, Log, Model, ModelInfo, Start, Variability::*, Variable,
 };
 use crate::models::drive::{DriveParams, TransferFunction, wheel_transfer_function};
 use crate::models::pi::{
@@ -401,31 +400,7 @@ impl Model for PiWheelController {
             .output(|| controller(&self.pi, &self.derived, &self.params).output(e));
     }
 
-    fn do_step(&mut self, t: f64, h: f64, log: &mut dyn Log) -> Result<(), StepError> {
-        self.advance(Advance::Step { t, h }, log)
-            .map_err(StepError::Error)
-    }
-
-    fn set_time(&mut self, t: f64, log: &mut dyn Log) -> Result<(), String> {
-        self.advance(Advance::To(t), log)
-    }
-
-    /// The sample of a time event is taken when its event iteration ends.
-    fn enter_continuous_time_mode(&mut self, _t: f64, log: &mut dyn Log) -> Result<(), String> {
-        self.advance(Advance::EndOfEvent, log)
-    }
-
-    /// The time event of the next sample instant.
-    fn update_discrete_states(
-        &mut self,
-        _t: f64,
-        _log: &mut dyn Log,
-    ) -> Result<EventUpdate, String> {
-        Ok(EventUpdate {
-            next_event_time: self.hold.next_instant(),
-            ..EventUpdate::default()
-        })
-    }
+    super::sampled_time!();
 }
 
 impl PiWheelController {
