@@ -329,12 +329,18 @@ fn write_description<M: Model>(guid: &str, me: bool) -> String {
         .iter()
         .filter_map(|vr| index.get(vr).copied())
         .collect();
-    let join = |deps: &[usize]| {
-        deps.iter()
-            .map(|d| d.to_string())
-            .collect::<Vec<_>>()
-            .join(" ")
-    };
+    /// A ModelStructure `Unknown`: the variable's 1-based index and those it depends on.
+    fn unknown(w: &mut Xml, index: usize, deps: &[usize]) {
+        let list: Vec<String> = deps.iter().map(|d| d.to_string()).collect();
+        w.empty(
+            "Unknown",
+            &[
+                ("index", index.to_string()),
+                ("dependencies", list.join(" ")),
+                ("dependenciesKind", vec!["dependent"; deps.len()].join(" ")),
+            ],
+        );
+    }
     let outputs: Vec<_> = vars
         .iter()
         .enumerate()
@@ -350,15 +356,7 @@ fn write_description<M: Model>(guid: &str, me: bool) -> String {
             deps.extend(&states);
             deps.sort_unstable();
             deps.dedup();
-            let kinds = vec!["dependent"; deps.len()].join(" ");
-            w.empty(
-                "Unknown",
-                &[
-                    ("index", (i + 1).to_string()),
-                    ("dependencies", join(&deps)),
-                    ("dependenciesKind", kinds),
-                ],
-            );
+            unknown(&mut w, i + 1, &deps);
         }
         w.close("Outputs");
     }
@@ -377,15 +375,7 @@ fn write_description<M: Model>(guid: &str, me: bool) -> String {
                 .collect();
             deps.sort_unstable();
             deps.dedup();
-            let kinds = vec!["dependent"; deps.len()].join(" ");
-            w.empty(
-                "Unknown",
-                &[
-                    ("index", (i + 1).to_string()),
-                    ("dependencies", join(&deps)),
-                    ("dependenciesKind", kinds),
-                ],
-            );
+            unknown(&mut w, i + 1, &deps);
         }
         w.close("Derivatives");
     }
@@ -393,15 +383,7 @@ fn write_description<M: Model>(guid: &str, me: bool) -> String {
     if !initial.is_empty() {
         w.open("InitialUnknowns", &[]);
         for (i, deps) in initial {
-            let kinds = vec!["dependent"; deps.len()].join(" ");
-            w.empty(
-                "Unknown",
-                &[
-                    ("index", i.to_string()),
-                    ("dependencies", join(&deps)),
-                    ("dependenciesKind", kinds),
-                ],
-            );
+            unknown(&mut w, i, &deps);
         }
         w.close("InitialUnknowns");
     }

@@ -544,6 +544,17 @@ fn default_max_substep() -> f64 {
 mod tests {
     use super::*;
 
+    /// A robot moving and turning, both currents flowing: the tests' state off the axes.
+    const MOVING: RobotState = RobotState {
+        x: 0.3,
+        y: -0.2,
+        phi: 0.7,
+        v: 0.4,
+        omega: -1.3,
+        i_r: 0.2,
+        i_l: -0.4,
+    };
+
     fn state_vector(s: &RobotState) -> SVector<f64, 5> {
         to_point(s).x
     }
@@ -556,15 +567,7 @@ mod tests {
                 rotor_inertia,
                 ..RobotParams::default()
             };
-            let s = RobotState {
-                x: 0.3,
-                y: -0.2,
-                phi: 0.7,
-                v: 0.4,
-                omega: -1.3,
-                i_r: 0.2,
-                i_l: -0.4,
-            };
+            let s = MOVING;
             for (u_r, u_l) in [(4.0, 0.0), (1.3, 2.0), (0.0, 4.0), (2.1, 1.0)] {
                 let inp = RobotInputs {
                     u_r,
@@ -691,15 +694,7 @@ mod tests {
     #[test]
     fn rate_and_switching_functions_agree_with_the_equations() {
         let p = RobotParams::default();
-        let s = RobotState {
-            x: 0.3,
-            y: -0.2,
-            phi: 0.7,
-            v: 0.4,
-            omega: -1.3,
-            i_r: 0.2,
-            i_l: -0.4,
-        };
+        let s = MOVING;
         let fast = RobotState { v: 1.5, ..s };
         let mut modes = Vec::new();
         for (s, (u_r, u_l)) in [
