@@ -10,5 +10,6 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 export BINDGEN_EXTRA_CLANG_ARGS="${BINDGEN_EXTRA_CLANG_ARGS:--I$(gcc -print-file-name=include)}"
-FUZZ_SEQUENCES="${1:-5000}" FUZZ_SEED="${2:-1}" cargo test --release --test fmi_contract_fuzz
+FUZZ_SEQUENCES="${1:-5000}" FUZZ_SEED="${2:-1}" cargo test --release \
+    --test fmi_contract_fuzz_co_simulation --test fmi_contract_fuzz_model_exchange
 FUZZ_SYSTEMS="${3:-3000}" FUZZ_SEED="${2:-1}" cargo test --release --test ssp_fuzz -- --nocapture

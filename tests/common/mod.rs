@@ -4,7 +4,9 @@
 //! the FMI 2.0 contract of the exported FMUs through their C ABI, `import_*` the FMUs in a
 //! third-party importer (the Python importers are in tests/python). The helpers of a few
 //! tests only are included with `#[path]` by those tests: `test_fmu.rs` (the C test FMU that
-//! most `ssp_*` tests run) and `scenario.rs` (the plant's accuracy scenario).
+//! most `ssp_*` tests run), `scenario.rs` (the plant's accuracy scenario), `me_fmu.rs` (the C
+//! model-exchange FMUs) and `fuzz/` (the FMI call-sequence fuzzer of the two
+//! `fmi_contract_fuzz_*` tests).
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
