@@ -3,9 +3,10 @@
 //! and no two rooms import each other. A room missing from the table, or named there but
 //! absent, fails too, so the table stays the map of the code.
 //!
-//! An import is a `crate::<room>` path outside comments. Unit tests (a `tests.rs` file, and
-//! a `#[cfg(test)] mod tests` at a file's end) may use higher rooms as fixtures: the export
-//! layer's tests drive real FMUs. `main.rs` (the command line) sits above every room.
+//! An import is a `crate::<room>` path, or a room in a `crate::{...}` group, outside
+//! comments. Unit tests (a `tests.rs` file, and a `#[cfg(test)] mod tests` at a file's end)
+//! may use higher rooms as fixtures: the export layer's tests drive real FMUs. `main.rs`
+//! (the command line) sits above every room.
 
 mod common;
 
@@ -61,25 +62,58 @@ fn rooms() -> Vec<String> {
     rooms
 }
 
-/// The rooms a file's code names as `crate::<room>` (comments and a trailing test module
-/// left out), with the line of the first mention.
+/// The rooms a file's code names as `crate::<room>` or in a group `crate::{<room>::..,
+/// <room>}` over any number of lines (comments and a trailing test module left out), with
+/// the line of the first mention.
 fn imports(text: &str) -> Vec<(String, usize)> {
     let code = match text.find("#[cfg(test)]\nmod tests {") {
         Some(i) => &text[..i],
         None => text,
     };
+    // Comments out, lines kept: a byte's line is the count of newlines before it.
+    let code: String = code
+        .lines()
+        .map(|l| l.split("//").next().unwrap())
+        .collect::<Vec<_>>()
+        .join("\n");
+    let line_of = |at: usize| code[..at].matches('\n').count() + 1;
+    let ident = |s: &str| -> String {
+        s.chars()
+            .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+            .collect()
+    };
     let mut found: Vec<(String, usize)> = Vec::new();
-    for (n, line) in code.lines().enumerate() {
-        let line = line.split("//").next().unwrap();
-        let mut rest = line;
-        while let Some(i) = rest.find("crate::") {
-            rest = &rest[i + "crate::".len()..];
-            let room: String = rest
-                .chars()
-                .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
-                .collect();
-            if !room.is_empty() && !found.iter().any(|(r, _)| *r == room) {
-                found.push((room, n + 1));
+    let mut add = |room: String, at: usize| {
+        if !room.is_empty() && !found.iter().any(|(r, _)| *r == room) {
+            found.push((room, line_of(at)));
+        }
+    };
+    let mut from = 0;
+    while let Some(i) = code[from..].find("crate::") {
+        let start = from + i + "crate::".len();
+        from = start;
+        if !code[start..].starts_with('{') {
+            add(ident(&code[start..]), start);
+            continue;
+        }
+        // A group: the first segment of each of its top-level items.
+        let mut depth = 0;
+        let mut item = start + 1;
+        for (k, c) in code[start..].char_indices() {
+            let at = start + k;
+            match c {
+                '{' => depth += 1,
+                '}' | ',' if depth == 1 => {
+                    let text = &code[item..at];
+                    let lead = text.len() - text.trim_start().len();
+                    add(ident(text.trim_start()), item + lead);
+                    item = at + 1;
+                    if c == '}' {
+                        break;
+                    }
+                }
+                '}' => depth -= 1,
+                _ => {}
             }
         }
     }
@@ -157,4 +191,15 @@ fn the_checker_sees_an_import_and_skips_comments_and_tests() {
                 crate::output::write_text(); }\n#[cfg(test)]\nmod tests {\n use crate::sweep;\n}\n";
     let found: Vec<String> = imports(text).into_iter().map(|(r, _)| r).collect();
     assert_eq!(found, ["master", "output"]);
+    // A group, over lines too, names each of its rooms, at the line of each.
+    let text =
+        "use crate::{\n    master::{Options, Simulation},\n    output::RowSink, sweep,\n};\n";
+    assert_eq!(
+        imports(text),
+        [
+            ("master".to_string(), 2),
+            ("output".to_string(), 3),
+            ("sweep".to_string(), 3)
+        ]
+    );
 }
