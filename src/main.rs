@@ -108,6 +108,30 @@ enum Cmd {
         /// `--loops iterate`: the most passes at one communication point.
         #[arg(long, default_value_t = 50, value_parser = cli::at_least_one)]
         loop_iterations: usize,
+        /// How the model-exchange components (SSP implementation="ModelExchange", or an
+        /// FMU without co-simulation) are integrated, all together between the
+        /// communication points: `bdf` (variable order and step, error control by
+        /// --rtol/--atol, events located by root finding), or `euler` / `rk4` with the
+        /// fixed step --solver-step, the same steps on every machine (an event indicator's
+        /// sign change is handled at the end of the step in which it happened).
+        #[arg(long, default_value = "bdf")]
+        solver: diffdrive::master::Method,
+        /// `bdf`: the relative tolerance; default: the smallest DefaultExperiment tolerance
+        /// of the model-exchange FMUs, else 1e-6.
+        #[arg(long, value_parser = cli::positive)]
+        rtol: Option<f64>,
+        /// `bdf`: the absolute tolerance, times each state's nominal; default: the
+        /// relative tolerance.
+        #[arg(long, value_parser = cli::positive)]
+        atol: Option<f64>,
+        /// `euler`, `rk4`: the fixed step [s]; default: the communication step.
+        #[arg(long, value_parser = cli::positive)]
+        solver_step: Option<f64>,
+        /// The most fmi2NewDiscreteStates rounds at one instant, and the most events in a
+        /// row at one instant, before the run stops as chattering (naming the component
+        /// and the time).
+        #[arg(long, default_value_t = 100, value_parser = cli::at_least_one)]
+        event_iterations: usize,
     },
     /// Generate training data on WheelDrive.fmu (Fig. 5) and train the inverse neural model
     /// (eqs. 23-24) by Levenberg-Marquardt: `train generate`, `train fit`, or both.
@@ -209,6 +233,11 @@ fn run(cli: Cli) -> Result<()> {
             loops,
             loop_tolerance,
             loop_iterations,
+            solver,
+            rtol,
+            atol,
+            solver_step,
+            event_iterations,
         } => {
             let options = diffdrive::master::Options {
                 stop_time: stop,
@@ -223,6 +252,13 @@ fn run(cli: Cli) -> Result<()> {
                     max_iterations: loop_iterations,
                 }),
                 sources_outside: allow_outside_sources,
+                solver: diffdrive::master::SolverOptions {
+                    method: solver,
+                    rtol,
+                    atol,
+                    fixed_step: solver_step,
+                    max_event_iterations: event_iterations,
+                },
             };
             let loading = std::time::Instant::now();
             let mut sim = diffdrive::master::Simulation::load(&system, options)?;
@@ -235,6 +271,9 @@ fn run(cli: Cli) -> Result<()> {
             }
             if show_order {
                 for line in sim.plan_text() {
+                    println!("{line}");
+                }
+                for line in sim.interfaces_text() {
                     println!("{line}");
                 }
             }
@@ -269,6 +308,9 @@ fn run(cli: Cli) -> Result<()> {
             }
             if let Some(stopped) = &sim.stopped {
                 eprintln!("note: {stopped}");
+            }
+            if let Some(stats) = sim.exchange_stats() {
+                eprintln!("note: {}", diffdrive::master::describe_stats(&stats));
             }
             let end = sim.stopped.as_ref().map_or(sim.stop_time(), |s| s.time);
             let simulated = end - sim.start_time();

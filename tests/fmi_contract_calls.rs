@@ -32,7 +32,7 @@ fn null_component_is_an_error_everywhere() {
     let vr = 10u32;
     // SAFETY: every function must accept a NULL component and return fmi2Error.
     unsafe {
-        assert_eq!((api.fmi2DoStep)(c, 0.0, 1e-3, 1), fmi2Error);
+        assert_eq!((api.cosimulation.as_ref().unwrap().fmi2DoStep)(c, 0.0, 1e-3, 1), fmi2Error);
         assert_eq!((api.fmi2GetReal)(c, &vr, 1, &mut x), fmi2Error);
         assert_eq!((api.fmi2SetReal)(c, &vr, 1, &x), fmi2Error);
         assert_eq!((api.fmi2EnterInitializationMode)(c), fmi2Error);
@@ -44,10 +44,10 @@ fn null_component_is_an_error_everywhere() {
         let mut s: fmi2FMUstate = null_mut();
         assert_eq!((api.fmi2GetFMUstate)(c, &mut s), fmi2Error);
         assert_eq!(
-            (api.fmi2GetRealStatus)(c, fmi2LastSuccessfulTime, &mut x),
+            (api.cosimulation.as_ref().unwrap().fmi2GetRealStatus)(c, fmi2LastSuccessfulTime, &mut x),
             fmi2Error
         );
-        assert_eq!((api.fmi2CancelStep)(c), fmi2Error);
+        assert_eq!((api.cosimulation.as_ref().unwrap().fmi2CancelStep)(c), fmi2Error);
         (api.fmi2FreeInstance)(c);
     }
 }
@@ -298,14 +298,14 @@ fn unsupported_optional_functions_are_logged_errors() {
         }),
         (
             "fmi2SetRealInputDerivatives",
-            |a, c, vr, ord, v, _| unsafe { (a.fmi2SetRealInputDerivatives)(c, &vr, 1, ord, v) },
+            |a, c, vr, ord, v, _| unsafe { (a.cosimulation.as_ref().unwrap().fmi2SetRealInputDerivatives)(c, &vr, 1, ord, v) },
         ),
         (
             "fmi2GetRealOutputDerivatives",
-            |a, c, vr, ord, _, o| unsafe { (a.fmi2GetRealOutputDerivatives)(c, &vr, 1, ord, o) },
+            |a, c, vr, ord, _, o| unsafe { (a.cosimulation.as_ref().unwrap().fmi2GetRealOutputDerivatives)(c, &vr, 1, ord, o) },
         ),
         ("fmi2CancelStep", |a, c, _, _, _, _| unsafe {
-            (a.fmi2CancelStep)(c)
+            (a.cosimulation.as_ref().unwrap().fmi2CancelStep)(c)
         }),
     ];
     for (name, call) in calls {
@@ -701,27 +701,27 @@ fn status_kinds_that_do_not_apply_are_discarded() {
     // SAFETY: valid writable outputs.
     unsafe {
         assert_eq!(
-            (api.fmi2GetStatus)(c, fmi2DoStepStatus, &mut s),
+            (api.cosimulation.as_ref().unwrap().fmi2GetStatus)(c, fmi2DoStepStatus, &mut s),
             fmi2Discard
         );
         assert_eq!(
-            (api.fmi2GetIntegerStatus)(c, fmi2LastSuccessfulTime, &mut i),
+            (api.cosimulation.as_ref().unwrap().fmi2GetIntegerStatus)(c, fmi2LastSuccessfulTime, &mut i),
             fmi2Discard
         );
         assert_eq!(
-            (api.fmi2GetStringStatus)(c, fmi2PendingStatus, &mut p),
+            (api.cosimulation.as_ref().unwrap().fmi2GetStringStatus)(c, fmi2PendingStatus, &mut p),
             fmi2Discard
         );
         assert_eq!(
-            (api.fmi2GetBooleanStatus)(c, fmi2DoStepStatus, &mut b),
+            (api.cosimulation.as_ref().unwrap().fmi2GetBooleanStatus)(c, fmi2DoStepStatus, &mut b),
             fmi2Discard
         );
         assert_eq!(
-            (api.fmi2GetRealStatus)(c, fmi2LastSuccessfulTime, &mut x),
+            (api.cosimulation.as_ref().unwrap().fmi2GetRealStatus)(c, fmi2LastSuccessfulTime, &mut x),
             fmi2OK
         );
         assert_eq!(
-            (api.fmi2GetBooleanStatus)(c, fmi2Terminated, &mut b),
+            (api.cosimulation.as_ref().unwrap().fmi2GetBooleanStatus)(c, fmi2Terminated, &mut b),
             fmi2OK
         );
     }

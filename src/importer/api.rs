@@ -1,6 +1,6 @@
-//! The C API table of one FMU binary: every FMI 2.0 co-simulation function, and the
-//! model-exchange ones where the description declares `<ModelExchange>`, resolved once
-//! with libloading.
+//! The C API table of one FMU binary: the functions both interfaces share, the
+//! co-simulation ones and the model-exchange ones for each interface the description
+//! declares with this binary's modelIdentifier, resolved once with libloading.
 
 use std::ffi::c_char;
 use std::path::Path;
@@ -102,6 +102,29 @@ pub struct Api {
     /// Shared by both interfaces; required with `<ModelExchange>` only, so a
     /// co-simulation FMU that leaves it out still loads (None then).
     pub fmi2GetDirectionalDerivative: Option<DirectionalDerivative>,
+    /// The co-simulation functions: `Some` where the binary is the one of the
+    /// description's `<CoSimulation>` (and then every one is required).
+    pub cosimulation: Option<CoSimulationApi>,
+    /// The model-exchange functions: `Some` exactly when the description declares
+    /// `<ModelExchange>` (and then every one is required).
+    pub exchange: Option<ExchangeApi>,
+    /// Keeps the binary loaded while any function pointer above may be called.
+    _library: Library,
+}
+
+pub type DirectionalDerivative = unsafe extern "C" fn(
+    fmi2Component,
+    *const fmi2ValueReference,
+    usize,
+    *const fmi2ValueReference,
+    usize,
+    *const fmi2Real,
+    *mut fmi2Real,
+) -> fmi2Status;
+
+/// The functions only co-simulation has (FMI 2.0.4 section 4.2).
+#[allow(non_snake_case)]
+pub struct CoSimulationApi {
     pub fmi2SetRealInputDerivatives: unsafe extern "C" fn(
         fmi2Component,
         *const fmi2ValueReference,
@@ -129,22 +152,7 @@ pub struct Api {
         unsafe extern "C" fn(fmi2Component, fmi2StatusKind, *mut fmi2Boolean) -> fmi2Status,
     pub fmi2GetStringStatus:
         unsafe extern "C" fn(fmi2Component, fmi2StatusKind, *mut fmi2String) -> fmi2Status,
-    /// The model-exchange functions: `Some` exactly when the description declares
-    /// `<ModelExchange>` (and then every one is required).
-    pub exchange: Option<ExchangeApi>,
-    /// Keeps the binary loaded while any function pointer above may be called.
-    _library: Library,
 }
-
-pub type DirectionalDerivative = unsafe extern "C" fn(
-    fmi2Component,
-    *const fmi2ValueReference,
-    usize,
-    *const fmi2ValueReference,
-    usize,
-    *const fmi2Real,
-    *mut fmi2Real,
-) -> fmi2Status;
 
 /// The functions only model exchange has (FMI 2.0.4 section 3.2.1).
 #[allow(non_snake_case)]
@@ -201,10 +209,10 @@ macro_rules! resolve {
 }
 
 impl Api {
-    /// Loads a shared library and resolves every FMI 2.0 co-simulation function, and with
-    /// `model_exchange` (the description declares `<ModelExchange>`) every model-exchange
-    /// one.
-    pub fn load(path: &Path, model_exchange: bool) -> Result<Api, String> {
+    /// Loads a shared library and resolves the functions both interfaces share, with
+    /// `co_simulation` every co-simulation one and with `model_exchange` every
+    /// model-exchange one (the interfaces the description declares for this binary).
+    pub fn load(path: &Path, co_simulation: bool, model_exchange: bool) -> Result<Api, String> {
         // SAFETY: loading runs the library's initialisers; an FMU binary is trusted code
         // the user chose to run.
         let library = unsafe { Library::new(path) }
@@ -225,6 +233,25 @@ impl Api {
                     fmi2GetContinuousStates,
                     fmi2GetNominalsOfContinuousStates,
                     fmi2GetDirectionalDerivative,
+                }
+            ))
+        } else {
+            None
+        };
+        let cosimulation = if co_simulation {
+            Some(resolve!(
+                library,
+                path,
+                CoSimulationApi {
+                    fmi2SetRealInputDerivatives,
+                    fmi2GetRealOutputDerivatives,
+                    fmi2DoStep,
+                    fmi2CancelStep,
+                    fmi2GetStatus,
+                    fmi2GetRealStatus,
+                    fmi2GetIntegerStatus,
+                    fmi2GetBooleanStatus,
+                    fmi2GetStringStatus,
                 }
             ))
         } else {
@@ -263,16 +290,8 @@ impl Api {
             fmi2SerializedFMUstateSize,
             fmi2SerializeFMUstate,
             fmi2DeSerializeFMUstate,
-            fmi2SetRealInputDerivatives,
-            fmi2GetRealOutputDerivatives,
-            fmi2DoStep,
-            fmi2CancelStep,
-            fmi2GetStatus,
-            fmi2GetRealStatus,
-            fmi2GetIntegerStatus,
-            fmi2GetBooleanStatus,
-            fmi2GetStringStatus,
             },
+            cosimulation: cosimulation,
             fmi2GetDirectionalDerivative: directional,
             exchange: exchange_api,
             _library: library,

@@ -105,6 +105,7 @@ pub struct DeclaredExperiment {
     pub start_time: Option<f64>,
     pub stop_time: Option<f64>,
     pub step_size: Option<f64>,
+    pub tolerance: Option<f64>,
 }
 
 /// The `<ModelExchange>` element.
@@ -382,6 +383,7 @@ impl ModelDescription {
                         start_time: num("startTime"),
                         stop_time: num("stopTime"),
                         step_size: num("stepSize"),
+                        tolerance: num("tolerance"),
                     }
                 }
                 "ScalarVariable" => {

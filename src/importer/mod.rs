@@ -16,7 +16,7 @@ use std::ffi::{CString, c_void};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-pub use self::api::{Api, ExchangeApi};
+pub use self::api::{Api, CoSimulationApi, ExchangeApi};
 pub use self::description::ModelDescription;
 pub use self::exchange::{EventInfo, MeInstance, StepEnd};
 pub use self::instance::{CallError, FmuState, Instance};
@@ -151,13 +151,14 @@ impl Unpacked {
         })
     }
 
-    /// The description of a co-simulation FMU; errors name `md_path`.
+    /// The description of an FMU with co-simulation, model exchange or both; errors name
+    /// `md_path`.
     fn description(xml: &str, md_path: &Path) -> Result<ModelDescription, String> {
         let description =
             ModelDescription::parse(xml).map_err(|e| format!("{}: {e}", md_path.display()))?;
-        if description.model_identifier.is_none() {
+        if description.model_identifier.is_none() && description.model_exchange.is_none() {
             return Err(format!(
-                "{}: the FMU does not support co-simulation",
+                "{}: the FMU declares neither <CoSimulation> nor <ModelExchange>",
                 md_path.display()
             ));
         }
@@ -171,6 +172,35 @@ struct ArcBytes(Arc<Vec<u8>>);
 impl AsRef<[u8]> for ArcBytes {
     fn as_ref(&self) -> &[u8] {
         &self.0
+    }
+}
+
+/// The two interfaces of an FMI 2.0 FMU.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Interface {
+    CoSimulation,
+    ModelExchange,
+}
+
+impl Interface {
+    /// As FMI and SSP spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Interface::CoSimulation => "CoSimulation",
+            Interface::ModelExchange => "ModelExchange",
+        }
+    }
+
+    /// The modelIdentifier (the binary's name) the description gives this interface;
+    /// None when it does not declare the interface.
+    pub fn model_identifier(self, md: &ModelDescription) -> Option<&str> {
+        match self {
+            Interface::CoSimulation => md.model_identifier.as_deref(),
+            Interface::ModelExchange => md
+                .model_exchange
+                .as_ref()
+                .map(|me| me.model_identifier.as_str()),
+        }
     }
 }
 
@@ -210,18 +240,34 @@ impl Fmu {
         Fmu::load(Arc::new(Unpacked::from_dir(dir)?))
     }
 
-    /// Loads the binary of this platform from an unpacked FMU.
+    /// Loads the binary of this platform from an unpacked FMU: the co-simulation one,
+    /// or the model-exchange one of an FMU without co-simulation.
     pub fn load(unpacked: Arc<Unpacked>) -> Result<Fmu, String> {
+        let interface = if unpacked.description.model_identifier.is_some() {
+            Interface::CoSimulation
+        } else {
+            Interface::ModelExchange
+        };
+        Fmu::load_for(unpacked, interface)
+    }
+
+    /// Loads the binary of `interface` from an unpacked FMU. The other interface's
+    /// functions are looked for too where the description gives both one binary.
+    pub fn load_for(unpacked: Arc<Unpacked>, interface: Interface) -> Result<Fmu, String> {
         let md = &unpacked.description;
-        // Unpacked::from_dir refuses a description without co-simulation.
-        let id = md.model_identifier.as_deref().unwrap_or_default();
-        // The model-exchange functions are looked for only where the description declares
-        // them in the same binary; `instantiate_model_exchange` explains a refusal.
-        let exchange = md
-            .model_exchange
-            .as_ref()
-            .is_some_and(|me| me.model_identifier == id);
-        let api = Api::load(&binary_path(&unpacked.dir, id), exchange)?;
+        let Some(id) = interface.model_identifier(md) else {
+            return Err(format!(
+                "{} declares no <{}>",
+                md.model_name,
+                interface.name()
+            ));
+        };
+        let has = |i: Interface| i.model_identifier(md) == Some(id);
+        let api = Api::load(
+            &binary_path(&unpacked.dir, id),
+            has(Interface::CoSimulation),
+            has(Interface::ModelExchange),
+        )?;
         Ok(Fmu {
             description: md.clone(),
             dir: unpacked.dir.clone(),
@@ -263,8 +309,23 @@ impl Fmu {
             .ok_or_else(|| format!("{} has no variable '{name}'", self.description.model_name))
     }
 
-    /// A co-simulation instance.
+    /// A co-simulation instance; an error when the loaded binary is not the one of the
+    /// description's `<CoSimulation>`.
     pub fn instantiate(&self, name: &str, logging_on: bool) -> Result<Slave, String> {
+        let md = &self.description;
+        if self.api.cosimulation.is_none() {
+            return Err(match &md.model_identifier {
+                None => format!(
+                    "{} declares no <CoSimulation>: it can be run for model exchange only",
+                    md.model_name
+                ),
+                Some(id) => format!(
+                    "{}: the binary loaded is the ModelExchange one; the CoSimulation \
+                     modelIdentifier is '{id}'",
+                    md.model_name
+                ),
+            });
+        }
         self.instantiate_as(name, fmi2CoSimulation, logging_on)
             .map(Slave)
     }
@@ -285,11 +346,11 @@ impl Fmu {
         };
         if self.api.exchange.is_none() {
             return Err(format!(
-                "{}: the ModelExchange modelIdentifier '{}' differs from the CoSimulation one \
-                 ({}): this importer loads one binary per FMU",
+                "{}: the binary loaded is the CoSimulation one ('{}'); load the FMU for \
+                 model exchange (its modelIdentifier is '{}')",
                 md.model_name,
+                md.model_identifier.as_deref().unwrap_or_default(),
                 me.model_identifier,
-                md.model_identifier.as_deref().unwrap_or_default()
             ));
         }
         let instance = self.instantiate_as(name, fmi2ModelExchange, logging_on)?;

@@ -3,6 +3,7 @@
 
 use std::ops::{Deref, DerefMut};
 
+use super::api::CoSimulationApi;
 use super::instance::{CallError, Instance};
 use crate::fmi2::types::*;
 
@@ -23,9 +24,17 @@ impl DerefMut for Slave {
 }
 
 impl Slave {
+    fn api(&self) -> &CoSimulationApi {
+        self.0
+            .api
+            .cosimulation
+            .as_ref()
+            .expect("a Slave is made only from a binary with the co-simulation table")
+    }
+
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<Status, CallError> {
         // SAFETY: `self.0.component` is live (freed only in Drop).
-        let s = unsafe { (self.0.api.fmi2DoStep)(self.0.component, t, h, fmi2True) };
+        let s = unsafe { (self.api().fmi2DoStep)(self.0.component, t, h, fmi2True) };
         self.0.check("fmi2DoStep", s)
     }
 
@@ -33,7 +42,7 @@ impl Slave {
         let mut t = 0.0;
         // SAFETY: `self.0.component` is live (freed only in Drop); t is writable.
         let s = unsafe {
-            (self.0.api.fmi2GetRealStatus)(self.0.component, fmi2LastSuccessfulTime, &mut t)
+            (self.api().fmi2GetRealStatus)(self.0.component, fmi2LastSuccessfulTime, &mut t)
         };
         self.0.check("fmi2GetRealStatus", s).map(|_| t)
     }
@@ -42,7 +51,7 @@ impl Slave {
         let mut b = 0;
         // SAFETY: `self.0.component` is live (freed only in Drop); b is writable.
         let s =
-            unsafe { (self.0.api.fmi2GetBooleanStatus)(self.0.component, fmi2Terminated, &mut b) };
+            unsafe { (self.api().fmi2GetBooleanStatus)(self.0.component, fmi2Terminated, &mut b) };
         self.0.check("fmi2GetBooleanStatus", s).map(|_| b != 0)
     }
 }

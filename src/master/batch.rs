@@ -116,13 +116,13 @@ pub(super) fn write_texts(
     slots: &[usize],
     texts: &[String],
     last: &mut [Option<String>],
-) -> Result<()> {
+) -> Result<bool> {
     let changed = slots
         .iter()
         .zip(last.iter())
         .any(|(&s, l)| l.as_deref() != Some(texts[s].as_str()));
     if !changed {
-        return Ok(());
+        return Ok(false);
     }
     let values: Vec<&str> = slots.iter().map(|&s| texts[s].as_str()).collect();
     component
@@ -132,7 +132,7 @@ pub(super) fn write_texts(
     for (&s, l) in slots.iter().zip(last.iter_mut()) {
         *l = Some(texts[s].clone());
     }
-    Ok(())
+    Ok(true)
 }
 
 /// The mapping entries of the non-Real connections, by their end (component, index).

@@ -165,50 +165,13 @@ impl Evaluation {
     /// copies.
     pub(super) fn evaluate(&mut self, components: &mut [Component]) -> Result<()> {
         for action in &mut self.actions {
-            match action {
-                Action::Get {
-                    kind,
-                    component,
-                    vrs,
-                    slots,
-                } => read_into_slots(
-                    &mut components[*component],
-                    *kind,
-                    vrs,
-                    slots,
-                    &mut self.batch,
-                    &mut self.slots,
-                    &mut self.texts,
-                )?,
-                Action::Set {
-                    kind,
-                    component,
-                    vrs,
-                    slots,
-                    last,
-                    scale,
-                    maps,
-                    last_text,
-                } => {
-                    if !fill_set(last, slots, scale.as_deref(), &self.slots) {
-                        // A String batch (no numbers, so never changed): write_texts
-                        // sends what changed.
-                        if !last_text.is_empty() {
-                            let u = &mut components[*component];
-                            write_texts(u, vrs, slots, &self.texts, last_text)?;
-                        }
-                        continue;
-                    }
-                    let u = &mut components[*component];
-                    if *kind != VarType::Real {
-                        write_discrete(u, *kind, vrs, last, maps)?;
-                        continue;
-                    }
-                    u.instance
-                        .set_real(vrs, last)
-                        .with_context(|| format!("component '{}'", u.name))?;
-                }
-            }
+            run_action(
+                action,
+                components,
+                &mut self.batch,
+                &mut self.slots,
+                &mut self.texts,
+            )?;
         }
         for &(from, to) in &self.delay_copies {
             self.slots[to] = self.slots[from];
@@ -218,6 +181,27 @@ impl Evaluation {
             }
         }
         Ok(())
+    }
+
+    /// Runs the actions `which` (indices into the plan, in its order), without the
+    /// delayed copies: the model-exchange components' part of the plan between the
+    /// communication points. Whether any Set sent a changed value.
+    pub(super) fn evaluate_part(
+        &mut self,
+        which: &[usize],
+        components: &mut [Component],
+    ) -> Result<bool> {
+        let mut sent = false;
+        for &i in which {
+            sent |= run_action(
+                &mut self.actions[i],
+                components,
+                &mut self.batch,
+                &mut self.slots,
+                &mut self.texts,
+            )?;
+        }
+        Ok(sent)
     }
 
     /// Forgets what was sent and read: nothing of the previous run may decide what the
@@ -272,6 +256,65 @@ impl Evaluation {
                 format!("{what} {name}[{}]", names(*component, *kind, vrs))
             })
             .collect()
+    }
+}
+
+/// One action of the plan: a Get, or a Set whose values changed; whether it sent any.
+#[inline(always)]
+fn run_action(
+    action: &mut Action,
+    components: &mut [Component],
+    batch: &mut [f64],
+    slots: &mut [f64],
+    texts: &mut [String],
+) -> Result<bool> {
+    match action {
+        Action::Get {
+            kind,
+            component,
+            vrs,
+            slots: targets,
+        } => {
+            read_into_slots(
+                &mut components[*component],
+                *kind,
+                vrs,
+                targets,
+                batch,
+                slots,
+                texts,
+            )?;
+            Ok(false)
+        }
+        Action::Set {
+            kind,
+            component,
+            vrs,
+            slots: sources,
+            last,
+            scale,
+            maps,
+            last_text,
+        } => {
+            if !fill_set(last, sources, scale.as_deref(), slots) {
+                // A String batch (no numbers, so never changed): write_texts sends what
+                // changed.
+                if !last_text.is_empty() {
+                    let u = &mut components[*component];
+                    return write_texts(u, vrs, sources, texts, last_text);
+                }
+                return Ok(false);
+            }
+            let u = &mut components[*component];
+            if *kind != VarType::Real {
+                write_discrete(u, *kind, vrs, last, maps)?;
+                return Ok(true);
+            }
+            u.instance
+                .set_real(vrs, last)
+                .with_context(|| format!("component '{}'", u.name))?;
+            Ok(true)
+        }
     }
 }
 

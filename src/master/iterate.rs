@@ -53,7 +53,7 @@ pub(super) struct LoopSolver {
     previous: Vec<f64>,
     previous_text: Vec<String>,
     /// The components on the loops and their saved states.
-    components: Vec<usize>,
+    pub(super) components: Vec<usize>,
     states: Vec<Option<FmuState>>,
 }
 

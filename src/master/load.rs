@@ -6,33 +6,35 @@ use std::sync::Arc;
 
 use anyhow::{Result, anyhow};
 
-use super::Component;
-use crate::importer::{Fmu, Slave, Unpacked};
+use super::{Component, Unit};
+use crate::importer::{Fmu, Interface, Unpacked};
 use crate::interrupt;
 use crate::ssp::System;
 use crate::ssp::system::{Binding, Value};
 
 /// The live components of `system`, in its order.
 pub(super) fn components(system: &System) -> Result<Vec<Component>> {
-    let mut loaded: Vec<Option<Arc<Fmu>>> = vec![None; system.fmus.len()];
+    // Per source and interface: the two may be two binaries.
+    let mut loaded: Vec<[Option<Arc<Fmu>>; 2]> = vec![[None, None]; system.fmus.len()];
     let mut components = Vec::with_capacity(system.components.len());
     for c in &system.components {
         let at = system.desc.at(c.line);
-        let fmu = match &loaded[c.fmu] {
+        let slot = &mut loaded[c.fmu][c.interface as usize];
+        let fmu = match slot {
             Some(fmu) if !fmu.description.can_be_instantiated_only_once_per_process => {
                 Arc::clone(fmu)
             }
             _ => {
                 let fmu = Arc::new(
-                    load_binary(&system.fmus[c.fmu])
+                    load_binary(&system.fmus[c.fmu], c.interface)
                         .map_err(|e| anyhow!("{at}: component '{}': {e}", c.name))?,
                 );
-                loaded[c.fmu] = Some(Arc::clone(&fmu));
+                *slot = Some(Arc::clone(&fmu));
                 interrupt::check()?;
                 fmu
             }
         };
-        let mut instance = instantiate(&fmu, &c.name)
+        let mut instance = instantiate(&fmu, &c.name, c.interface)
             .map_err(|e| anyhow!("{at}: component '{}': {e:#}", c.name))?;
         for b in &c.bindings {
             bind(&mut instance, &fmu, &c.name, b)
@@ -50,21 +52,27 @@ pub(super) fn components(system: &System) -> Result<Vec<Component>> {
 /// The binary of an unpacked FMU. One that can be instantiated only once per process is
 /// unpacked again from its archive for every load, so each instance has a library of its
 /// own (the dynamic loader shares a library loaded twice from one path).
-fn load_binary(unpacked: &Arc<Unpacked>) -> Result<Fmu, String> {
+fn load_binary(unpacked: &Arc<Unpacked>, interface: Interface) -> Result<Fmu, String> {
     if unpacked
         .description
         .can_be_instantiated_only_once_per_process
         && let Some(again) = unpacked.again()
     {
-        return Fmu::load(Arc::new(again?));
+        return Fmu::load_for(Arc::new(again?), interface);
     }
-    Fmu::load(Arc::clone(unpacked))
+    Fmu::load_for(Arc::clone(unpacked), interface)
 }
 
 /// An instance of `fmu` named `name`, with its warnings logged where the FMU has the
 /// category for them: what loading does, and a reset whose fmi2Reset failed.
-pub(super) fn instantiate(fmu: &Fmu, name: &str) -> Result<Slave> {
-    let mut instance = fmu.instantiate(name, false).map_err(|e| anyhow!(e))?;
+pub(super) fn instantiate(fmu: &Fmu, name: &str, interface: Interface) -> Result<Unit> {
+    let mut instance = match interface {
+        Interface::CoSimulation => fmu.instantiate(name, false).map(Unit::CoSimulation),
+        Interface::ModelExchange => fmu
+            .instantiate_model_exchange(name, false)
+            .map(Unit::ModelExchange),
+    }
+    .map_err(|e| anyhow!(e))?;
     if fmu
         .description
         .log_categories
@@ -78,7 +86,7 @@ pub(super) fn instantiate(fmu: &Fmu, name: &str) -> Result<Slave> {
 
 /// Sets one checked parameter or start value of an instantiated component: the bind
 /// stage of loading, and of every [`super::Simulation::reset`].
-pub(super) fn bind(instance: &mut Slave, fmu: &Fmu, component: &str, b: &Binding) -> Result<()> {
+pub(super) fn bind(instance: &mut Unit, fmu: &Fmu, component: &str, b: &Binding) -> Result<()> {
     let vr = [fmu.description.variables[b.variable].value_reference];
     let result = match &b.value {
         Value::Real(v) => instance.set_real(&vr, &[*v]),

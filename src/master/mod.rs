@@ -15,12 +15,14 @@
 
 mod batch;
 mod evaluation;
+mod exchange;
 mod iterate;
 mod load;
 mod plan;
 mod record;
 mod reset;
 mod run;
+mod solver;
 mod time;
 
 use std::path::Path;
@@ -30,13 +32,16 @@ use anyhow::{Result, bail};
 
 use crate::fmi2::types::Status;
 use crate::importer::description::VarType;
-use crate::importer::{Fmu, Slave};
+use crate::importer::{Fmu, Instance, Interface, MeInstance, Slave};
 use crate::output::number as num;
 use crate::ssp::{System, SystemDesc};
 use evaluation::Evaluation;
+use exchange::Exchange;
+pub use exchange::{ExchangeStats, JacobianSource, describe_stats};
 pub use iterate::Iterate;
 use record::Recorder;
 pub use reset::Setting;
+pub use solver::{Method, SolverOptions, SolverStats};
 use time::Times;
 pub use time::common_step;
 
@@ -70,16 +75,60 @@ pub struct Options {
     pub iterate_loops: Option<Iterate>,
     /// An unpacked `.ssd` may name FMUs and parameter files outside its folder.
     pub sources_outside: bool,
+    /// How the model-exchange components are integrated.
+    pub solver: SolverOptions,
 }
 
 /// A live instance of one component of the system.
 struct Component {
     name: String,
     /// Freed before `fmu` (fields drop in order), so an FMU's binary outlives its instance.
-    instance: Slave,
+    instance: Unit,
     /// Shared by the components of one source (loaded once) unless the FMU can be
     /// instantiated only once per process.
     fmu: Arc<Fmu>,
+}
+
+/// An instance through the interface its component runs: the calls both share through
+/// `Deref`, and the interface's own through [`Unit::slave`] and [`Unit::exchange`].
+enum Unit {
+    CoSimulation(Slave),
+    ModelExchange(MeInstance),
+}
+
+impl std::ops::Deref for Unit {
+    type Target = Instance;
+    fn deref(&self) -> &Instance {
+        match self {
+            Unit::CoSimulation(s) => s,
+            Unit::ModelExchange(m) => m,
+        }
+    }
+}
+
+impl std::ops::DerefMut for Unit {
+    fn deref_mut(&mut self) -> &mut Instance {
+        match self {
+            Unit::CoSimulation(s) => s,
+            Unit::ModelExchange(m) => m,
+        }
+    }
+}
+
+impl Unit {
+    fn slave(&mut self) -> Option<&mut Slave> {
+        match self {
+            Unit::CoSimulation(s) => Some(s),
+            Unit::ModelExchange(_) => None,
+        }
+    }
+
+    fn exchange(&mut self) -> Option<&mut MeInstance> {
+        match self {
+            Unit::CoSimulation(_) => None,
+            Unit::ModelExchange(m) => Some(m),
+        }
+    }
 }
 
 /// One batch of the evaluation plan at a communication point.
@@ -119,6 +168,8 @@ pub struct Simulation {
     system: Arc<System>,
     components: Vec<Component>,
     eval: Evaluation,
+    /// The model-exchange components, integrated together; None without any.
+    exchange: Option<Exchange>,
     recorder: Recorder,
     times: Times,
     options: Options,
@@ -133,8 +184,11 @@ const _: fn() = || {
     send::<Simulation>();
 };
 
-/// An FMU that ended the run early: its DoStep from `time` returned fmi2Discard or
-/// fmi2Error and its fmi2Terminated status is true. The rows up to `time` are recorded.
+/// An FMU that ended the run early. Co-simulation: its DoStep from `time` returned
+/// fmi2Discard or fmi2Error and its fmi2Terminated status is true; the rows up to `time`
+/// are recorded. Model exchange: it set terminateSimulation at `time` (in
+/// fmi2NewDiscreteStates or fmi2CompletedIntegratorStep); the rows up to the last
+/// communication point before it are recorded.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Stopped {
     pub component: String,
@@ -142,18 +196,28 @@ pub struct Stopped {
     pub status: Status,
     /// What the FMU logged with its status.
     pub messages: Vec<String>,
+    pub interface: Interface,
 }
 
 impl std::fmt::Display for Stopped {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "component '{}' asked to end the simulation in its step from t = {} s (fmi2{:?}, \
-             fmi2Terminated)",
-            self.component,
-            num(self.time),
-            self.status
-        )?;
+        match self.interface {
+            Interface::CoSimulation => write!(
+                f,
+                "component '{}' asked to end the simulation in its step from t = {} s \
+                 (fmi2{:?}, fmi2Terminated)",
+                self.component,
+                num(self.time),
+                self.status
+            )?,
+            Interface::ModelExchange => write!(
+                f,
+                "component '{}' asked to end the simulation at t = {} s \
+                 (terminateSimulation)",
+                self.component,
+                num(self.time)
+            )?,
+        }
         if !self.messages.is_empty() {
             write!(f, ": {}", self.messages.join("; "))?;
         }
@@ -185,10 +249,12 @@ impl Simulation {
         let components = load::components(&system)?;
         let (eval, recorder) = Evaluation::build(&system, &options)?;
         let times = Times::of(&system, &options)?;
+        let exchange = Exchange::build(&system, &eval, options.solver, times.step)?;
         Ok(Simulation {
             system,
             components,
             eval,
+            exchange,
             recorder,
             times,
             options,
@@ -294,5 +360,33 @@ impl Simulation {
     /// The evaluation order as text, for users and tests: `get robot[x, y]`, `set nav[x]`, ...
     pub fn plan_text(&self) -> Vec<String> {
         self.eval.text(&self.system)
+    }
+
+    /// How each component runs, for users and tests: `robot: ModelExchange`, with what
+    /// `implementation="any"` chose and the integrator of the model-exchange ones.
+    pub fn interfaces_text(&self) -> Vec<String> {
+        let mut lines: Vec<String> = self
+            .system
+            .components
+            .iter()
+            .map(|c| {
+                let chosen = if c.chosen_of_both {
+                    " (implementation=\"any\": the FMU has both, co-simulation chosen)"
+                } else {
+                    ""
+                };
+                format!("{}: {}{chosen}", c.name, c.interface.name())
+            })
+            .collect();
+        if let Some(ex) = &self.exchange {
+            lines.push(ex.describe());
+        }
+        lines
+    }
+
+    /// What the model-exchange part of the last run did; None without model-exchange
+    /// components.
+    pub fn exchange_stats(&self) -> Option<ExchangeStats> {
+        self.exchange.as_ref().map(|ex| ex.stats)
     }
 }

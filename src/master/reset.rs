@@ -95,7 +95,7 @@ impl Simulation {
         self.free_loop_states();
         for (c, structure) in self.components.iter_mut().zip(&self.system.components) {
             if c.instance.reset().is_err() {
-                c.instance = instantiate(&c.fmu, &c.name).map_err(|e| {
+                c.instance = instantiate(&c.fmu, &c.name, structure.interface).map_err(|e| {
                     anyhow!("component '{}': after a failed fmi2Reset: {e:#}", c.name)
                 })?;
             }

@@ -3,8 +3,10 @@
 
 use anyhow::{Context, Result, anyhow, bail};
 
+use super::exchange::AtPoint;
 use super::{MAX_IN_MEMORY_BYTES, Simulation, Stopped};
 use crate::fmi2::types::{Status, fmi2Warning};
+use crate::importer::Interface;
 use crate::interrupt;
 use crate::output::{Recording, RowSink};
 
@@ -42,11 +44,13 @@ impl Simulation {
             Some(_) => self.times.stop_time,
             None => t0 + n as f64 * h,
         };
+        self.stopped = None;
         self.initialize(t0, stop)?;
+        // A model-exchange component may ask to end the run in its initial event.
+        let stopped_at_start = self.stopped.is_some();
         let bar = self.progress_bar(n);
         let every = self.options.record_every.max(1) as u64;
         let full = self.times.full_steps;
-        self.stopped = None;
         let mut stopped_index = None;
         for k in 0..=n {
             // The grid t0 + k h, then the stop time itself after a shorter last step.
@@ -56,6 +60,11 @@ impl Simulation {
                 self.eval.evaluate(&mut self.components)?;
             } else {
                 self.settle(t)?;
+            }
+            if stopped_at_start || (self.exchange.is_some() && self.exchange_events(t)?) {
+                stopped_index = Some(usize::MAX);
+                self.sample(t, sink)?;
+                break;
             }
             if k % every == 0 || k == n {
                 self.sample(t, sink)?;
@@ -108,7 +117,29 @@ impl Simulation {
                 .exit_initialization_mode()
                 .with_context(|| format!("component '{}'", u.name))?;
         }
+        if let Some(ex) = &mut self.exchange {
+            self.stopped = ex.start(&mut self.components, &mut self.eval, t0)?;
+        }
         Ok(())
+    }
+
+    /// The model-exchange events at the communication point `t`, after its evaluation;
+    /// the point evaluated again after one. Whether a component asked to end the run.
+    fn exchange_events(&mut self, t: f64) -> Result<bool> {
+        let Some(ex) = &mut self.exchange else {
+            return Ok(false);
+        };
+        match ex.events_at(&mut self.components, &mut self.eval, t)? {
+            AtPoint::Nothing => Ok(false),
+            AtPoint::Event => {
+                self.settle(t)?;
+                Ok(false)
+            }
+            AtPoint::Stopped(stopped) => {
+                self.stopped = Some(stopped);
+                Ok(true)
+            }
+        }
     }
 
     /// The recorded row at `t` to the sink.
@@ -129,9 +160,12 @@ impl Simulation {
     /// run (its Discard or Error with fmi2Terminated), if one did.
     fn step_all(&mut self, t: f64, h: f64) -> Result<Option<usize>> {
         for (i, u) in self.components.iter_mut().enumerate() {
-            if let Err(e) = u.instance.do_step(t, h) {
+            let Some(slave) = u.instance.slave() else {
+                continue;
+            };
+            if let Err(e) = slave.do_step(t, h) {
                 let asks_to_end = matches!(e.status, Status::Discard | Status::Error)
-                    && u.instance.terminated().unwrap_or(false);
+                    && slave.terminated().unwrap_or(false);
                 if !asks_to_end {
                     return Err(anyhow!(e))
                         .with_context(|| format!("component '{}' at t = {t}", u.name));
@@ -141,9 +175,16 @@ impl Simulation {
                     time: t,
                     status: e.status,
                     messages: e.messages,
+                    interface: Interface::CoSimulation,
                 });
                 return Ok(Some(i));
             }
+        }
+        if let Some(ex) = &mut self.exchange
+            && let Some(stopped) = ex.advance(&mut self.components, &mut self.eval, t, t + h)?
+        {
+            self.stopped = Some(stopped);
+            return Ok(Some(usize::MAX));
         }
         Ok(None)
     }

@@ -40,6 +40,9 @@ pub struct ConnectorDesc {
 pub struct ComponentDesc {
     pub name: String,
     pub source: String,
+    /// SSP's `implementation`: `any` (also when absent), `CoSimulation` or
+    /// `ModelExchange`, as written.
+    pub implementation: Option<String>,
     pub connectors: Vec<ConnectorDesc>,
     pub parameters: Vec<(String, ParamValue, usize)>,
     pub line: usize,
@@ -152,6 +155,7 @@ fn component(
     let mut desc = ComponentDesc {
         name: need(c, "name", at)?.to_string(),
         source: need(c, "source", at)?.to_string(),
+        implementation: c.attr("implementation").map(str::to_string),
         connectors: Vec::new(),
         parameters: Vec::new(),
         line: c.line,

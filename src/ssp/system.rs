@@ -15,11 +15,12 @@ use std::sync::Arc;
 use anyhow::{Context, Result, anyhow, bail};
 
 use super::{
-    ConnectionDesc, ConnectorDesc, MappingDesc, ParamValue, SystemDesc, Within, read_bounded,
+    ComponentDesc, ConnectionDesc, ConnectorDesc, MappingDesc, ParamValue, SystemDesc, Within,
+    read_bounded,
 };
 use crate::archive::{Archive, normalize};
-use crate::importer::Unpacked;
 use crate::importer::description::{Causality, ModelDescription, ScalarVariable, ValueType};
+use crate::importer::{Interface, Unpacked};
 use crate::interrupt::{self, Polling};
 use crate::output::number as num;
 use crate::scratch::ScratchDir;
@@ -55,6 +56,11 @@ pub struct Component {
     pub name: String,
     /// Its FMU in [`System::fmus`]: components of one source share it.
     pub fmu: usize,
+    /// The interface it runs through, from SSP's `implementation`.
+    pub interface: Interface,
+    /// `implementation="any"` (or none) chose co-simulation over model exchange for an
+    /// FMU that has both.
+    pub chosen_of_both: bool,
     pub bindings: Vec<Binding>,
     pub line: usize,
 }
@@ -207,9 +213,12 @@ impl System {
                     .map_err(|e| anyhow!("{}: {e}", desc.at(*line)))?;
                 bindings.push(binding);
             }
+            let (interface, chosen_of_both) = interface(md, c, &desc.at(c.line))?;
             components.push(Component {
                 name: c.name.clone(),
                 fmu,
+                interface,
+                chosen_of_both,
                 bindings,
                 line: c.line,
             });
@@ -232,6 +241,15 @@ impl System {
         };
         system.connect()?;
         Ok(system)
+    }
+
+    /// The components run through model exchange.
+    pub fn model_exchange_components(&self) -> impl Iterator<Item = usize> + '_ {
+        self.components
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.interface == Interface::ModelExchange)
+            .map(|(u, _)| u)
     }
 
     /// The user's files a run reads: the system file as given, and the FMU sources and
@@ -756,4 +774,37 @@ pub fn with_article(word: &str) -> String {
         "a"
     };
     format!("{article} {word}")
+}
+
+/// The interface component `c` runs through, by SSP's `implementation` (SSP 1.0 section
+/// 5.3.2): `CoSimulation` or `ModelExchange` where the FMU declares it, and `any` (the
+/// default) co-simulation where the FMU has it, else model exchange; and whether `any`
+/// chose between two.
+fn interface(md: &ModelDescription, c: &ComponentDesc, at: &str) -> Result<(Interface, bool)> {
+    let has = |i: Interface| i.model_identifier(md).is_some();
+    let wanted = match c.implementation.as_deref() {
+        None | Some("any") => None,
+        Some("CoSimulation") => Some(Interface::CoSimulation),
+        Some("ModelExchange") => Some(Interface::ModelExchange),
+        Some(other) => bail!(
+            "{at}: component '{}': implementation=\"{}\" is not one of any, CoSimulation, \
+             ModelExchange",
+            c.name,
+            crate::quote::clip(other)
+        ),
+    };
+    match wanted {
+        Some(i) if has(i) => Ok((i, false)),
+        Some(i) => bail!(
+            "{at}: component '{}': implementation=\"{}\", but its FMU {} declares no <{}>",
+            c.name,
+            i.name(),
+            md.model_name,
+            i.name()
+        ),
+        None if has(Interface::CoSimulation) => {
+            Ok((Interface::CoSimulation, has(Interface::ModelExchange)))
+        }
+        None => Ok((Interface::ModelExchange, false)),
+    }
 }

@@ -270,7 +270,7 @@ impl Run<'_> {
             Inst::Cs(slave) => slave.do_step(tc, h),
             // SAFETY: a live component; the arguments are plain values.
             Inst::Me(_) => self.raw("fmi2DoStep", |api, _, c| unsafe {
-                (api.fmi2DoStep)(c, tc, h, fmi2True)
+                (api.cosimulation.as_ref().unwrap().fmi2DoStep)(c, tc, h, fmi2True)
             }),
         };
         match self.judge("fmi2DoStep", expect, answer) {
