@@ -32,7 +32,10 @@ fn null_component_is_an_error_everywhere() {
     let vr = 10u32;
     // SAFETY: every function must accept a NULL component and return fmi2Error.
     unsafe {
-        assert_eq!((api.cosimulation.as_ref().unwrap().fmi2DoStep)(c, 0.0, 1e-3, 1), fmi2Error);
+        assert_eq!(
+            (api.cosimulation.as_ref().unwrap().fmi2DoStep)(c, 0.0, 1e-3, 1),
+            fmi2Error
+        );
         assert_eq!((api.fmi2GetReal)(c, &vr, 1, &mut x), fmi2Error);
         assert_eq!((api.fmi2SetReal)(c, &vr, 1, &x), fmi2Error);
         assert_eq!((api.fmi2EnterInitializationMode)(c), fmi2Error);
@@ -44,10 +47,17 @@ fn null_component_is_an_error_everywhere() {
         let mut s: fmi2FMUstate = null_mut();
         assert_eq!((api.fmi2GetFMUstate)(c, &mut s), fmi2Error);
         assert_eq!(
-            (api.cosimulation.as_ref().unwrap().fmi2GetRealStatus)(c, fmi2LastSuccessfulTime, &mut x),
+            (api.cosimulation.as_ref().unwrap().fmi2GetRealStatus)(
+                c,
+                fmi2LastSuccessfulTime,
+                &mut x
+            ),
             fmi2Error
         );
-        assert_eq!((api.cosimulation.as_ref().unwrap().fmi2CancelStep)(c), fmi2Error);
+        assert_eq!(
+            (api.cosimulation.as_ref().unwrap().fmi2CancelStep)(c),
+            fmi2Error
+        );
         (api.fmi2FreeInstance)(c);
     }
 }
@@ -298,11 +308,18 @@ fn unsupported_optional_functions_are_logged_errors() {
         }),
         (
             "fmi2SetRealInputDerivatives",
-            |a, c, vr, ord, v, _| unsafe { (a.cosimulation.as_ref().unwrap().fmi2SetRealInputDerivatives)(c, &vr, 1, ord, v) },
+            |a, c, vr, ord, v, _| unsafe {
+                (a.cosimulation.as_ref().unwrap().fmi2SetRealInputDerivatives)(c, &vr, 1, ord, v)
+            },
         ),
         (
             "fmi2GetRealOutputDerivatives",
-            |a, c, vr, ord, _, o| unsafe { (a.cosimulation.as_ref().unwrap().fmi2GetRealOutputDerivatives)(c, &vr, 1, ord, o) },
+            |a, c, vr, ord, _, o| unsafe {
+                (a.cosimulation
+                    .as_ref()
+                    .unwrap()
+                    .fmi2GetRealOutputDerivatives)(c, &vr, 1, ord, o)
+            },
         ),
         ("fmi2CancelStep", |a, c, _, _, _, _| unsafe {
             (a.cosimulation.as_ref().unwrap().fmi2CancelStep)(c)
@@ -705,7 +722,11 @@ fn status_kinds_that_do_not_apply_are_discarded() {
             fmi2Discard
         );
         assert_eq!(
-            (api.cosimulation.as_ref().unwrap().fmi2GetIntegerStatus)(c, fmi2LastSuccessfulTime, &mut i),
+            (api.cosimulation.as_ref().unwrap().fmi2GetIntegerStatus)(
+                c,
+                fmi2LastSuccessfulTime,
+                &mut i
+            ),
             fmi2Discard
         );
         assert_eq!(
@@ -717,7 +738,11 @@ fn status_kinds_that_do_not_apply_are_discarded() {
             fmi2Discard
         );
         assert_eq!(
-            (api.cosimulation.as_ref().unwrap().fmi2GetRealStatus)(c, fmi2LastSuccessfulTime, &mut x),
+            (api.cosimulation.as_ref().unwrap().fmi2GetRealStatus)(
+                c,
+                fmi2LastSuccessfulTime,
+                &mut x
+            ),
             fmi2OK
         );
         assert_eq!(

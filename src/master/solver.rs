@@ -180,7 +180,13 @@ impl<O: Ode> Integration<'_, O> {
             .root(
                 |x: &[f64], _p: &[f64], t: f64, z: &mut [f64]| {
                     if has_indicators {
-                        ode.indicators(t, x, z)
+                        ode.indicators(t, x, z);
+                        // FMI's domains are z > 0 and z <= 0: a zero is on the negative
+                        // side, so an indicator resting at zero (a command held at its
+                        // clamp) is no root at every step.
+                        for v in z.iter_mut().filter(|v| **v == 0.0) {
+                            *v = -f64::MIN_POSITIVE;
+                        }
                     } else {
                         z.fill(1.0)
                     }
@@ -359,8 +365,8 @@ impl<O: Ode> Integration<'_, O> {
     }
 }
 
-/// An event indicator's sign change from `before` to `after` (or its reaching zero), as
-/// the BDF root finder counts one.
+/// An event indicator's change of domain from `before` to `after` (FMI 2.0.4 section
+/// 3.1: z > 0 and z <= 0), as the root function given to the BDF solver counts one.
 pub(super) fn crossed(before: f64, after: f64) -> bool {
-    before * after < 0.0 || (after == 0.0 && before != 0.0)
+    (before > 0.0) != (after > 0.0)
 }
