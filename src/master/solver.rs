@@ -205,6 +205,7 @@ impl<O: Ode> Integration<'_, O> {
             .map_err(|e| self.failure(t, &e.to_string()))?;
         let before = solver.get_statistics().clone();
         let result = loop {
+            let t_before = solver.state().t;
             match solver.step() {
                 Ok(OdeSolverStopReason::InternalTimestep) => {
                     let state = solver.state();
@@ -223,7 +224,17 @@ impl<O: Ode> Integration<'_, O> {
                     break Ok((stop, reached, !due));
                 }
                 Ok(OdeSolverStopReason::RootFound(t_root, _)) => {
-                    break Ok((t_root, Reached::StateEvent, false));
+                    let interpolate = |t: f64| {
+                        solver
+                            .interpolate(t)
+                            .map(|y| y.batch_as_slice(0).to_vec())
+                            .map_err(|e| e.to_string())
+                    };
+                    match self.real_crossing(&interpolate, t_before, t_root) {
+                        Ok(true) => break Ok((t_root, Reached::StateEvent, false)),
+                        Ok(false) => {}
+                        Err(e) => break Err(e),
+                    }
                 }
                 Err(e) => {
                     let at = solver.state().t;
@@ -290,6 +301,26 @@ impl<O: Ode> Integration<'_, O> {
             }
         }
         Ok((hi, Reached::StateEvent))
+    }
+
+    /// Whether a root the solver reports between `t_before` (its last step's start) and
+    /// `t_root` is a change of domain by FMI's rule ([`crossed`]): an indicator leaving
+    /// zero is none (the ball leaving the floor it was put on).
+    fn real_crossing(
+        &self,
+        interpolate: &dyn Fn(f64) -> Result<Vec<f64>, String>,
+        t_before: f64,
+        t_root: f64,
+    ) -> Result<bool, String> {
+        let at = |t: f64| interpolate(t).map_err(|e| self.failure(t, &e));
+        let (x0, x1) = (at(t_before)?, at(t_root)?);
+        let (mut z0, mut z1) = (vec![0.0; self.nz], vec![0.0; self.nz]);
+        self.ode.indicators(t_before, &x0, &mut z0);
+        self.ode.indicators(t_root, &x1, &mut z1);
+        if self.ode.failed() {
+            return Err(String::new());
+        }
+        Ok(z0.iter().zip(&z1).any(|(a, b)| crossed(*a, *b)))
     }
 
     /// A solver error, or the FMU's (recorded by the [`Ode`]) when one failed first.
@@ -366,7 +397,8 @@ impl<O: Ode> Integration<'_, O> {
 }
 
 /// An event indicator's change of domain from `before` to `after` (FMI 2.0.4 section
-/// 3.1: z > 0 and z <= 0), as the root function given to the BDF solver counts one.
+/// 3.1: z > 0 and z <= 0), leaving zero excepted: an indicator an event put on zero
+/// (the ball put on the floor) moves off it without another event.
 pub(super) fn crossed(before: f64, after: f64) -> bool {
-    (before > 0.0) != (after > 0.0)
+    before != 0.0 && (before > 0.0) != (after > 0.0)
 }
