@@ -116,8 +116,9 @@ enum Cmd {
         /// sign change is handled at the end of the step in which it happened).
         #[arg(long, default_value = "bdf")]
         solver: diffdrive::master::Method,
-        /// `bdf`: the relative tolerance; default: the smallest DefaultExperiment tolerance
-        /// of the model-exchange FMUs, else 1e-6.
+        /// `bdf`: the relative tolerance; default: the system file's (OMSimulator's
+        /// VariableStepSolver relativeTolerance annotation), else the smallest
+        /// DefaultExperiment tolerance of the model-exchange FMUs, else 1e-6.
         #[arg(long, value_parser = cli::positive)]
         rtol: Option<f64>,
         /// `bdf`: the absolute tolerance, times each state's nominal; default: the

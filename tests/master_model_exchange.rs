@@ -404,3 +404,31 @@ fn fixed_step_runs_repeat_to_the_bit_and_a_reset_run_equals_the_first() {
     assert_eq!(a.rows, b.rows);
     assert_eq!(sim.exchange_stats().unwrap(), stats);
 }
+
+#[test]
+fn the_tolerance_comes_from_the_command_line_the_system_file_or_the_fmus() {
+    let dir = tempfile::tempdir().unwrap();
+    let ssd = system_of(dir.path(), &BOUNCING_BALL, None, &[("h", "Real")], &[], 1.0);
+    let describe = |options: Options| {
+        let sim = Simulation::load(&ssd, options).unwrap();
+        sim.interfaces_text().last().unwrap().clone()
+    };
+    // The FMU's DefaultExperiment says 1e-6.
+    assert!(describe(Options::default()).contains("bdf, rtol 1e-6,"));
+    let text = std::fs::read_to_string(&ssd).unwrap().replace(
+        "</ssd:System>",
+        r#"<ssd:Annotations><ssc:Annotation type="org.openmodelica"><oms:Annotations xmlns:oms="https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"><oms:SimulationInformation><oms:VariableStepSolver description="cvode" relativeTolerance="1e-9" minimumStepSize="1e-12" maximumStepSize="0.001" initialStepSize="1e-6"/></oms:SimulationInformation></oms:Annotations></ssc:Annotation></ssd:Annotations></ssd:System>"#,
+    );
+    std::fs::write(&ssd, text).unwrap();
+    assert!(describe(Options::default()).contains("bdf, rtol 1e-9,"));
+    let cli = Options {
+        solver: SolverOptions {
+            rtol: Some(1e-4),
+            atol: Some(1e-7),
+            ..SolverOptions::default()
+        },
+        ..Options::default()
+    };
+    let text = describe(cli);
+    assert!(text.contains("bdf, rtol 0.0001, atol 1e-7"), "{text}");
+}

@@ -166,7 +166,11 @@ impl Exchange {
             let me = system.description(u).model_exchange.as_ref();
             me.is_some_and(|me| me.provides_directional_derivative)
         });
-        let rtol = options.rtol.or(tolerance).unwrap_or(1e-6);
+        let rtol = options
+            .rtol
+            .or(system.desc.relative_tolerance)
+            .or(tolerance)
+            .unwrap_or(1e-6);
         let fixed_step = options.fixed_step.unwrap_or(step);
         Ok(Some(Exchange {
             seen: vec![f64::NAN; inputs.iter().map(|&i| set_len(&eval.actions[i])).sum()],

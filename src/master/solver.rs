@@ -60,8 +60,9 @@ impl Method {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolverOptions {
     pub method: Method,
-    /// Relative tolerance (BDF); default: the smallest DefaultExperiment tolerance of the
-    /// model-exchange FMUs, else 1e-6.
+    /// Relative tolerance (BDF); default: the system file's (OMSimulator's
+    /// `VariableStepSolver relativeTolerance` annotation), else the smallest
+    /// DefaultExperiment tolerance of the model-exchange FMUs, else 1e-6.
     pub rtol: Option<f64>,
     /// Absolute tolerance, scaled by each state's nominal (BDF); default: `rtol`.
     pub atol: Option<f64>,

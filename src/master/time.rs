@@ -58,6 +58,15 @@ impl Times {
                     num(h)
                 ),
             )
+        } else if let Some(h) = Self::exchange_only_step(system, options) {
+            (
+                h,
+                format!(
+                    "the step {} s of a model-exchange system: 1/500 of the run (FMPy's output \
+                     interval)",
+                    num(h)
+                ),
+            )
         } else {
             bail!(
                 "no communication step: give --step, a step annotation in the system file, or \
@@ -74,6 +83,15 @@ impl Times {
             start_time,
             stop_time,
         })
+    }
+
+    /// A system of model-exchange components only has no step of its own: its points are
+    /// where the results are recorded, 500 over the run as FMPy records them.
+    fn exchange_only_step(system: &System, options: &Options) -> Option<f64> {
+        let all = system.model_exchange_components().count() == system.components.len();
+        let stop = options.stop_time.or(system.desc.stop_time)?;
+        let span = stop - system.desc.start_time;
+        (all && span > 0.0 && span.is_finite()).then_some(span / 500.0)
     }
 
     /// The communication points after the start.

@@ -106,12 +106,17 @@ pub struct SystemDesc {
     pub step_size: Option<f64>,
     /// Which annotation attribute gave `step_size`, for messages.
     pub step_from: String,
+    /// The model-exchange solver's relative tolerance from an annotation (OMSimulator's
+    /// `SimulationInformation/VariableStepSolver relativeTolerance`).
+    pub relative_tolerance: Option<f64>,
     /// The lines of `DefaultExperiment` and of the step's annotation (0: absent), for errors.
     pub experiment_line: usize,
     pub step_line: usize,
 }
 
-/// The step annotations among the `ssd:Annotations` of `node`: (value, what gave it, line).
+/// The step annotations among the `ssd:Annotations` of `node`: (value, what gave it, line);
+/// the tolerance ones (OMSimulator's `VariableStepSolver relativeTolerance`) apart, with
+/// `tolerance` in what gave them.
 fn step_annotations(
     node: &Node,
     at: &dyn Fn(usize) -> String,
@@ -126,6 +131,7 @@ fn step_annotations(
         let key = match (kind, n.name.as_str()) {
             ("com.opensimulationplatform", "FixedStepAlgorithm") => Some("baseStepSize"),
             ("org.openmodelica", "FixedStepMaster") => Some("stepSize"),
+            ("org.openmodelica", "VariableStepSolver") => Some(TOLERANCE),
             _ => None,
         };
         if let Some(key) = key
@@ -146,6 +152,9 @@ fn step_annotations(
     }
     Ok(())
 }
+
+/// The annotation attribute of a model-exchange tolerance.
+const TOLERANCE: &str = "relativeTolerance";
 
 fn component(
     c: &Node,
@@ -684,6 +693,10 @@ impl SystemDesc {
             }
             step_annotations(exp, at, &mut steps)?;
         }
+        let (tolerances, steps): (Vec<_>, Vec<_>) = steps
+            .into_iter()
+            .partition(|(_, from, _)| from.ends_with(TOLERANCE));
+        self.relative_tolerance = tolerances.first().map(|(r, _, _)| *r);
         if let Some((h, from, line)) = steps.first() {
             if let Some((other, from2, line2)) = steps.iter().find(|(x, _, _)| x != h) {
                 return Err(format!(
