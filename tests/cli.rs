@@ -841,3 +841,38 @@ fn an_output_that_would_destroy_an_input_is_refused_before_the_run() {
     let ok = diffdrive(&["sweep", s(&spec), "-o", s(&dir.path().join("table.csv"))]);
     assert!(ok.status.success(), "{}", report(&ok));
 }
+
+/// Ctrl-C inside one long step of the model-exchange solver (the whole run one
+/// communication interval of tiny fixed steps) ends the run there, not at the next point.
+#[test]
+fn an_interrupt_inside_a_model_exchange_interval_ends_the_run() {
+    let ssp = common::ssp_file("pi_loop_all_me");
+    let work = tempfile::tempdir().unwrap();
+    let out = work.path().join("run.csv");
+    let mut child = bin()
+        .args(["simulate", s(&ssp), "--stop", "3600", "--step", "3600"])
+        .args(["--solver", "rk4", "--solver-step", "1e-7", "-o", s(&out)])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = || {
+        std::fs::read_dir(work.path())
+            .unwrap()
+            .any(|e| e.unwrap().file_name().to_string_lossy().ends_with(".tmp"))
+    };
+    wait_until(&mut child, started);
+    std::thread::sleep(Duration::from_millis(300));
+    let sent = Instant::now();
+    signal(&child, "INT");
+    let done = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted at t = "), "{stderr}");
+    assert!(
+        sent.elapsed() < Duration::from_secs(10),
+        "took {:?}",
+        sent.elapsed()
+    );
+    assert_eq!(names(work.path()), Vec::<String>::new(), "no partial file");
+}

@@ -8,6 +8,7 @@
 //! to 100 machine epsilons of the step; fixed step: at the end of the step in which it
 //! changed), or where a completed step asks for an event.
 
+use crate::interrupt;
 use diffsol::{
     BdfState, NalgebraLU, NalgebraMat, NalgebraVec, OdeBuilder, OdeSolverMethod,
     OdeSolverStopReason,
@@ -245,6 +246,12 @@ impl<O: Ode> Integration<'_, O> {
             if ode.failed() {
                 break Err(String::new());
             }
+            if interrupt::interrupted() {
+                break Err(format!(
+                    "interrupted at t = {} s",
+                    crate::output::number(t_before)
+                ));
+            }
         };
         let after = solver.get_statistics().clone();
         self.stats.steps += (after.number_of_steps - before.number_of_steps) as u64;
@@ -377,6 +384,9 @@ impl<O: Ode> Integration<'_, O> {
             }
             t = if h == stop - t { stop } else { t + h };
             self.stats.steps += 1;
+            if self.stats.steps % 4096 == 0 && interrupt::interrupted() {
+                return Err(format!("interrupted at t = {} s", crate::output::number(t)));
+            }
             if self.ode.failed() {
                 return Err(String::new());
             }
