@@ -40,12 +40,18 @@ pub struct StepEnd {
     pub terminate_simulation: bool,
 }
 
-/// A live model-exchange instance; freed on drop (by its [`Instance`]).
+/// A live model-exchange instance; freed on drop (by its [`Instance`]), which holds the
+/// numbers of continuous states and event indicators the description declares.
+/// Transparent, so [`Instance::as_exchange`] can view a model-exchange `Instance` as one.
+#[repr(transparent)]
 pub struct MeInstance {
     pub(super) instance: Instance,
-    /// The number of continuous states and of event indicators the description declares.
-    pub(super) nx: usize,
-    pub(super) ni: usize,
+}
+
+impl From<MeInstance> for Instance {
+    fn from(m: MeInstance) -> Instance {
+        m.instance
+    }
 }
 
 impl Deref for MeInstance {
@@ -75,12 +81,12 @@ macro_rules! me_call {
 impl MeInstance {
     /// The number of continuous states the description declares.
     pub fn nx(&self) -> usize {
-        self.nx
+        self.instance.nx
     }
 
     /// The number of event indicators the description declares.
     pub fn ni(&self) -> usize {
-        self.ni
+        self.instance.ni
     }
 
     fn api(&self) -> &ExchangeApi {
@@ -180,19 +186,19 @@ impl MeInstance {
 
     /// The state vector, `nx` long.
     pub fn continuous_states(&mut self) -> Result<Vec<f64>, CallError> {
-        let mut x = vec![0.0; self.nx];
+        let mut x = vec![0.0; self.instance.nx];
         self.get_continuous_states(&mut x).map(|_| x)
     }
 
     /// The derivatives, `nx` long.
     pub fn derivatives(&mut self) -> Result<Vec<f64>, CallError> {
-        let mut dx = vec![0.0; self.nx];
+        let mut dx = vec![0.0; self.instance.nx];
         self.get_derivatives(&mut dx).map(|_| dx)
     }
 
     /// The event indicators, `ni` long.
     pub fn event_indicators(&mut self) -> Result<Vec<f64>, CallError> {
-        let mut z = vec![0.0; self.ni];
+        let mut z = vec![0.0; self.instance.ni];
         self.get_event_indicators(&mut z).map(|_| z)
     }
 }

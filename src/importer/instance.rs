@@ -7,8 +7,11 @@
 use std::ffi::{CStr, CString};
 use std::sync::Arc;
 
+use super::Interface;
 use super::api::Api;
+use super::exchange::MeInstance;
 use super::logger::{LogBuffer, LogMessage};
+use super::slave::Slave;
 use crate::fmi2::types::*;
 
 /// Why a call failed: the function, its status and what the FMU logged during it.
@@ -40,6 +43,11 @@ pub struct Instance {
     pub(super) log: Box<LogBuffer>,
     /// The callbacks the component was instantiated with: they must outlive it too.
     pub(super) _functions: Box<fmi2CallbackFunctions>,
+    /// The interface it was instantiated for, and with model exchange the numbers of
+    /// continuous states and event indicators the description declares (else 0).
+    pub(super) interface: Interface,
+    pub(super) nx: usize,
+    pub(super) ni: usize,
 }
 
 // SAFETY: an instance is used by one thread at a time (it is not Sync), which is what the
@@ -61,6 +69,33 @@ pub struct FmuState {
 unsafe impl Send for FmuState {}
 
 impl Instance {
+    /// The interface it was instantiated for.
+    pub fn interface(&self) -> Interface {
+        self.interface
+    }
+
+    /// Its co-simulation calls, where it is a co-simulation instance.
+    pub fn as_slave(&mut self) -> Option<&mut Slave> {
+        (self.interface == Interface::CoSimulation).then(|| {
+            let this: *mut Instance = self;
+            // SAFETY: Slave is repr(transparent) over Instance, so the pointer is a valid
+            // &mut Slave of the same lifetime; the interface checked above is the one a
+            // Slave is made for.
+            unsafe { &mut *(this as *mut Slave) }
+        })
+    }
+
+    /// Its model-exchange calls, where it is a model-exchange instance.
+    pub fn as_exchange(&mut self) -> Option<&mut MeInstance> {
+        (self.interface == Interface::ModelExchange).then(|| {
+            let this: *mut Instance = self;
+            // SAFETY: MeInstance is repr(transparent) over Instance, so the pointer is a
+            // valid &mut MeInstance of the same lifetime; the interface checked above is
+            // the one an MeInstance is made for.
+            unsafe { &mut *(this as *mut MeInstance) }
+        })
+    }
+
     /// The raw component and functions, for tests of the C boundary itself.
     pub fn raw(&self) -> (&Api, fmi2Component) {
         (&self.api, self.component)

@@ -353,12 +353,11 @@ impl Fmu {
                 me.model_identifier,
             ));
         }
-        let instance = self.instantiate_as(name, fmi2ModelExchange, logging_on)?;
-        Ok(MeInstance {
-            instance,
-            nx: md.continuous_states.len(),
-            ni: md.number_of_event_indicators,
-        })
+        let mut instance = self.instantiate_as(name, fmi2ModelExchange, logging_on)?;
+        instance.interface = Interface::ModelExchange;
+        instance.nx = md.continuous_states.len();
+        instance.ni = md.number_of_event_indicators;
+        Ok(MeInstance { instance })
     }
 
     fn instantiate_as(
@@ -406,6 +405,9 @@ impl Fmu {
             component,
             log,
             _functions: functions,
+            interface: Interface::CoSimulation,
+            nx: 0,
+            ni: 0,
         })
     }
 }

@@ -7,8 +7,16 @@ use super::api::CoSimulationApi;
 use super::instance::{CallError, Instance};
 use crate::fmi2::types::*;
 
-/// A live co-simulation instance; freed on drop (by its [`Instance`]).
+/// A live co-simulation instance; freed on drop (by its [`Instance`]). Transparent, so
+/// [`Instance::as_slave`] can view a co-simulation `Instance` as one.
+#[repr(transparent)]
 pub struct Slave(pub(super) Instance);
+
+impl From<Slave> for Instance {
+    fn from(s: Slave) -> Instance {
+        s.0
+    }
+}
 
 impl Deref for Slave {
     type Target = Instance;
@@ -24,12 +32,13 @@ impl DerefMut for Slave {
 }
 
 impl Slave {
+    #[inline(always)]
     fn api(&self) -> &CoSimulationApi {
-        self.0
-            .api
-            .cosimulation
-            .as_ref()
-            .expect("a Slave is made only from a binary with the co-simulation table")
+        let table = self.0.api.cosimulation.as_ref();
+        // SAFETY: a Slave is made only for an instance of a binary with the co-simulation
+        // table (`Fmu::instantiate` checks it, `Instance::as_slave` checks the interface
+        // the instance was made for); unchecked because DoStep is on every point's path.
+        unsafe { table.unwrap_unchecked() }
     }
 
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<Status, CallError> {

@@ -533,7 +533,7 @@ fn set_len(a: &Action) -> usize {
 
 fn me(u: &mut Component) -> &mut MeInstance {
     u.instance
-        .exchange()
+        .as_exchange()
         .expect("a member runs through model exchange")
 }
 

@@ -6,8 +6,8 @@ use std::sync::Arc;
 
 use anyhow::{Result, anyhow};
 
-use super::{Component, Unit};
-use crate::importer::{Fmu, Interface, Unpacked};
+use super::Component;
+use crate::importer::{Fmu, Instance, Interface, Unpacked};
 use crate::interrupt;
 use crate::ssp::System;
 use crate::ssp::system::{Binding, Value};
@@ -65,12 +65,12 @@ fn load_binary(unpacked: &Arc<Unpacked>, interface: Interface) -> Result<Fmu, St
 
 /// An instance of `fmu` named `name`, with its warnings logged where the FMU has the
 /// category for them: what loading does, and a reset whose fmi2Reset failed.
-pub(super) fn instantiate(fmu: &Fmu, name: &str, interface: Interface) -> Result<Unit> {
-    let mut instance = match interface {
-        Interface::CoSimulation => fmu.instantiate(name, false).map(Unit::CoSimulation),
+pub(super) fn instantiate(fmu: &Fmu, name: &str, interface: Interface) -> Result<Instance> {
+    let mut instance: Instance = match interface {
+        Interface::CoSimulation => fmu.instantiate(name, false).map(Instance::from),
         Interface::ModelExchange => fmu
             .instantiate_model_exchange(name, false)
-            .map(Unit::ModelExchange),
+            .map(Instance::from),
     }
     .map_err(|e| anyhow!(e))?;
     if fmu
@@ -86,7 +86,7 @@ pub(super) fn instantiate(fmu: &Fmu, name: &str, interface: Interface) -> Result
 
 /// Sets one checked parameter or start value of an instantiated component: the bind
 /// stage of loading, and of every [`super::Simulation::reset`].
-pub(super) fn bind(instance: &mut Unit, fmu: &Fmu, component: &str, b: &Binding) -> Result<()> {
+pub(super) fn bind(instance: &mut Instance, fmu: &Fmu, component: &str, b: &Binding) -> Result<()> {
     let vr = [fmu.description.variables[b.variable].value_reference];
     let result = match &b.value {
         Value::Real(v) => instance.set_real(&vr, &[*v]),

@@ -32,7 +32,7 @@ use anyhow::{Result, bail};
 
 use crate::fmi2::types::Status;
 use crate::importer::description::VarType;
-use crate::importer::{Fmu, Instance, Interface, MeInstance, Slave};
+use crate::importer::{Fmu, Instance, Interface};
 use crate::output::number as num;
 use crate::ssp::{System, SystemDesc};
 use evaluation::Evaluation;
@@ -83,52 +83,11 @@ pub struct Options {
 struct Component {
     name: String,
     /// Freed before `fmu` (fields drop in order), so an FMU's binary outlives its instance.
-    instance: Unit,
+    /// Of the interface its component runs (`as_slave`, `as_exchange`).
+    instance: Instance,
     /// Shared by the components of one source (loaded once) unless the FMU can be
     /// instantiated only once per process.
     fmu: Arc<Fmu>,
-}
-
-/// An instance through the interface its component runs: the calls both share through
-/// `Deref`, and the interface's own through [`Unit::slave`] and [`Unit::exchange`].
-enum Unit {
-    CoSimulation(Slave),
-    ModelExchange(MeInstance),
-}
-
-impl std::ops::Deref for Unit {
-    type Target = Instance;
-    fn deref(&self) -> &Instance {
-        match self {
-            Unit::CoSimulation(s) => s,
-            Unit::ModelExchange(m) => m,
-        }
-    }
-}
-
-impl std::ops::DerefMut for Unit {
-    fn deref_mut(&mut self) -> &mut Instance {
-        match self {
-            Unit::CoSimulation(s) => s,
-            Unit::ModelExchange(m) => m,
-        }
-    }
-}
-
-impl Unit {
-    fn slave(&mut self) -> Option<&mut Slave> {
-        match self {
-            Unit::CoSimulation(s) => Some(s),
-            Unit::ModelExchange(_) => None,
-        }
-    }
-
-    fn exchange(&mut self) -> Option<&mut MeInstance> {
-        match self {
-            Unit::CoSimulation(_) => None,
-            Unit::ModelExchange(m) => Some(m),
-        }
-    }
 }
 
 /// One batch of the evaluation plan at a communication point.

@@ -46,8 +46,14 @@ impl Simulation {
         };
         self.stopped = None;
         self.initialize(t0, stop)?;
-        // A model-exchange component may ask to end the run in its initial event.
-        let stopped_at_start = self.stopped.is_some();
+        // A model-exchange component may ask to end the run in its initial event: the
+        // first point is recorded, and the run ends.
+        if self.stopped.is_some() {
+            self.settle(t0)?;
+            self.sample(t0, sink)?;
+            return self.terminate(None);
+        }
+        let has_exchange = self.exchange.is_some();
         let bar = self.progress_bar(n);
         let every = self.options.record_every.max(1) as u64;
         let full = self.times.full_steps;
@@ -61,7 +67,7 @@ impl Simulation {
             } else {
                 self.settle(t)?;
             }
-            if stopped_at_start || (self.exchange.is_some() && self.exchange_events(t)?) {
+            if has_exchange && self.exchange_events(t)? {
                 stopped_index = Some(usize::MAX);
                 self.sample(t, sink)?;
                 break;
@@ -160,7 +166,7 @@ impl Simulation {
     /// run (its Discard or Error with fmi2Terminated), if one did.
     fn step_all(&mut self, t: f64, h: f64) -> Result<Option<usize>> {
         for (i, u) in self.components.iter_mut().enumerate() {
-            let Some(slave) = u.instance.slave() else {
+            let Some(slave) = u.instance.as_slave() else {
                 continue;
             };
             if let Err(e) = slave.do_step(t, h) {

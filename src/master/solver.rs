@@ -384,7 +384,7 @@ impl<O: Ode> Integration<'_, O> {
             }
             t = if h == stop - t { stop } else { t + h };
             self.stats.steps += 1;
-            if self.stats.steps % 4096 == 0 && interrupt::interrupted() {
+            if self.stats.steps.is_multiple_of(4096) && interrupt::interrupted() {
                 return Err(format!("interrupted at t = {} s", crate::output::number(t)));
             }
             if self.ode.failed() {
