@@ -1,13 +1,15 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="DiffDriveRobot" guid="{5954ff3e-9d83-5414-a569-54289412f9ba}" description="Two-wheel differential-drive robot with DC motors, gearboxes and current-limiting drivers" author="diffdrive-fmu contributors" version="0.1.0" copyright="Copyright (c) 2026 diffdrive-fmu contributors" license="MIT OR Apache-2.0" generationTool="diffdrive-fmu 0.1.0" generationDateAndTime="2026-12-13T00:00:00Z" variableNamingConvention="flat" numberOfEventIndicators="8">
+<fmiModelDescription fmiVersion="2.0" modelName="DiffDriveRobot" guid="{d4b972e6-5d9a-5e3d-b562-73fe8a66dfb1}" description="Two-wheel differential-drive robot with DC motors, gearboxes and current-limiting drivers" author="diffdrive-fmu contributors" version="0.1.0" copyright="Copyright (c) 2026 diffdrive-fmu contributors" license="MIT OR Apache-2.0" generationTool="diffdrive-fmu 0.1.0" generationDateAndTime="2026-12-13T00:00:00Z" variableNamingConvention="flat" numberOfEventIndicators="8">
   <ModelExchange modelIdentifier="DiffDriveRobot" needsExecutionTool="false" completedIntegratorStepNotNeeded="true" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"/>
   <CoSimulation modelIdentifier="DiffDriveRobot" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="m">
       <BaseUnit m="1"/>
+      <DisplayUnit name="mm" factor="1000"/>
     </Unit>
     <Unit name="rad">
       <BaseUnit rad="1"/>
+      <DisplayUnit name="deg" factor="57.29577951308232"/>
     </Unit>
     <Unit name="kg">
       <BaseUnit kg="1"/>
@@ -29,6 +31,8 @@
     </Unit>
     <Unit name="rad/s">
       <BaseUnit s="-1" rad="1"/>
+      <DisplayUnit name="rpm" factor="9.549296585513721"/>
+      <DisplayUnit name="deg/s" factor="57.29577951308232"/>
     </Unit>
     <Unit name="N.m">
       <BaseUnit kg="1" m="2" s="-2"/>
@@ -44,6 +48,7 @@
     </Unit>
     <Unit name="rad/s2">
       <BaseUnit s="-2" rad="1"/>
+      <DisplayUnit name="deg/s2" factor="57.29577951308232"/>
     </Unit>
     <Unit name="m/s2">
       <BaseUnit m="1" s="-2"/>
@@ -89,7 +94,7 @@
     </ScalarVariable>
     <!-- index 7 -->
     <ScalarVariable name="phi" valueReference="12" description="Heading (not wrapped)" causality="output" variability="continuous" initial="calculated">
-      <Real unit="rad"/>
+      <Real unit="rad" displayUnit="deg"/>
     </ScalarVariable>
     <!-- index 8 -->
     <ScalarVariable name="v" valueReference="13" description="Linear velocity" causality="output" variability="continuous" initial="calculated">
@@ -97,15 +102,15 @@
     </ScalarVariable>
     <!-- index 9 -->
     <ScalarVariable name="omega" valueReference="14" description="Angular velocity" causality="output" variability="continuous" initial="calculated">
-      <Real unit="rad/s"/>
+      <Real unit="rad/s" displayUnit="deg/s"/>
     </ScalarVariable>
     <!-- index 10 -->
     <ScalarVariable name="omega_R" valueReference="15" description="Right wheel angular velocity, eq. (6)" causality="output" variability="continuous" initial="calculated">
-      <Real unit="rad/s"/>
+      <Real unit="rad/s" displayUnit="rpm"/>
     </ScalarVariable>
     <!-- index 11 -->
     <ScalarVariable name="omega_L" valueReference="16" description="Left wheel angular velocity, eq. (6)" causality="output" variability="continuous" initial="calculated">
-      <Real unit="rad/s"/>
+      <Real unit="rad/s" displayUnit="rpm"/>
     </ScalarVariable>
     <!-- index 12 -->
     <ScalarVariable name="i_R" valueReference="17" description="Right armature current" causality="output" variability="continuous" initial="calculated">
@@ -133,7 +138,7 @@
     </ScalarVariable>
     <!-- index 18 -->
     <ScalarVariable name="der(phi)" valueReference="32" description="Rate of the heading, omega" causality="local" variability="continuous">
-      <Real unit="rad/s" derivative="7"/>
+      <Real unit="rad/s" displayUnit="deg/s" derivative="7"/>
     </ScalarVariable>
     <!-- index 19 -->
     <ScalarVariable name="der(v)" valueReference="33" description="Forward acceleration, eq. (10)" causality="local" variability="continuous">
@@ -141,7 +146,7 @@
     </ScalarVariable>
     <!-- index 20 -->
     <ScalarVariable name="der(omega)" valueReference="34" description="Angular acceleration, eq. (11)" causality="local" variability="continuous">
-      <Real unit="rad/s2" derivative="9"/>
+      <Real unit="rad/s2" displayUnit="deg/s2" derivative="9"/>
     </ScalarVariable>
     <!-- index 21 -->
     <ScalarVariable name="der(i_R)" valueReference="35" description="Rate of the right current, eq. (15) with the driver&apos;s limits" causality="local" variability="continuous">
@@ -153,15 +158,15 @@
     </ScalarVariable>
     <!-- index 23 -->
     <ScalarVariable name="r" valueReference="100" description="Wheel radius (Table 1)" causality="parameter" variability="fixed" initial="exact">
-      <Real start="0.025" unit="m" min="0.000001"/>
+      <Real start="0.025" unit="m" displayUnit="mm" min="0.000001"/>
     </ScalarVariable>
     <!-- index 24 -->
     <ScalarVariable name="b" valueReference="101" description="Half the distance between the wheels (Table 1)" causality="parameter" variability="fixed" initial="exact">
-      <Real start="0.035" unit="m" min="0.000001"/>
+      <Real start="0.035" unit="m" displayUnit="mm" min="0.000001"/>
     </ScalarVariable>
     <!-- index 25 -->
     <ScalarVariable name="d" valueReference="102" description="Offset of the centre of gravity ahead of the axle midpoint (Table 1)" causality="parameter" variability="fixed" initial="exact">
-      <Real start="0.005" unit="m"/>
+      <Real start="0.005" unit="m" displayUnit="mm"/>
     </ScalarVariable>
     <!-- index 26 -->
     <ScalarVariable name="M" valueReference="103" description="Robot mass including wheels and motors (Table 1)" causality="parameter" variability="fixed" initial="exact">
@@ -185,7 +190,7 @@
     </ScalarVariable>
     <!-- index 31 -->
     <ScalarVariable name="phi0" valueReference="142" description="Initial heading" causality="parameter" variability="fixed" initial="exact">
-      <Real start="0" unit="rad"/>
+      <Real start="0" unit="rad" displayUnit="deg"/>
     </ScalarVariable>
     <!-- index 32 -->
     <ScalarVariable name="N" valueReference="120" description="Gearbox ratio 1:N (80/12)" causality="parameter" variability="fixed" initial="exact">

@@ -1,22 +1,27 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="LineReference" guid="{8fc89119-7df9-5af3-844c-b25abff29378}" description="Reference posture moving along a line (or a circle) and then stopping, Section 5" author="diffdrive-fmu contributors" version="0.1.0" copyright="Copyright (c) 2026 diffdrive-fmu contributors" license="MIT OR Apache-2.0" generationTool="diffdrive-fmu 0.1.0" generationDateAndTime="2026-12-13T00:00:00Z" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="LineReference" guid="{fd484f5b-6eed-5b71-b26c-df0c51babafc}" description="Reference posture moving along a line (or a circle) and then stopping, Section 5" author="diffdrive-fmu contributors" version="0.1.0" copyright="Copyright (c) 2026 diffdrive-fmu contributors" license="MIT OR Apache-2.0" generationTool="diffdrive-fmu 0.1.0" generationDateAndTime="2026-12-13T00:00:00Z" variableNamingConvention="flat" numberOfEventIndicators="0">
   <ModelExchange modelIdentifier="LineReference" needsExecutionTool="false" completedIntegratorStepNotNeeded="true" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <CoSimulation modelIdentifier="LineReference" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="m">
       <BaseUnit m="1"/>
+      <DisplayUnit name="mm" factor="1000"/>
     </Unit>
     <Unit name="s">
       <BaseUnit s="1"/>
+      <DisplayUnit name="ms" factor="1000"/>
     </Unit>
     <Unit name="rad">
       <BaseUnit rad="1"/>
+      <DisplayUnit name="deg" factor="57.29577951308232"/>
     </Unit>
     <Unit name="m/s">
       <BaseUnit m="1" s="-1"/>
     </Unit>
     <Unit name="rad/s">
       <BaseUnit s="-1" rad="1"/>
+      <DisplayUnit name="rpm" factor="9.549296585513721"/>
+      <DisplayUnit name="deg/s" factor="57.29577951308232"/>
     </Unit>
   </UnitDefinitions>
   <LogCategories>
@@ -40,7 +45,7 @@
     </ScalarVariable>
     <!-- index 3 -->
     <ScalarVariable name="phi_ref" valueReference="12" description="Reference heading, eq. (29)" causality="output" variability="continuous" initial="calculated">
-      <Real unit="rad"/>
+      <Real unit="rad" displayUnit="deg"/>
     </ScalarVariable>
     <!-- index 4 -->
     <ScalarVariable name="shape" valueReference="100" description="1: line (Section 5), 2: circle" causality="parameter" variability="fixed" initial="exact">
@@ -56,7 +61,7 @@
     </ScalarVariable>
     <!-- index 7 -->
     <ScalarVariable name="heading" valueReference="103" description="Heading at the start, kept on the line (Section 5: pi/4)" causality="parameter" variability="fixed" initial="exact">
-      <Real start="0.7853981633974483" unit="rad"/>
+      <Real start="0.7853981633974483" unit="rad" displayUnit="deg"/>
     </ScalarVariable>
     <!-- index 8 -->
     <ScalarVariable name="speed" valueReference="104" description="Speed along the line (Section 5: 0.5 m/s)" causality="parameter" variability="fixed" initial="exact">
@@ -72,7 +77,7 @@
     </ScalarVariable>
     <!-- index 11 -->
     <ScalarVariable name="angular_speed" valueReference="107" description="Turn rate on the circle, positive to the left (shape 2)" causality="parameter" variability="fixed" initial="exact">
-      <Real start="1" unit="rad/s"/>
+      <Real start="1" unit="rad/s" displayUnit="deg/s"/>
     </ScalarVariable>
     <!-- index 12 -->
     <ScalarVariable name="x_centre" valueReference="150" description="Circle centre x (shape 2)" causality="calculatedParameter" variability="fixed" initial="calculated">

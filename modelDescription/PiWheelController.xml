@@ -1,10 +1,11 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="PiWheelController" guid="{119a8d73-e6e1-5878-affd-b8f3d95f17b9}" description="Discrete PI wheel-speed controller with pole-placement design and anti-windup, eqs. (21)-(22)" author="diffdrive-fmu contributors" version="0.1.0" copyright="Copyright (c) 2026 diffdrive-fmu contributors" license="MIT OR Apache-2.0" generationTool="diffdrive-fmu 0.1.0" generationDateAndTime="2026-12-13T00:00:00Z" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="PiWheelController" guid="{b09dd813-b8b0-5aae-a412-5702ac7604e7}" description="Discrete PI wheel-speed controller with pole-placement design and anti-windup, eqs. (21)-(22)" author="diffdrive-fmu contributors" version="0.1.0" copyright="Copyright (c) 2026 diffdrive-fmu contributors" license="MIT OR Apache-2.0" generationTool="diffdrive-fmu 0.1.0" generationDateAndTime="2026-12-13T00:00:00Z" variableNamingConvention="flat" numberOfEventIndicators="0">
   <ModelExchange modelIdentifier="PiWheelController" needsExecutionTool="false" completedIntegratorStepNotNeeded="true" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <CoSimulation modelIdentifier="PiWheelController" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="s">
       <BaseUnit s="1"/>
+      <DisplayUnit name="ms" factor="1000"/>
     </Unit>
     <Unit name="A">
       <BaseUnit A="1"/>
@@ -20,6 +21,8 @@
     </Unit>
     <Unit name="rad/s">
       <BaseUnit s="-1" rad="1"/>
+      <DisplayUnit name="rpm" factor="9.549296585513721"/>
+      <DisplayUnit name="deg/s" factor="57.29577951308232"/>
     </Unit>
     <Unit name="N.m/A">
       <BaseUnit kg="1" m="2" s="-2" A="-1"/>
@@ -56,11 +59,11 @@
   <ModelVariables>
     <!-- index 1 -->
     <ScalarVariable name="omega_ref" valueReference="1" description="Reference wheel angular velocity, eq. (18)" causality="input" variability="continuous">
-      <Real start="0" unit="rad/s"/>
+      <Real start="0" unit="rad/s" displayUnit="rpm"/>
     </ScalarVariable>
     <!-- index 2 -->
     <ScalarVariable name="omega" valueReference="2" description="Measured wheel angular velocity, eq. (18)" causality="input" variability="continuous">
-      <Real start="0" unit="rad/s"/>
+      <Real start="0" unit="rad/s" displayUnit="rpm"/>
     </ScalarVariable>
     <!-- index 3 -->
     <ScalarVariable name="u" valueReference="10" description="Motor voltage command, eq. (22), saturated; held between samples" causality="output" variability="discrete" initial="calculated">
@@ -68,7 +71,7 @@
     </ScalarVariable>
     <!-- index 4 -->
     <ScalarVariable name="Ts" valueReference="100" description="Sample period dt_PI (Table 2)" causality="parameter" variability="fixed" initial="exact">
-      <Real start="0.002" unit="s" min="0.000000001"/>
+      <Real start="0.002" unit="s" displayUnit="ms" min="0.000000001"/>
     </ScalarVariable>
     <!-- index 5 -->
     <ScalarVariable name="use_pole_placement" valueReference="101" description="Design r0, r_-1 from the poles (Table 2); false: use r0_user, r_1_user" causality="parameter" variability="fixed" initial="exact">
@@ -120,11 +123,11 @@
     </ScalarVariable>
     <!-- index 17 -->
     <ScalarVariable name="T1" valueReference="155" description="Electrical time constant T1, eqs. (19)-(20) (eq. 36: 2.3216e-5)" causality="calculatedParameter" variability="fixed" initial="calculated">
-      <Real unit="s"/>
+      <Real unit="s" displayUnit="ms"/>
     </ScalarVariable>
     <!-- index 18 -->
     <ScalarVariable name="T2" valueReference="156" description="Mechanical time constant T2, eqs. (19)-(20) (eq. 36: 0.1394)" causality="calculatedParameter" variability="fixed" initial="calculated">
-      <Real unit="s"/>
+      <Real unit="s" displayUnit="ms"/>
     </ScalarVariable>
     <!-- index 19 -->
     <ScalarVariable name="N" valueReference="120" description="Gearbox ratio 1:N (80/12)" causality="parameter" variability="fixed" initial="exact">

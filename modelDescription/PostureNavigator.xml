@@ -1,22 +1,27 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="PostureNavigator" guid="{b281ffc8-97a1-5698-aa4b-a1c164a2e60a}" description="Posture navigation controller of a differential-drive robot, eqs. (25)-(35), with wheel references by eq. (6)" author="diffdrive-fmu contributors" version="0.1.0" copyright="Copyright (c) 2026 diffdrive-fmu contributors" license="MIT OR Apache-2.0" generationTool="diffdrive-fmu 0.1.0" generationDateAndTime="2026-12-13T00:00:00Z" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="PostureNavigator" guid="{27c48b3f-8be8-5e60-8719-21973759b569}" description="Posture navigation controller of a differential-drive robot, eqs. (25)-(35), with wheel references by eq. (6)" author="diffdrive-fmu contributors" version="0.1.0" copyright="Copyright (c) 2026 diffdrive-fmu contributors" license="MIT OR Apache-2.0" generationTool="diffdrive-fmu 0.1.0" generationDateAndTime="2026-12-13T00:00:00Z" variableNamingConvention="flat" numberOfEventIndicators="0">
   <ModelExchange modelIdentifier="PostureNavigator" needsExecutionTool="false" completedIntegratorStepNotNeeded="true" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <CoSimulation modelIdentifier="PostureNavigator" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="m">
       <BaseUnit m="1"/>
+      <DisplayUnit name="mm" factor="1000"/>
     </Unit>
     <Unit name="s">
       <BaseUnit s="1"/>
+      <DisplayUnit name="ms" factor="1000"/>
     </Unit>
     <Unit name="rad">
       <BaseUnit rad="1"/>
+      <DisplayUnit name="deg" factor="57.29577951308232"/>
     </Unit>
     <Unit name="m/s">
       <BaseUnit m="1" s="-1"/>
     </Unit>
     <Unit name="rad/s">
       <BaseUnit s="-1" rad="1"/>
+      <DisplayUnit name="rpm" factor="9.549296585513721"/>
+      <DisplayUnit name="deg/s" factor="57.29577951308232"/>
     </Unit>
     <Unit name="1/s">
       <BaseUnit s="-1"/>
@@ -43,7 +48,7 @@
     </ScalarVariable>
     <!-- index 3 -->
     <ScalarVariable name="phi" valueReference="3" description="Robot heading, eq. (1) (need not be wrapped)" causality="input" variability="continuous">
-      <Real start="0" unit="rad"/>
+      <Real start="0" unit="rad" displayUnit="deg"/>
     </ScalarVariable>
     <!-- index 4 -->
     <ScalarVariable name="x_ref" valueReference="4" description="Reference position x, eq. (27)" causality="input" variability="continuous">
@@ -55,7 +60,7 @@
     </ScalarVariable>
     <!-- index 6 -->
     <ScalarVariable name="phi_ref" valueReference="6" description="Reference heading, eq. (29)" causality="input" variability="continuous">
-      <Real start="0" unit="rad"/>
+      <Real start="0" unit="rad" displayUnit="deg"/>
     </ScalarVariable>
     <!-- index 7 -->
     <ScalarVariable name="v_ref" valueReference="10" description="Reference linear velocity k_rho rho, eq. (31), limited to v_max" causality="output" variability="discrete" initial="calculated">
@@ -63,27 +68,27 @@
     </ScalarVariable>
     <!-- index 8 -->
     <ScalarVariable name="omega_ref" valueReference="11" description="Reference angular velocity, eq. (32), limited to omega_max" causality="output" variability="discrete" initial="calculated">
-      <Real unit="rad/s"/>
+      <Real unit="rad/s" displayUnit="deg/s"/>
     </ScalarVariable>
     <!-- index 9 -->
     <ScalarVariable name="omega_Rref" valueReference="12" description="Right wheel reference (v_ref + b omega_ref)/r, eq. (6)" causality="output" variability="discrete" initial="calculated">
-      <Real unit="rad/s"/>
+      <Real unit="rad/s" displayUnit="rpm"/>
     </ScalarVariable>
     <!-- index 10 -->
     <ScalarVariable name="omega_Lref" valueReference="13" description="Left wheel reference (v_ref - b omega_ref)/r, eq. (6)" causality="output" variability="discrete" initial="calculated">
-      <Real unit="rad/s"/>
+      <Real unit="rad/s" displayUnit="rpm"/>
     </ScalarVariable>
     <!-- index 11 -->
     <ScalarVariable name="rho" valueReference="14" description="Distance of the navigated point to the reference, eq. (27)" causality="output" variability="discrete" initial="calculated">
-      <Real unit="m"/>
+      <Real unit="m" displayUnit="mm"/>
     </ScalarVariable>
     <!-- index 12 -->
     <ScalarVariable name="alpha" valueReference="15" description="Heading error, eq. (28) with atan2, in (-pi, pi]" causality="output" variability="discrete" initial="calculated">
-      <Real unit="rad"/>
+      <Real unit="rad" displayUnit="deg"/>
     </ScalarVariable>
     <!-- index 13 -->
     <ScalarVariable name="beta" valueReference="16" description="Final-heading error, eq. (29), in (-pi, pi]" causality="output" variability="discrete" initial="calculated">
-      <Real unit="rad"/>
+      <Real unit="rad" displayUnit="deg"/>
     </ScalarVariable>
     <!-- index 14 -->
     <ScalarVariable name="k_rho" valueReference="100" description="Gain of rho in (31), eq. (37); (35): k_rho &gt; 0" causality="parameter" variability="fixed" initial="exact">
@@ -103,27 +108,27 @@
     </ScalarVariable>
     <!-- index 18 -->
     <ScalarVariable name="omega_max" valueReference="104" description="Limit of |omega_ref| (Table 3)" causality="parameter" variability="fixed" initial="exact">
-      <Real start="3" unit="rad/s" min="0"/>
+      <Real start="3" unit="rad/s" displayUnit="deg/s" min="0"/>
     </ScalarVariable>
     <!-- index 19 -->
     <ScalarVariable name="Ts" valueReference="105" description="Sample period dt_nav (Section 5)" causality="parameter" variability="fixed" initial="exact">
-      <Real start="0.01" unit="s" min="0.000000001"/>
+      <Real start="0.01" unit="s" displayUnit="ms" min="0.000000001"/>
     </ScalarVariable>
     <!-- index 20 -->
     <ScalarVariable name="r" valueReference="106" description="Wheel radius for eq. (6) (Table 1)" causality="parameter" variability="fixed" initial="exact">
-      <Real start="0.025" unit="m" min="0.000001"/>
+      <Real start="0.025" unit="m" displayUnit="mm" min="0.000001"/>
     </ScalarVariable>
     <!-- index 21 -->
     <ScalarVariable name="b" valueReference="107" description="Half the distance between the wheels for eq. (6) (Table 1)" causality="parameter" variability="fixed" initial="exact">
-      <Real start="0.035" unit="m" min="0.000001"/>
+      <Real start="0.035" unit="m" displayUnit="mm" min="0.000001"/>
     </ScalarVariable>
     <!-- index 22 -->
     <ScalarVariable name="nav_offset" valueReference="108" description="Navigated point ahead of P along the heading; -d: the axle midpoint, where (30) holds" causality="parameter" variability="fixed" initial="exact">
-      <Real start="-0.005" unit="m"/>
+      <Real start="-0.005" unit="m" displayUnit="mm"/>
     </ScalarVariable>
     <!-- index 23 -->
     <ScalarVariable name="rho_goal" valueReference="109" description="Goal disc: for rho &lt; rho_goal, v_ref = 0 and omega_ref = k_alpha wrap(phi_ref - phi) (the law (25)-(35) is singular at rho = 0); 0: the paper&apos;s law everywhere" causality="parameter" variability="fixed" initial="exact">
-      <Real start="0.0000001" unit="m" min="0"/>
+      <Real start="0.0000001" unit="m" displayUnit="mm" min="0"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="WheelDrive" guid="{a4f94b63-6d89-54f2-89de-918956933315}" description="One wheel of the robot: DC motor, gearbox, equivalent load and current-limiting driver" author="diffdrive-fmu contributors" version="0.1.0" copyright="Copyright (c) 2026 diffdrive-fmu contributors" license="MIT OR Apache-2.0" generationTool="diffdrive-fmu 0.1.0" generationDateAndTime="2026-12-13T00:00:00Z" variableNamingConvention="flat" numberOfEventIndicators="4">
+<fmiModelDescription fmiVersion="2.0" modelName="WheelDrive" guid="{c9ea72c4-f0a1-5f4f-94be-e96952163330}" description="One wheel of the robot: DC motor, gearbox, equivalent load and current-limiting driver" author="diffdrive-fmu contributors" version="0.1.0" copyright="Copyright (c) 2026 diffdrive-fmu contributors" license="MIT OR Apache-2.0" generationTool="diffdrive-fmu 0.1.0" generationDateAndTime="2026-12-13T00:00:00Z" variableNamingConvention="flat" numberOfEventIndicators="4">
   <ModelExchange modelIdentifier="WheelDrive" needsExecutionTool="false" completedIntegratorStepNotNeeded="true" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"/>
   <CoSimulation modelIdentifier="WheelDrive" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
@@ -17,6 +17,8 @@
     </Unit>
     <Unit name="rad/s">
       <BaseUnit s="-1" rad="1"/>
+      <DisplayUnit name="rpm" factor="9.549296585513721"/>
+      <DisplayUnit name="deg/s" factor="57.29577951308232"/>
     </Unit>
     <Unit name="N.m">
       <BaseUnit kg="1" m="2" s="-2"/>
@@ -32,6 +34,7 @@
     </Unit>
     <Unit name="rad/s2">
       <BaseUnit s="-2" rad="1"/>
+      <DisplayUnit name="deg/s2" factor="57.29577951308232"/>
     </Unit>
     <Unit name="A/s">
       <BaseUnit s="-1" A="1"/>
@@ -58,7 +61,7 @@
     </ScalarVariable>
     <!-- index 3 -->
     <ScalarVariable name="omega" valueReference="10" description="Wheel angular velocity" causality="output" variability="continuous" initial="calculated">
-      <Real unit="rad/s" nominal="50"/>
+      <Real unit="rad/s" displayUnit="rpm" nominal="50"/>
     </ScalarVariable>
     <!-- index 4 -->
     <ScalarVariable name="i" valueReference="11" description="Armature current" causality="output" variability="continuous" initial="calculated">
@@ -86,7 +89,7 @@
     </ScalarVariable>
     <!-- index 10 -->
     <ScalarVariable name="omega0" valueReference="110" description="Initial wheel angular velocity (the current starts at 0)" causality="parameter" variability="fixed" initial="exact">
-      <Real start="0" unit="rad/s"/>
+      <Real start="0" unit="rad/s" displayUnit="rpm"/>
     </ScalarVariable>
     <!-- index 11 -->
     <ScalarVariable name="N" valueReference="120" description="Gearbox ratio 1:N (80/12)" causality="parameter" variability="fixed" initial="exact">

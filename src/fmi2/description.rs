@@ -20,30 +20,88 @@ use super::model::{
     Variability, Variable,
 };
 
-/// Every unit a variable may name, with its SI base-unit exponents (kg, m, s, A, rad).
-pub const UNITS: &[(&str, [i32; 5])] = &[
-    ("m", [0, 1, 0, 0, 0]),
-    ("s", [0, 0, 1, 0, 0]),
-    ("rad", [0, 0, 0, 0, 1]),
-    ("kg", [1, 0, 0, 0, 0]),
-    ("A", [0, 0, 0, 1, 0]),
-    ("V", [1, 2, -3, -1, 0]),
-    ("Ohm", [1, 2, -3, -2, 0]),
-    ("H", [1, 2, -2, -2, 0]),
-    ("m/s", [0, 1, -1, 0, 0]),
-    ("rad/s", [0, 0, -1, 0, 1]),
-    ("N.m", [1, 2, -2, 0, 0]),
-    ("N.m/A", [1, 2, -2, -1, 0]),
-    ("N.m.s/rad", [1, 2, -1, 0, -1]),
-    ("kg.m2", [1, 2, 0, 0, 0]),
-    ("1/s", [0, 0, -1, 0, 0]),
-    ("V.s/rad", [1, 2, -2, -1, -1]),
-    ("V/rad", [1, 2, -3, -1, -1]),
-    ("rad/(s.V)", [-1, -2, 2, 1, 1]),
-    ("rad/s2", [0, 0, -2, 0, 1]),
-    ("m/s2", [0, 1, -2, 0, 0]),
-    ("A/s", [0, 0, -1, 1, 0]),
+/// A unit an importer may show a value in instead of its unit; FMI 2.0 (fmi2Unit.xsd):
+/// `DisplayUnit_value = factor * Unit_value + offset`.
+pub struct DisplayUnit {
+    pub name: &'static str,
+    pub factor: f64,
+    pub offset: f64,
+}
+
+/// A unit a variable may name: its SI base-unit exponents (kg, m, s, A, rad) and the
+/// display units an importer may offer for it.
+pub struct UnitDef {
+    pub name: &'static str,
+    pub exponents: [i32; 5],
+    pub display: &'static [DisplayUnit],
+}
+
+const fn unit(name: &'static str, exponents: [i32; 5]) -> UnitDef {
+    UnitDef {
+        name,
+        exponents,
+        display: &[],
+    }
+}
+
+const fn scaled(name: &'static str, factor: f64) -> DisplayUnit {
+    DisplayUnit {
+        name,
+        factor,
+        offset: 0.0,
+    }
+}
+
+/// Degrees per radian; a revolution per minute is 2 pi rad per 60 s.
+const DEG: f64 = 180.0 / std::f64::consts::PI;
+const RPM: f64 = 60.0 / (2.0 * std::f64::consts::PI);
+
+/// Every unit a variable may name, with its display units: deg for angles, rpm (wheel
+/// speeds) and deg/s (the body's turn rate) for rates, mm for the robot's dimensions and
+/// distances to the goal, ms for sample periods and time constants.
+pub const UNITS: &[UnitDef] = &[
+    UnitDef {
+        display: &[scaled("mm", 1e3)],
+        ..unit("m", [0, 1, 0, 0, 0])
+    },
+    UnitDef {
+        display: &[scaled("ms", 1e3)],
+        ..unit("s", [0, 0, 1, 0, 0])
+    },
+    UnitDef {
+        display: &[scaled("deg", DEG)],
+        ..unit("rad", [0, 0, 0, 0, 1])
+    },
+    unit("kg", [1, 0, 0, 0, 0]),
+    unit("A", [0, 0, 0, 1, 0]),
+    unit("V", [1, 2, -3, -1, 0]),
+    unit("Ohm", [1, 2, -3, -2, 0]),
+    unit("H", [1, 2, -2, -2, 0]),
+    unit("m/s", [0, 1, -1, 0, 0]),
+    UnitDef {
+        display: &[scaled("rpm", RPM), scaled("deg/s", DEG)],
+        ..unit("rad/s", [0, 0, -1, 0, 1])
+    },
+    unit("N.m", [1, 2, -2, 0, 0]),
+    unit("N.m/A", [1, 2, -2, -1, 0]),
+    unit("N.m.s/rad", [1, 2, -1, 0, -1]),
+    unit("kg.m2", [1, 2, 0, 0, 0]),
+    unit("1/s", [0, 0, -1, 0, 0]),
+    unit("V.s/rad", [1, 2, -2, -1, -1]),
+    unit("V/rad", [1, 2, -3, -1, -1]),
+    unit("rad/(s.V)", [-1, -2, 2, 1, 1]),
+    UnitDef {
+        display: &[scaled("deg/s2", DEG)],
+        ..unit("rad/s2", [0, 0, -2, 0, 1])
+    },
+    unit("m/s2", [0, 1, -2, 0, 0]),
+    unit("A/s", [0, 0, -1, 1, 0]),
 ];
+
+/// The unit table's entry of `name`.
+pub fn unit_def(name: &str) -> Option<&'static UnitDef> {
+    UNITS.iter().find(|u| u.name == name)
+}
 
 /// The namespace of this project's GUIDs (UUID v5 over the description).
 const GUID_NAMESPACE: uuid::Uuid = uuid::Uuid::from_u128(0x6d1f_4c2a_8b3e_4f5a_9c7d_2e1b_0a9f_8e7d);
@@ -242,15 +300,23 @@ fn write_description<M: Model>(guid: &str, me: bool) -> String {
     let used: HashSet<&str> = vars.iter().filter_map(|v| v.unit).collect();
     if !used.is_empty() {
         w.open("UnitDefinitions", &[]);
-        for (name, exps) in UNITS.iter().filter(|(n, _)| used.contains(n)) {
-            w.open("Unit", &[("name", name.to_string())]);
+        for def in UNITS.iter().filter(|u| used.contains(u.name)) {
+            w.open("Unit", &[("name", def.name.to_string())]);
             let base: Vec<(&str, String)> = ["kg", "m", "s", "A", "rad"]
                 .iter()
-                .zip(exps)
-                .filter(|(_, e)| **e != 0)
+                .zip(def.exponents)
+                .filter(|(_, e)| *e != 0)
                 .map(|(k, e)| (*k, e.to_string()))
                 .collect();
             w.empty("BaseUnit", &base);
+            // Every display unit of a used unit, so an importer can offer the others too.
+            for d in def.display {
+                let mut attrs = vec![("name", d.name.to_string()), ("factor", number(d.factor))];
+                if d.offset != 0.0 {
+                    attrs.push(("offset", number(d.offset)));
+                }
+                w.empty("DisplayUnit", &attrs);
+            }
             w.close("Unit");
         }
         w.close("UnitDefinitions");
@@ -303,6 +369,9 @@ fn write_description<M: Model>(guid: &str, me: bool) -> String {
         }
         if let Some(unit) = v.unit {
             type_attrs.push(("unit", unit.to_string()));
+        }
+        if let Some(display) = v.display_unit {
+            type_attrs.push(("displayUnit", display.to_string()));
         }
         if let Some(min) = v.min {
             type_attrs.push(("min", number(min)));
@@ -486,9 +555,23 @@ pub fn problems<M: Model>() -> Vec<String> {
             ));
         }
         if let Some(unit) = v.unit
-            && !UNITS.iter().any(|(u, _)| *u == unit)
+            && unit_def(unit).is_none()
         {
             out.push(format!("'{n}': unit '{unit}' is not in the unit table"));
+        }
+        if let Some(display) = v.display_unit
+            && !v
+                .unit
+                .and_then(unit_def)
+                .is_some_and(|u| u.display.iter().any(|d| d.name == display))
+        {
+            out.push(match v.unit {
+                Some(unit) => format!(
+                    "'{n}': display unit '{display}' is not declared under its unit '{unit}' \
+                     in the unit table"
+                ),
+                None => format!("'{n}': display unit '{display}' without a unit"),
+            });
         }
         if v.unit.is_some() && v.var_type() != VarType::Real {
             out.push(format!("'{n}': only Real variables carry a unit"));
@@ -646,6 +729,41 @@ fn model_exchange_section<M: Model>(vars: &[Variable<M>]) -> String {
     html
 }
 
+/// The display units of the units the variables use, with their conversions, as the
+/// description declares them.
+fn display_units_section<M>(vars: &[Variable<M>]) -> String {
+    let used: HashSet<&str> = vars.iter().filter_map(|v| v.unit).collect();
+    let items: Vec<String> = UNITS
+        .iter()
+        .filter(|u| used.contains(u.name))
+        .flat_map(|u| {
+            u.display.iter().map(move |d| {
+                let offset = if d.offset == 0.0 {
+                    String::new()
+                } else {
+                    format!(" + {}", number(d.offset))
+                };
+                format!(
+                    "<li><code>{}</code>: the value in <code>{}</code> &times; {}{offset}</li>\n",
+                    escape(d.name),
+                    escape(u.name),
+                    number(d.factor)
+                )
+            })
+        })
+        .collect();
+    if items.is_empty() {
+        return String::new();
+    }
+    format!(
+        "<h2>Display units</h2>\n<p>Values are exchanged in the unit column's units; an \
+         importer may show them in these display units (the description's \
+         <code>DisplayUnit</code>s), the <em>display unit</em> column naming the one each \
+         variable suggests:</p>\n<ul>\n{}</ul>\n",
+        items.concat()
+    )
+}
+
 pub fn documentation_html<M: Model>() -> String {
     let info = M::info();
     let vars = declared_variables::<M>();
@@ -680,13 +798,14 @@ pub fn documentation_html<M: Model>() -> String {
     ));
     html.push_str(
         "<table>\n<tr><th>name</th><th>vr</th><th>causality</th><th>variability</th>\
-         <th>type</th><th>start</th><th>unit</th><th>min</th><th>max</th><th>description</th></tr>\n",
+         <th>type</th><th>start</th><th>unit</th><th>display unit</th><th>min</th><th>max</th>\
+         <th>description</th></tr>\n",
     );
     for v in &vars {
         let opt = |x: Option<f64>| x.map(number).unwrap_or_default();
         html.push_str(&format!(
             "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
-             <td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+             <td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
             escape(v.name),
             v.vr,
             v.causality.as_str(),
@@ -698,12 +817,14 @@ pub fn documentation_html<M: Model>() -> String {
                 .map(|s| escape(&s))
                 .unwrap_or_default(),
             v.unit.unwrap_or(""),
+            v.display_unit.unwrap_or(""),
             opt(v.min),
             opt(v.max),
             escape(v.description)
         ));
     }
     html.push_str("</table>\n");
+    html.push_str(&display_units_section(&vars));
     if M::supports_model_exchange() {
         html.push_str(&model_exchange_section::<M>(&vars));
     }
@@ -880,9 +1001,15 @@ mod tests {
         fn variables() -> Vec<Variable<Self>> {
             use crate::fmi2::model::Start;
             vec![
-                Variable::real("u", 1, |m: &mut Self| &mut m.u).input(Start::Real(0.0)),
+                // A display unit of another unit.
+                Variable::real("u", 1, |m: &mut Self| &mut m.u)
+                    .input(Start::Real(0.0))
+                    .unit("m")
+                    .display_unit("deg"),
+                // A display unit without a unit.
                 Variable::real("p", 2, |m: &mut Self| &mut m.p)
                     .parameter(Variability::Fixed, Start::Real(1.0))
+                    .display_unit("mm")
                     .nominal(-1.0),
                 // The derivative of an input, depending on a parameter.
                 Variable::real("d", 3, |m: &mut Self| &mut m.d).derivative_of(1, &[2]),
@@ -909,6 +1036,8 @@ mod tests {
             "'d': dependency 2 is neither an input nor a continuous state",
             "'d': state 1 has more than one derivative",
             "'d': its state 1 is not a continuous local or output Real variable",
+            "'u': display unit 'deg' is not declared under its unit 'm' in the unit table",
+            "'p': display unit 'mm' without a unit",
         ] {
             assert!(
                 found.contains(expected),

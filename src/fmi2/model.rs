@@ -116,6 +116,9 @@ pub struct Variable<M> {
     pub initial: Option<Initial>,
     pub start: Option<Start>,
     pub unit: Option<&'static str>,
+    /// The unit an importer shows the value in, one of `unit`'s display units in the unit
+    /// table (`displayUnit=`).
+    pub display_unit: Option<&'static str>,
     pub min: Option<f64>,
     pub max: Option<f64>,
     pub description: &'static str,
@@ -148,6 +151,7 @@ impl<M> Variable<M> {
             initial: None,
             start: None,
             unit: None,
+            display_unit: None,
             min: None,
             max: None,
             description: "",
@@ -209,6 +213,11 @@ impl<M> Variable<M> {
     }
     pub fn unit(mut self, unit: &'static str) -> Self {
         self.unit = Some(unit);
+        self
+    }
+    /// The unit an importer shows the value in, a display unit of its `unit`.
+    pub fn display_unit(mut self, display_unit: &'static str) -> Self {
+        self.display_unit = Some(display_unit);
         self
     }
     pub fn min(mut self, min: f64) -> Self {

@@ -183,6 +183,7 @@ impl Model for DiffDriveRobot {
             Variable::real("phi", vr::PHI, |m: &mut M| &mut m.out.phi)
                 .output()
                 .unit("rad")
+                .display_unit("deg")
                 .initial_deps(&[vr::PHI0])
                 .describe("Heading (not wrapped)"),
             Variable::real("v", vr::V, |m: &mut M| &mut m.out.v)
@@ -192,14 +193,17 @@ impl Model for DiffDriveRobot {
             Variable::real("omega", vr::OMEGA, |m: &mut M| &mut m.out.omega)
                 .output()
                 .unit("rad/s")
+                .display_unit("deg/s")
                 .describe("Angular velocity"),
             Variable::real("omega_R", vr::OMEGA_R, |m: &mut M| &mut m.out.omega_r)
                 .output()
                 .unit("rad/s")
+                .display_unit("rpm")
                 .describe("Right wheel angular velocity, eq. (6)"),
             Variable::real("omega_L", vr::OMEGA_L, |m: &mut M| &mut m.out.omega_l)
                 .output()
                 .unit("rad/s")
+                .display_unit("rpm")
                 .describe("Left wheel angular velocity, eq. (6)"),
             Variable::real("i_R", vr::I_R, |m: &mut M| &mut m.out.i_r)
                 .output()
@@ -237,6 +241,7 @@ impl Model for DiffDriveRobot {
                 .derivative_of(vr::PHI, &[vr::OMEGA])
                 .initial_deps(&vr::PARAMETERS)
                 .unit("rad/s")
+                .display_unit("deg/s")
                 .describe("Rate of the heading, omega"),
             Variable::real("der(v)", vr::DER_V, |m: &mut M| &mut m.der.v)
                 .derivative_of(vr::V, vr::ACCELERATION)
@@ -247,6 +252,7 @@ impl Model for DiffDriveRobot {
                 .derivative_of(vr::OMEGA, vr::ACCELERATION)
                 .initial_deps(&vr::PARAMETERS)
                 .unit("rad/s2")
+                .display_unit("deg/s2")
                 .describe("Angular acceleration, eq. (11)"),
             Variable::real("der(i_R)", vr::DER_I_R, |m: &mut M| &mut m.der.i_r)
                 .derivative_of(vr::I_R, vr::RIGHT_CURRENT_RATE)
@@ -261,16 +267,19 @@ impl Model for DiffDriveRobot {
             Variable::real("r", vr::R, |m: &mut M| &mut m.params.r)
                 .parameter(Fixed, Start::Real(0.025))
                 .unit("m")
+                .display_unit("mm")
                 .min(1e-6)
                 .describe("Wheel radius (Table 1)"),
             Variable::real("b", vr::B, |m: &mut M| &mut m.params.b)
                 .parameter(Fixed, Start::Real(0.035))
                 .unit("m")
+                .display_unit("mm")
                 .min(1e-6)
                 .describe("Half the distance between the wheels (Table 1)"),
             Variable::real("d", vr::D, |m: &mut M| &mut m.params.d)
                 .parameter(Fixed, Start::Real(0.005))
                 .unit("m")
+                .display_unit("mm")
                 .describe("Offset of the centre of gravity ahead of the axle midpoint (Table 1)"),
             Variable::real("M", vr::M, |m: &mut M| &mut m.params.m)
                 .parameter(Fixed, Start::Real(0.5))
@@ -298,6 +307,7 @@ impl Model for DiffDriveRobot {
             Variable::real("phi0", vr::PHI0, |m: &mut M| &mut m.phi0)
                 .parameter(Fixed, Start::Real(0.0))
                 .unit("rad")
+                .display_unit("deg")
                 .describe("Initial heading"),
         ];
         v.extend(super::drive_parameters::<M>(vr::DRIVE));

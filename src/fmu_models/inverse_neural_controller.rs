@@ -132,10 +132,12 @@ impl Model for InverseNeuralController {
             Variable::real("omega_ref", vr::OMEGA_REF, |m: &mut M| &mut m.omega_ref)
                 .input(Start::Real(0.0))
                 .unit("rad/s")
+                .display_unit("rpm")
                 .describe("Reference wheel angular velocity: w(k+1) of eq. (23)"),
             Variable::real("omega", vr::OMEGA, |m: &mut M| &mut m.omega)
                 .input(Start::Real(0.0))
                 .unit("rad/s")
+                .display_unit("rpm")
                 .describe("Measured wheel angular velocity: omega(k) of eq. (23)"),
             Variable::real("u", vr::U, |m: &mut M| &mut m.u)
                 .output()
@@ -147,6 +149,7 @@ impl Model for InverseNeuralController {
             Variable::real("Ts", vr::TS, |m: &mut M| &mut m.ts)
                 .parameter(Fixed, Start::Real(0.005))
                 .unit("s")
+                .display_unit("ms")
                 .min(1e-9)
                 .describe("Sample period dt_INN (Section 5); must equal the weights' dt"),
             Variable::string("weights_file", vr::WEIGHTS_FILE, |m: &mut M| {

@@ -111,6 +111,7 @@ impl Model for LineReference {
             Variable::real("phi_ref", vr::PHI_REF, |m: &mut M| &mut m.out.phi)
                 .output()
                 .unit("rad")
+                .display_unit("deg")
                 .initial_deps(&[vr::HEADING])
                 .describe("Reference heading, eq. (29)"),
             Variable::integer("shape", vr::SHAPE, |m: &mut M| &mut m.shape)
@@ -129,6 +130,7 @@ impl Model for LineReference {
             Variable::real("heading", vr::HEADING, |m: &mut M| &mut m.heading)
                 .parameter(Fixed, Start::Real(std::f64::consts::FRAC_PI_4))
                 .unit("rad")
+                .display_unit("deg")
                 .describe("Heading at the start, kept on the line (Section 5: pi/4)"),
             Variable::real("speed", vr::SPEED, |m: &mut M| &mut m.speed)
                 .parameter(Fixed, Start::Real(0.5))
@@ -149,6 +151,7 @@ impl Model for LineReference {
             })
             .parameter(Fixed, Start::Real(1.0))
             .unit("rad/s")
+            .display_unit("deg/s")
             .describe("Turn rate on the circle, positive to the left (shape 2)"),
             Variable::real("x_centre", vr::X_CENTRE, |m: &mut M| &mut m.x_centre)
                 .calculated_parameter(Fixed)

@@ -226,10 +226,12 @@ impl Model for PiWheelController {
             Variable::real("omega_ref", vr::OMEGA_REF, |m: &mut M| &mut m.omega_ref)
                 .input(Start::Real(0.0))
                 .unit("rad/s")
+                .display_unit("rpm")
                 .describe("Reference wheel angular velocity, eq. (18)"),
             Variable::real("omega", vr::OMEGA, |m: &mut M| &mut m.omega)
                 .input(Start::Real(0.0))
                 .unit("rad/s")
+                .display_unit("rpm")
                 .describe("Measured wheel angular velocity, eq. (18)"),
             Variable::real("u", vr::U, |m: &mut M| &mut m.u)
                 .output()
@@ -241,6 +243,7 @@ impl Model for PiWheelController {
             Variable::real("Ts", vr::TS, |m: &mut M| &mut m.params.ts)
                 .parameter(Fixed, Start::Real(0.002))
                 .unit("s")
+                .display_unit("ms")
                 .min(1e-9)
                 .describe("Sample period dt_PI (Table 2)"),
             Variable::boolean("use_pole_placement", vr::USE_POLE_PLACEMENT, |m: &mut M| {
@@ -304,11 +307,13 @@ impl Model for PiWheelController {
             Variable::real("T1", vr::T1, |m: &mut M| &mut m.derived.t1)
                 .calculated_parameter(Fixed)
                 .unit("s")
+                .display_unit("ms")
                 .initial_deps(DESIGN_DEPS)
                 .describe("Electrical time constant T1, eqs. (19)-(20) (eq. 36: 2.3216e-5)"),
             Variable::real("T2", vr::T2, |m: &mut M| &mut m.derived.t2)
                 .calculated_parameter(Fixed)
                 .unit("s")
+                .display_unit("ms")
                 .initial_deps(DESIGN_DEPS)
                 .describe("Mechanical time constant T2, eqs. (19)-(20) (eq. 36: 0.1394)"),
         ];

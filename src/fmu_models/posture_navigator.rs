@@ -154,6 +154,7 @@ impl Model for PostureNavigator {
             Variable::real("phi", vr::PHI, |m: &mut M| &mut m.robot.phi)
                 .input(Start::Real(0.0))
                 .unit("rad")
+                .display_unit("deg")
                 .describe("Robot heading, eq. (1) (need not be wrapped)"),
             Variable::real("x_ref", vr::X_REF, |m: &mut M| &mut m.reference.x)
                 .input(Start::Real(0.0))
@@ -166,6 +167,7 @@ impl Model for PostureNavigator {
             Variable::real("phi_ref", vr::PHI_REF, |m: &mut M| &mut m.reference.phi)
                 .input(Start::Real(0.0))
                 .unit("rad")
+                .display_unit("deg")
                 .describe("Reference heading, eq. (29)"),
             output(
                 "v_ref",
@@ -180,42 +182,48 @@ impl Model for PostureNavigator {
                 |m: &mut M| &mut m.out.omega_ref,
                 "rad/s",
                 "Reference angular velocity, eq. (32), limited to omega_max",
-            ),
+            )
+            .display_unit("deg/s"),
             output(
                 "omega_Rref",
                 vr::OMEGA_RREF,
                 |m: &mut M| &mut m.out.omega_r_ref,
                 "rad/s",
                 "Right wheel reference (v_ref + b omega_ref)/r, eq. (6)",
-            ),
+            )
+            .display_unit("rpm"),
             output(
                 "omega_Lref",
                 vr::OMEGA_LREF,
                 |m: &mut M| &mut m.out.omega_l_ref,
                 "rad/s",
                 "Left wheel reference (v_ref - b omega_ref)/r, eq. (6)",
-            ),
+            )
+            .display_unit("rpm"),
             output(
                 "rho",
                 vr::RHO,
                 |m: &mut M| &mut m.out.rho,
                 "m",
                 "Distance of the navigated point to the reference, eq. (27)",
-            ),
+            )
+            .display_unit("mm"),
             output(
                 "alpha",
                 vr::ALPHA,
                 |m: &mut M| &mut m.out.alpha,
                 "rad",
                 "Heading error, eq. (28) with atan2, in (-pi, pi]",
-            ),
+            )
+            .display_unit("deg"),
             output(
                 "beta",
                 vr::BETA,
                 |m: &mut M| &mut m.out.beta,
                 "rad",
                 "Final-heading error, eq. (29), in (-pi, pi]",
-            ),
+            )
+            .display_unit("deg"),
             gain(
                 "k_rho",
                 vr::K_RHO,
@@ -247,21 +255,25 @@ impl Model for PostureNavigator {
             })
             .parameter(Fixed, Start::Real(3.0))
             .unit("rad/s")
+            .display_unit("deg/s")
             .min(0.0)
             .describe("Limit of |omega_ref| (Table 3)"),
             Variable::real("Ts", vr::TS, |m: &mut M| &mut m.ts)
                 .parameter(Fixed, Start::Real(0.01))
                 .unit("s")
+                .display_unit("ms")
                 .min(1e-9)
                 .describe("Sample period dt_nav (Section 5)"),
             Variable::real("r", vr::R, |m: &mut M| &mut m.params.r)
                 .parameter(Fixed, Start::Real(0.025))
                 .unit("m")
+                .display_unit("mm")
                 .min(1e-6)
                 .describe("Wheel radius for eq. (6) (Table 1)"),
             Variable::real("b", vr::B, |m: &mut M| &mut m.params.b)
                 .parameter(Fixed, Start::Real(0.035))
                 .unit("m")
+                .display_unit("mm")
                 .min(1e-6)
                 .describe("Half the distance between the wheels for eq. (6) (Table 1)"),
             Variable::real("nav_offset", vr::NAV_OFFSET, |m: &mut M| {
@@ -269,6 +281,7 @@ impl Model for PostureNavigator {
             })
             .parameter(Fixed, Start::Real(-0.005))
             .unit("m")
+            .display_unit("mm")
             .describe(
                 "Navigated point ahead of P along the heading; -d: the axle midpoint, \
                      where (30) holds",
@@ -276,6 +289,7 @@ impl Model for PostureNavigator {
             Variable::real("rho_goal", vr::RHO_GOAL, |m: &mut M| &mut m.params.rho_goal)
                 .parameter(Fixed, Start::Real(crate::models::navigator::RHO_GOAL))
                 .unit("m")
+                .display_unit("mm")
                 .min(0.0)
                 .describe(
                     "Goal disc: for rho < rho_goal, v_ref = 0 and omega_ref = k_alpha \

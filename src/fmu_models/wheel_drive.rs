@@ -111,6 +111,7 @@ impl Model for WheelDrive {
             Variable::real("omega", vr::OMEGA, |m: &mut M| &mut m.out.omega)
                 .output()
                 .unit("rad/s")
+                .display_unit("rpm")
                 .initial_deps(&[vr::OMEGA0])
                 .nominal(50.0)
                 .describe("Wheel angular velocity"),
@@ -147,6 +148,7 @@ impl Model for WheelDrive {
             Variable::real("omega0", vr::OMEGA0, |m: &mut M| &mut m.omega0)
                 .parameter(Fixed, Start::Real(0.0))
                 .unit("rad/s")
+                .display_unit("rpm")
                 .describe("Initial wheel angular velocity (the current starts at 0)"),
         ];
         v.extend(super::drive_parameters::<M>(vr::DRIVE));
@@ -400,7 +402,7 @@ mod tests {
             r#"numberOfEventIndicators="4""#,
             r#"<ModelExchange modelIdentifier="WheelDrive""#,
             r#"providesDirectionalDerivative="true""#,
-            r#"<Real unit="rad/s" nominal="50"/>"#,
+            r#"<Real unit="rad/s" displayUnit="rpm" nominal="50"/>"#,
             r#"<Real unit="rad/s2" derivative="3"/>"#,
             r#"<Real unit="A/s" derivative="4"/>"#,
             r#"<Unknown index="6" dependencies="2 3 4" "#,

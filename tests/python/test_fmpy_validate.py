@@ -2,6 +2,7 @@
 CLI), xmllint against the FMI 2.0 XSD that FMPy ships, fmu-manipulation-toolbox's
 checker, the ZIP layout, and the committed modelDescription/ copies."""
 
+import math
 import os
 import shutil
 import subprocess
@@ -20,6 +21,31 @@ FMI2_XSD = Path(fmpy.__file__).parent / "schema" / "fmi2" / "fmi2ModelDescriptio
 def test_fmpy_validate_api(any_fmu):
     problems = validate_fmu(str(any_fmu))
     assert problems == [], "\n".join(problems)
+
+
+def test_fmpy_reads_display_units(any_fmu):
+    """FMPy reads every variable's display unit from the description's unit definitions,
+    with FMI's convention display = factor * value + offset: a quarter turn is 90 deg and
+    2 pi / 60 rad/s is 1 rpm."""
+    md = fmpy.read_model_description(str(any_fmu))
+    units = {u.name: {d.name: d for d in u.displayUnits} for u in md.unitDefinitions}
+    shown = {"deg": math.pi / 2, "rpm": 2 * math.pi / 60}
+    reads = {"deg": 90.0, "rpm": 1.0}
+    seen = 0
+    for v in md.modelVariables:
+        if v.displayUnit is None:
+            continue
+        seen += 1
+        d = units[v.unit][v.displayUnit]
+        assert d.offset == 0.0, (v.name, d.offset)
+        if v.displayUnit in shown:
+            assert math.isclose(d.factor * shown[v.displayUnit] + d.offset, reads[v.displayUnit]), (
+                v.name,
+                d.factor,
+            )
+        if v.unit == "rad":
+            assert v.displayUnit == "deg", v.name
+    assert seen > 0, f"{any_fmu.name} declares no display unit"
 
 
 def test_fmpy_validate_cli(any_fmu):
