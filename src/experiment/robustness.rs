@@ -223,14 +223,11 @@ fn map_figure(
     };
     let err_range = range(errors, 1e-9);
     let settle_range = range(settles, 0.0);
+    // Each panel's quantity and unit, read along its colour bar and in its title.
+    const QUANTITIES: [&str; 2] = ["final position error [m]", "settling time [s]"];
     let titles: Vec<String> = tables
         .iter()
-        .flat_map(|(label, _, _)| {
-            [
-                format!("{label}: final position error [m]"),
-                format!("{label}: settling time [s]"),
-            ]
-        })
+        .flat_map(|(label, _, _)| QUANTITIES.map(|q| format!("{label}: {q}")))
         .collect();
     let mut panels = Vec::new();
     for k in 0..tables.len() {
@@ -243,6 +240,7 @@ fn map_figure(
         {
             panels.push(HeatPanel {
                 title: &titles[2 * k + j],
+                bar_label: QUANTITIES[j],
                 x_label: map.x.label,
                 y_label: map.y.label,
                 x: xs.to_vec(),
