@@ -35,7 +35,8 @@ enum Cmd {
     /// Supported: connections of Real, Integer, Boolean, Enumeration and String variables, with
     /// ssc:LinearTransformation and unit conversion through the system's ssd:Units on Real
     /// ones, mapping transformations on the others; inline ssv values (an Enumeration by
-    /// its item's name), .ssv parameter files
+    /// its item's name, a Real with unit= converted to the variable's unit through
+    /// ssd:Units), .ssv parameter files
     /// and parameter mappings (inline or .ssm); parameter bindings on systems (names
     /// element.variable) and ParameterBinding prefix (prepended to the bound set's names);
     /// step annotations of OSP and OMSimulator;

@@ -223,3 +223,107 @@ fn parameter_binding_prefixes_form_the_names_of_components_and_systems() {
         "{e}"
     );
 }
+
+/// The test FMU as `dir/resources/test.fmu` with `offset` declared in metres (SSP 1.0
+/// converts a bound value given in another unit to it).
+fn offset_in_metres(dir: &std::path::Path) {
+    use std::io::Write as _;
+    let md = test_fmu::model_description(&Default::default()).replace(
+        r#"<ScalarVariable name="offset" valueReference="13" causality="parameter" variability="tunable"><Real start="0"/>"#,
+        r#"<ScalarVariable name="offset" valueReference="13" causality="parameter" variability="tunable"><Real start="0" unit="m"/>"#,
+    );
+    assert!(md.contains("unit=\"m\""));
+    let mut zip =
+        zip::ZipWriter::new(std::fs::File::create(dir.join("resources/test.fmu")).unwrap());
+    let opts = zip::write::SimpleFileOptions::default();
+    zip.start_file("modelDescription.xml", opts).unwrap();
+    zip.write_all(md.as_bytes()).unwrap();
+    zip.start_file("binaries/linux64/test_fmu.so", opts)
+        .unwrap();
+    zip.write_all(&std::fs::read(test_fmu::test_fmu_binary()).unwrap())
+        .unwrap();
+    zip.finish().unwrap();
+}
+
+#[test]
+fn parameter_values_in_another_unit_are_converted_through_the_systems_units() {
+    let units = r#"<ssd:Units>
+  <ssc:Unit name="m"><ssc:BaseUnit m="1"/></ssc:Unit>
+  <ssc:Unit name="km"><ssc:BaseUnit m="1" factor="1000"/></ssc:Unit>
+  <ssc:Unit name="ft"><ssc:BaseUnit m="1" factor="0.3048"/></ssc:Unit>
+  <ssc:Unit name="s"><ssc:BaseUnit s="1"/></ssc:Unit>
+</ssd:Units>"#;
+    let with_offset = |value: &str, unit: &str, units: &str| {
+        let a = component("a", &[("u", "2"), ("gain", "3")]).replace(
+            "</ssv:Parameters>",
+            &format!(
+                r#"<ssv:Parameter name="offset"><ssv:Real value="{value}" unit="{unit}"/></ssv:Parameter></ssv:Parameters>"#
+            ),
+        );
+        let sys = system(&in_system(
+            &a,
+            "",
+            &format!(r#"{units}<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#),
+        ));
+        offset_in_metres(sys.dir.path());
+        sys
+    };
+    // 0.002 km is 2 m, 10 ft 3.048 m, 4 m is 4 m: y = 3 * 2 + offset.
+    for (value, unit, offset) in [("0.002", "km", 2.0), ("10", "ft", 3.048), ("4", "m", 4.0)] {
+        let rec = run(&with_offset(value, unit, units), step(0.1));
+        let y = last(&rec, "a.y");
+        assert!((y - 6.0 - offset).abs() < 1e-12, "{value} {unit}: y = {y}");
+    }
+    // From a parameter file too: the unit travels with its value.
+    let sys = with_offset("1", "km", units);
+    let ssd = std::fs::read_to_string(&sys.ssd).unwrap().replace(
+        r#"<ssv:Parameter name="offset"><ssv:Real value="1" unit="km"/></ssv:Parameter>"#,
+        "",
+    );
+    let ssd = ssd.replace(
+        "</ssd:ParameterBindings>",
+        r#"<ssd:ParameterBinding source="resources/offset.ssv"/></ssd:ParameterBindings>"#,
+    );
+    std::fs::write(&sys.ssd, ssd).unwrap();
+    std::fs::write(
+        sys.dir.path().join("resources/offset.ssv"),
+        r#"<?xml version="1.0" encoding="UTF-8"?>
+<ssv:ParameterSet version="1.0" name="offsets" xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">
+  <ssv:Parameters><ssv:Parameter name="offset"><ssv:Real value="0.5" unit="km"/></ssv:Parameter></ssv:Parameters>
+</ssv:ParameterSet>
+"#,
+    )
+    .unwrap();
+    assert_eq!(last(&run(&sys, step(0.1)), "a.y"), 506.0);
+
+    // A unit of another dimension, or one the system does not define: refused naming the
+    // parameter, both units and the file and line of the binding.
+    let refused = |sys: test_fmu::System, needles: &[&str]| {
+        let e = format!("{:#}", Simulation::load(&sys.ssd, step(0.1)).err().unwrap());
+        for needle in needles {
+            assert!(e.contains(needle), "{needle}: {e}");
+        }
+        assert!(e.contains("SystemStructure.ssd:"), "{e}");
+    };
+    refused(
+        with_offset("3", "s", units),
+        &[
+            "parameter 'a.offset' = 3 s",
+            "the value's unit 's' and the variable's unit 'm' are of other dimensions",
+        ],
+    );
+    refused(
+        with_offset("3", "mi", units),
+        &[
+            "parameter 'a.offset' = 3 mi",
+            "the value's unit 'mi' is not defined in the system's ssd:Units",
+        ],
+    );
+    refused(
+        with_offset("3", "km", ""),
+        &[
+            "the value's unit 'km' is not defined in the system's ssd:Units",
+            "from 'km' to 'm'",
+        ],
+    );
+}

@@ -624,7 +624,7 @@ fn loop_under_wine(system: &str, tolerance: f64) {
         wirings[0] += &format!("comp {} {} {} {uri}\n", c.name, so.display(), d.guid);
         wirings[1] += &format!("comp {} {} {} {uri}\n", c.name, wine_path(&dll), d.guid);
         let mut lines = String::new();
-        for (name, value, _) in &c.parameters {
+        for (name, value, ..) in &c.parameters {
             let vr = d.variable(name).1;
             lines += &match value {
                 ParamValue::Real(v) => format!("real {i} {vr} {v:?}\n"),

@@ -26,6 +26,11 @@ pub enum ParamValue {
     String(String),
 }
 
+/// A bound parameter value: the name the component sees, the value, the line that binds
+/// it and the unit an `ssv:Real` gives it in (`unit=`), converted to the variable's unit
+/// when the system is checked.
+pub type BoundValue = (String, ParamValue, usize, Option<String>);
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct ConnectorDesc {
     pub name: String,
@@ -41,7 +46,7 @@ pub struct ComponentDesc {
     pub name: String,
     pub source: String,
     pub connectors: Vec<ConnectorDesc>,
-    pub parameters: Vec<(String, ParamValue, usize)>,
+    pub parameters: Vec<BoundValue>,
     pub line: usize,
 }
 
@@ -186,7 +191,7 @@ fn binding_values(
     binding: &Node,
     at: &dyn Fn(usize) -> String,
     dir: &Within,
-) -> Result<Vec<(String, ParamValue, usize)>, String> {
+) -> Result<Vec<BoundValue>, String> {
     let mut values = Vec::new();
     let mut mapped = Vec::new();
     if let Some(source) = binding.attr("source") {
@@ -235,7 +240,7 @@ fn binding_values(
         mapped = apply_mapping(mapping, &*map_at, &mut values)?;
     }
     if let Some(prefix) = binding.attr("prefix") {
-        for (i, (name, _, _)) in values.iter_mut().enumerate() {
+        for (i, (name, ..)) in values.iter_mut().enumerate() {
             if !mapped.get(i).copied().unwrap_or(false) {
                 *name = format!("{prefix}{name}");
             }
@@ -340,7 +345,7 @@ fn system_bindings(
     components: &mut [ComponentDesc],
 ) -> Result<(), String> {
     for binding in system.children_in("ParameterBindings", Ns::Ssd, "ParameterBinding") {
-        for (name, value, line) in binding_values(binding, at, dir)? {
+        for (name, value, line, unit) in binding_values(binding, at, dir)? {
             let full = format!("{prefix}{name}");
             let owner = components
                 .iter_mut()
@@ -361,7 +366,7 @@ fn system_bindings(
                 ));
             };
             let variable = full[owner.name.len() + 1..].to_string();
-            owner.parameters.push((variable, value, line));
+            owner.parameters.push((variable, value, line, unit));
         }
     }
     Ok(())

@@ -3,8 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
-use super::ParamValue;
 use super::tree::*;
+use super::{BoundValue, ParamValue};
 
 pub(super) fn parameter_value(
     p: &Node,
@@ -59,7 +59,7 @@ pub(super) fn parameter_value(
 pub(super) fn parameter_set(
     set: &Node,
     at: &dyn Fn(usize) -> String,
-    out: &mut Vec<(String, ParamValue, usize)>,
+    out: &mut Vec<BoundValue>,
 ) -> Result<(), String> {
     let params = set
         .children
@@ -70,7 +70,14 @@ pub(super) fn parameter_set(
     for p in params {
         let pname = need(p, "name", at)?.to_string();
         let value = parameter_value(p, &pname, at)?;
-        out.push((pname, value, p.line));
+        // SSP 1.0: an ssv:Real's unit= is the unit its value is given in.
+        let unit = p
+            .children
+            .iter()
+            .find(|c| c.is(Ns::Ssv, "Real"))
+            .and_then(|r| r.attr("unit"))
+            .map(str::to_string);
+        out.push((pname, value, p.line, unit));
     }
     Ok(())
 }
@@ -107,7 +114,7 @@ pub(super) fn read_file(
 pub(super) fn apply_mapping(
     mapping: &Node,
     at: &dyn Fn(usize) -> String,
-    values: &mut [(String, ParamValue, usize)],
+    values: &mut [BoundValue],
 ) -> Result<Vec<bool>, String> {
     let mut mapped = vec![false; values.len()];
     for entry in mapping
@@ -138,7 +145,7 @@ pub(super) fn apply_mapping(
                 _ => {}
             }
         }
-        for (i, (name, value, _)) in values.iter_mut().enumerate() {
+        for (i, (name, value, _, unit)) in values.iter_mut().enumerate() {
             // An entry maps a name of the source: not one another entry produced.
             if mapped[i] || name != source {
                 continue;
@@ -147,7 +154,12 @@ pub(super) fn apply_mapping(
             *name = target.to_string();
             if let Some((f, o)) = transformation {
                 match value {
-                    ParamValue::Real(x) => *x = f * *x + o,
+                    // The transformation is the conversion: its result is in the
+                    // parameter's own unit.
+                    ParamValue::Real(x) => {
+                        *x = f * *x + o;
+                        *unit = None;
+                    }
                     other => {
                         return Err(format!(
                             "{}: a LinearTransformation maps Real values, but '{source}' is {other:?}",

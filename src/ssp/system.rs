@@ -15,7 +15,8 @@ use std::sync::Arc;
 use anyhow::{Context, Result, anyhow, bail};
 
 use super::{
-    ConnectionDesc, ConnectorDesc, MappingDesc, ParamValue, SystemDesc, Within, read_bounded,
+    ConnectionDesc, ConnectorDesc, MappingDesc, ParamValue, SystemDesc, UnitDesc, Within,
+    read_bounded,
 };
 use crate::archive::{Archive, normalize};
 use crate::importer::Unpacked;
@@ -199,11 +200,15 @@ impl System {
                 check_connector(md, &c.name, &c.source, con, &desc.at(con.line))?;
             }
             let mut bindings = Vec::with_capacity(c.parameters.len());
-            for (name, value, line) in &c.parameters {
+            for (name, value, line, unit) in &c.parameters {
                 let binding = md
                     .index_of(name)
                     .ok_or_else(|| anyhow!("component '{}' has no parameter '{name}'", c.name))
-                    .and_then(|variable| binding(md, &c.name, variable, value, *line))
+                    .and_then(|variable| {
+                        let value =
+                            in_variable_unit(&desc.units, md, &c.name, variable, value, unit)?;
+                        binding(md, &c.name, variable, &value, *line)
+                    })
                     .map_err(|e| anyhow!("{}: {e}", desc.at(*line)))?;
                 bindings.push(binding);
             }
@@ -676,6 +681,49 @@ fn check_connector(
     Ok(())
 }
 
+/// A bound value given in `unit` (an ssv:Real's unit=) in the unit of the variable, through
+/// the system's `ssd:Units` (SSP 1.0: value in SI = factor * value + offset), both units
+/// defined there and of the same SI base units. A value in the variable's own unit, or for a
+/// variable that declares none, is taken as it is.
+fn in_variable_unit(
+    units: &[UnitDesc],
+    md: &ModelDescription,
+    component: &str,
+    variable: usize,
+    value: &ParamValue,
+    unit: &Option<String>,
+) -> Result<ParamValue> {
+    let var = &md.variables[variable];
+    let (Some(from), Some(to), ParamValue::Real(x)) = (unit, &var.unit, value) else {
+        return Ok(value.clone());
+    };
+    if from == to {
+        return Ok(value.clone());
+    }
+    let what = format!("parameter '{component}.{}' = {} {from}", var.name, num(*x));
+    let defined = |name: &str, whose: &str| {
+        units.iter().find(|u| u.name == name).ok_or_else(|| {
+            anyhow!(
+                "{what}: {whose} unit '{name}' is not defined in the system's ssd:Units, so the \
+                 value cannot be converted from '{from}' to '{to}'"
+            )
+        })
+    };
+    let (a, b) = (
+        defined(from, "the value's")?,
+        defined(to, "the variable's")?,
+    );
+    if a.exponents != b.exponents {
+        bail!(
+            "{what}: the value's unit '{from}' and the variable's unit '{to}' are of other \
+             dimensions (other SI base units), so it cannot be converted"
+        );
+    }
+    Ok(ParamValue::Real(
+        (a.factor * x + a.offset - b.offset) / b.factor,
+    ))
+}
+
 /// A value for the variable `variable` (an index into the FMU's ModelVariables), checked
 /// without calling the FMU: the value has its type (an Enumeration item by name), is finite
 /// and lies in its declared range.
@@ -718,14 +766,15 @@ pub fn binding(
         (ParamValue::Integer(v), ValueType::Integer | ValueType::Enumeration) => Value::Integer(*v),
         (ParamValue::Boolean(v), ValueType::Boolean) => Value::Boolean(*v),
         (ParamValue::String(v), ValueType::String) => Value::String(v.clone()),
-        (ParamValue::String(item), ValueType::Enumeration) => match md.enumeration_value(var, item)
-        {
-            Some(v) => Value::Integer(v),
-            None => bail!(
-                "parameter '{component}.{name}': '{item}' is no item of its Enumeration type {}",
-                var.declared_type.as_deref().unwrap_or("(undeclared)")
-            ),
-        },
+        (ParamValue::String(item), ValueType::Enumeration) => {
+            match md.enumeration_value(var, item) {
+                Some(v) => Value::Integer(v),
+                None => bail!(
+                    "parameter '{component}.{name}': '{item}' is no item of its Enumeration type {}",
+                    var.declared_type.as_deref().unwrap_or("(undeclared)")
+                ),
+            }
+        }
         (v, t) => {
             let (given, text) = match v {
                 ParamValue::Real(x) => ("Real", num(*x)),

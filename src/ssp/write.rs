@@ -427,7 +427,7 @@ mod tests {
         let c = sys.components.iter().find(|c| c.name == component).unwrap();
         c.parameters
             .iter()
-            .map(|(n, v, _)| (n.clone(), v.clone()))
+            .map(|(n, v, ..)| (n.clone(), v.clone()))
             .collect()
     }
 
