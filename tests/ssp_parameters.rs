@@ -327,3 +327,25 @@ fn parameter_values_in_another_unit_are_converted_through_the_systems_units() {
         ],
     );
 }
+
+#[test]
+fn an_enumeration_value_bound_to_a_real_is_refused_naming_both() {
+    let a = component("a", &[("u", "2")]).replace(
+        "</ssv:Parameters>",
+        r#"<ssv:Parameter name="gain"><ssv:Enumeration value="high"/></ssv:Parameter></ssv:Parameters>"#,
+    );
+    let sys = system(&in_system(
+        &a,
+        "",
+        r#"<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+    ));
+    let e = format!("{:#}", Simulation::load(&sys.ssd, step(0.1)).err().unwrap());
+    assert!(
+        e.contains(
+            "parameter 'a.gain' is a Real, but the binding gives the Enumeration item \"high\" \
+             (ssv:Enumeration), which has no value as a Real: bind an ssv:Real value"
+        ) && e.contains("SystemStructure.ssd:"),
+        "{e}"
+    );
+    assert!(!e.contains("String"), "{e}");
+}

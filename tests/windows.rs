@@ -630,7 +630,9 @@ fn loop_under_wine(system: &str, tolerance: f64) {
                 ParamValue::Real(v) => format!("real {i} {vr} {v:?}\n"),
                 ParamValue::Integer(v) => format!("int {i} {vr} {v}\n"),
                 ParamValue::Boolean(v) => format!("bool {i} {vr} {}\n", *v as i32),
-                ParamValue::String(_) => panic!("{}.{name}: no String parameters", c.name),
+                ParamValue::String(_) | ParamValue::Enumeration(_) => {
+                    panic!("{}.{name}: no String or Enumeration parameters", c.name)
+                }
             };
         }
         index.insert(c.name.clone(), i);

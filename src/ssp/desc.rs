@@ -24,6 +24,8 @@ pub enum ParamValue {
     Integer(i32),
     Boolean(bool),
     String(String),
+    /// An `ssv:Enumeration` value: the name of an item of the variable's Enumeration type.
+    Enumeration(String),
 }
 
 /// A bound parameter value: the name the component sees, the value, the line that binds

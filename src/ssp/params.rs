@@ -49,9 +49,10 @@ pub(super) fn parameter_value(
             "false" | "0" => false,
             _ => return Err(bad()),
         }),
+        "String" => ParamValue::String(raw.to_string()),
         // An Enumeration's value is the name of its item: the master looks it up in the
         // FMU's type of the variable.
-        _ => ParamValue::String(raw.to_string()),
+        _ => ParamValue::Enumeration(raw.to_string()),
     })
 }
 

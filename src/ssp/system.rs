@@ -766,7 +766,7 @@ pub fn binding(
         (ParamValue::Integer(v), ValueType::Integer | ValueType::Enumeration) => Value::Integer(*v),
         (ParamValue::Boolean(v), ValueType::Boolean) => Value::Boolean(*v),
         (ParamValue::String(v), ValueType::String) => Value::String(v.clone()),
-        (ParamValue::String(item), ValueType::Enumeration) => {
+        (ParamValue::String(item) | ParamValue::Enumeration(item), ValueType::Enumeration) => {
             match md.enumeration_value(var, item) {
                 Some(v) => Value::Integer(v),
                 None => bail!(
@@ -775,12 +775,21 @@ pub fn binding(
                 ),
             }
         }
+        // SSP 1.0 gives an Enumeration value no number: only an Enumeration takes it.
+        (ParamValue::Enumeration(item), t) => bail!(
+            "parameter '{component}.{name}' is {}, but the binding gives the Enumeration item \
+             \"{item}\" (ssv:Enumeration), which has no value as {}: bind an ssv:{} value",
+            with_article(t.as_str()),
+            with_article(t.as_str()),
+            t.as_str()
+        ),
         (v, t) => {
             let (given, text) = match v {
                 ParamValue::Real(x) => ("Real", num(*x)),
                 ParamValue::Integer(x) => ("Integer", x.to_string()),
                 ParamValue::Boolean(x) => ("Boolean", x.to_string()),
                 ParamValue::String(x) => ("String", format!("{x:?}")),
+                ParamValue::Enumeration(x) => ("Enumeration", format!("{x:?}")),
             };
             bail!(
                 "parameter '{component}.{name}' is {}, but the binding gives {} {text}",

@@ -166,6 +166,7 @@ fn write_parameter<W: io::Write>(
         ParamValue::Integer(v) => ("ssv:Integer", v.to_string()),
         ParamValue::Boolean(v) => ("ssv:Boolean", v.to_string()),
         ParamValue::String(v) => ("ssv:String", v.clone()),
+        ParamValue::Enumeration(v) => ("ssv:Enumeration", v.clone()),
     };
     w.create_element("ssv:Parameter")
         .with_attribute(("name", name))

@@ -61,7 +61,7 @@ fn number(v: &ParamValue) -> f64 {
         ParamValue::Real(x) => *x,
         ParamValue::Integer(i) => f64::from(*i),
         ParamValue::Boolean(b) => f64::from(u8::from(*b)),
-        ParamValue::String(_) => f64::NAN,
+        ParamValue::String(_) | ParamValue::Enumeration(_) => f64::NAN,
     }
 }
 
