@@ -47,7 +47,8 @@ enum Cmd {
     /// Refused by nature:
     /// algebraic loops (unless --loops delay or iterate), units of different base units, a stop off
     /// the step grid for FMUs that cannot take a shorter step, values outside a variable's
-    /// declared range.
+    /// declared range. Refused as not supported: components other than FMUs (an SSD or SSP
+    /// used as a component).
     Simulate {
         /// The system: an .ssp archive (or a SystemStructure.ssd beside its resources/).
         system: PathBuf,

@@ -189,3 +189,24 @@ fn nested_systems_and_system_connectors_are_flattened() {
         "ext is fed by nothing: the start value"
     );
 }
+
+#[test]
+fn an_ssd_used_as_a_component_is_refused_by_name_and_type() {
+    for kind in ["application/x-ssp-definition", "application/x-ssp-package"] {
+        let sub =
+            format!(r#"<ssd:Component name="sub" type="{kind}" source="resources/sub.ssd"/>"#);
+        let body =
+            two_components("", "").replace("</ssd:Elements>", &format!("{sub}\n</ssd:Elements>"));
+        let sys = system(&body);
+        // A real SSD beside it, so it is the type that is refused, not a missing file.
+        std::fs::copy(&sys.ssd, sys.dir.path().join("resources/sub.ssd")).unwrap();
+        let e = format!("{:#}", Simulation::load(&sys.ssd, step(0.1)).err().unwrap());
+        assert!(
+            e.contains(&format!("component 'sub' is of type {kind}"))
+                && e.contains("the master runs FMU components only")
+                && e.contains("SystemStructure.ssd:"),
+            "{e}"
+        );
+        assert!(!e.contains("ZIP"), "{e}");
+    }
+}

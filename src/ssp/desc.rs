@@ -294,6 +294,7 @@ fn collect(
         .flat_map(|w| w.children.iter())
     {
         if e.is(Ns::Ssd, "Component") {
+            refuse_unsupported_type(e, at)?;
             let mut c = component(e, at, dir)?;
             c.name = format!("{prefix}{}", c.name);
             components.push(c);
@@ -332,6 +333,29 @@ fn collect(
         });
     }
     Ok(())
+}
+
+/// The type of component the master runs: an FMU (`application/x-fmu-sharedlibrary`, the
+/// default). An SSD used as a component (`application/x-ssp-definition`) or an SSP package
+/// (`application/x-ssp-package`) is refused by name and type, before its source is read.
+fn refuse_unsupported_type(c: &Node, at: &dyn Fn(usize) -> String) -> Result<(), String> {
+    let kind = c.attr("type").unwrap_or("application/x-fmu-sharedlibrary");
+    if kind == "application/x-fmu-sharedlibrary" {
+        return Ok(());
+    }
+    let name = crate::quote::clip(c.attr("name").unwrap_or_default());
+    let hint = match kind {
+        "application/x-ssp-definition" | "application/x-ssp-package" => {
+            ": the master runs FMU components only; write that system as an ssd:System \
+             nested in this one"
+        }
+        _ => ": the master runs FMU components only (application/x-fmu-sharedlibrary)",
+    };
+    Err(format!(
+        "{}: component '{name}' is of type {}{hint}",
+        at(c.line),
+        crate::quote::clip(kind)
+    ))
 }
 
 /// The parameter bindings of `system` itself, given to its `components` (those of the
