@@ -48,7 +48,7 @@ enum Cmd {
     /// algebraic loops (unless --loops delay or iterate), units of different base units, a stop off
     /// the step grid for FMUs that cannot take a shorter step, values outside a variable's
     /// declared range. Refused as not supported: components other than FMUs (an SSD or SSP
-    /// used as a component).
+    /// used as a component); connections to a system connector the system does not declare.
     Simulate {
         /// The system: an .ssp archive (or a SystemStructure.ssd beside its resources/).
         system: PathBuf,

@@ -210,3 +210,75 @@ fn an_ssd_used_as_a_component_is_refused_by_name_and_type() {
         assert!(!e.contains("ZIP"), "{e}");
     }
 }
+
+#[test]
+fn a_connection_to_an_undeclared_system_connector_is_refused_by_name() {
+    // The root declares `out`, the nested system `u_in`; each connection names one it
+    // does not declare.
+    let body = |connection: &str| {
+        format!(
+            r#"<ssd:System name="root">
+  <ssd:Connectors><ssd:Connector name="out" kind="output"><ssc:Real/></ssd:Connector></ssd:Connectors>
+  <ssd:Elements>
+{a}
+    <ssd:System name="sub">
+      <ssd:Connectors><ssd:Connector name="u_in" kind="input"><ssc:Real/></ssd:Connector></ssd:Connectors>
+      <ssd:Elements>
+{b}
+      </ssd:Elements>
+      <ssd:Connections>
+        <ssd:Connection startConnector="u_in" endElement="b" endConnector="u"/>
+      </ssd:Connections>
+    </ssd:System>
+  </ssd:Elements>
+  <ssd:Connections>
+    {connection}
+  </ssd:Connections>
+</ssd:System>
+<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+            a = component("a", &[("u", "2"), ("gain", "3")]),
+            b = component("b", &[]),
+        )
+    };
+    let declared = r#"<ssd:Connection startElement="a" startConnector="y" endElement="sub" endConnector="u_in"/>
+    <ssd:Connection startElement="a" startConnector="x" endConnector="out"/>"#;
+    let sys = system(&body(declared));
+    assert_eq!(
+        last(&run(&sys, step(0.1)), "sub.b.y"),
+        6.0,
+        "a.y reaches b through sub.u_in"
+    );
+    for (connection, connector, system_name) in [
+        (
+            r#"<ssd:Connection startElement="a" startConnector="y" endElement="sub" endConnector="u_typo"/>"#,
+            "u_typo",
+            "sub",
+        ),
+        (
+            r#"<ssd:Connection startElement="a" startConnector="x" endConnector="result"/>"#,
+            "result",
+            "root",
+        ),
+        (
+            r#"<ssd:Connection startConnector="ext" endElement="a" endConnector="u"/>"#,
+            "ext",
+            "root",
+        ),
+    ] {
+        let sys = system(&body(connection));
+        let e = format!("{:#}", Simulation::load(&sys.ssd, step(0.1)).err().unwrap());
+        let line = std::fs::read_to_string(&sys.ssd)
+            .unwrap()
+            .lines()
+            .position(|l| l.contains(connection))
+            .unwrap()
+            + 1;
+        assert!(
+            e.contains(&format!(
+                "SystemStructure.ssd:{line}: the connection names connector '{connector}' of \
+                 system '{system_name}', which that system does not declare"
+            )),
+            "{e}"
+        );
+    }
+}

@@ -314,18 +314,65 @@ fn collect(
         }
     }
     system_bindings(system, prefix, at, dir, &mut components[first..])?;
-    let end = |element: Option<&str>, connector: &str| match element {
-        None | Some("") => End::System(prefix.to_string(), connector.to_string()),
-        Some(e) if nested.iter().any(|n| n == e) => {
-            End::System(format!("{prefix}{e}."), connector.to_string())
+    let system_name = system.attr("name").unwrap_or_default();
+    // A system's own connectors, and those of the systems nested in it, by name.
+    let declared = |s: &Node| -> Vec<String> {
+        s.children_in("Connectors", Ns::Ssd, "Connector")
+            .filter_map(|k| k.attr("name").map(str::to_string))
+            .collect()
+    };
+    let own = declared(system);
+    let inner: HashMap<&str, Vec<String>> = system
+        .children
+        .iter()
+        .filter(|w| w.is(Ns::Ssd, "Elements"))
+        .flat_map(|w| w.children.iter())
+        .filter(|e| e.is(Ns::Ssd, "System"))
+        .filter_map(|e| Some((e.attr("name")?, declared(e))))
+        .collect();
+    // A system connector that the system does not declare is refused by name: the
+    // connection would otherwise lead nowhere, or to a connector of another name.
+    let end = |element: Option<&str>, connector: &str, line: usize| {
+        let undeclared = |of: &str| {
+            Err(format!(
+                "{}: the connection names connector '{}' of system '{}', which that system \
+                 does not declare in its ssd:Connectors",
+                at(line),
+                crate::quote::clip(connector),
+                crate::quote::clip(of)
+            ))
+        };
+        match element {
+            None | Some("") if !own.iter().any(|k| k == connector) => undeclared(system_name),
+            None | Some("") => Ok(End::System(prefix.to_string(), connector.to_string())),
+            Some(e) if nested.iter().any(|n| n == e) => {
+                if !inner
+                    .get(e)
+                    .is_some_and(|ks| ks.iter().any(|k| k == connector))
+                {
+                    return undeclared(e);
+                }
+                Ok(End::System(format!("{prefix}{e}."), connector.to_string()))
+            }
+            Some(e) => Ok(End::Component(
+                format!("{prefix}{e}"),
+                connector.to_string(),
+            )),
         }
-        Some(e) => End::Component(format!("{prefix}{e}"), connector.to_string()),
     };
     for con in system.children_in("Connections", Ns::Ssd, "Connection") {
         let t = transformations(con, at)?;
         raw.push(RawConnection {
-            from: end(con.attr("startElement"), need(con, "startConnector", at)?),
-            to: end(con.attr("endElement"), need(con, "endConnector", at)?),
+            from: end(
+                con.attr("startElement"),
+                need(con, "startConnector", at)?,
+                con.line,
+            )?,
+            to: end(
+                con.attr("endElement"),
+                need(con, "endConnector", at)?,
+                con.line,
+            )?,
             transformation: t.linear,
             mapping: t.mapping,
             suppress: con.attr("suppressUnitConversion") == Some("true"),
