@@ -24,7 +24,14 @@ pub enum ParamValue {
     Integer(i32),
     Boolean(bool),
     String(String),
+    /// An `ssv:Enumeration` value: the name of an item of the variable's Enumeration type.
+    Enumeration(String),
 }
+
+/// A bound parameter value: the name the component sees, the value, the line that binds
+/// it and the unit an `ssv:Real` gives it in (`unit=`), converted to the variable's unit
+/// when the system is checked.
+pub type BoundValue = (String, ParamValue, usize, Option<String>);
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct ConnectorDesc {
@@ -44,7 +51,7 @@ pub struct ComponentDesc {
     /// `ModelExchange`, as written.
     pub implementation: Option<String>,
     pub connectors: Vec<ConnectorDesc>,
-    pub parameters: Vec<(String, ParamValue, usize)>,
+    pub parameters: Vec<BoundValue>,
     pub line: usize,
 }
 
@@ -199,7 +206,7 @@ fn binding_values(
     binding: &Node,
     at: &dyn Fn(usize) -> String,
     dir: &Within,
-) -> Result<Vec<(String, ParamValue, usize)>, String> {
+) -> Result<Vec<BoundValue>, String> {
     let mut values = Vec::new();
     let mut mapped = Vec::new();
     if let Some(source) = binding.attr("source") {
@@ -248,7 +255,7 @@ fn binding_values(
         mapped = apply_mapping(mapping, &*map_at, &mut values)?;
     }
     if let Some(prefix) = binding.attr("prefix") {
-        for (i, (name, _, _)) in values.iter_mut().enumerate() {
+        for (i, (name, ..)) in values.iter_mut().enumerate() {
             if !mapped.get(i).copied().unwrap_or(false) {
                 *name = format!("{prefix}{name}");
             }
@@ -300,6 +307,7 @@ fn collect(
         .flat_map(|w| w.children.iter())
     {
         if e.is(Ns::Ssd, "Component") {
+            refuse_unsupported_type(e, at)?;
             let mut c = component(e, at, dir)?;
             c.name = format!("{prefix}{}", c.name);
             components.push(c);
@@ -319,18 +327,65 @@ fn collect(
         }
     }
     system_bindings(system, prefix, at, dir, &mut components[first..])?;
-    let end = |element: Option<&str>, connector: &str| match element {
-        None | Some("") => End::System(prefix.to_string(), connector.to_string()),
-        Some(e) if nested.iter().any(|n| n == e) => {
-            End::System(format!("{prefix}{e}."), connector.to_string())
+    let system_name = system.attr("name").unwrap_or_default();
+    // A system's own connectors, and those of the systems nested in it, by name.
+    let declared = |s: &Node| -> Vec<String> {
+        s.children_in("Connectors", Ns::Ssd, "Connector")
+            .filter_map(|k| k.attr("name").map(str::to_string))
+            .collect()
+    };
+    let own = declared(system);
+    let inner: HashMap<&str, Vec<String>> = system
+        .children
+        .iter()
+        .filter(|w| w.is(Ns::Ssd, "Elements"))
+        .flat_map(|w| w.children.iter())
+        .filter(|e| e.is(Ns::Ssd, "System"))
+        .filter_map(|e| Some((e.attr("name")?, declared(e))))
+        .collect();
+    // A system connector that the system does not declare is refused by name: the
+    // connection would otherwise lead nowhere, or to a connector of another name.
+    let end = |element: Option<&str>, connector: &str, line: usize| {
+        let undeclared = |of: &str| {
+            Err(format!(
+                "{}: the connection names connector '{}' of system '{}', which that system \
+                 does not declare in its ssd:Connectors",
+                at(line),
+                crate::quote::clip(connector),
+                crate::quote::clip(of)
+            ))
+        };
+        match element {
+            None | Some("") if !own.iter().any(|k| k == connector) => undeclared(system_name),
+            None | Some("") => Ok(End::System(prefix.to_string(), connector.to_string())),
+            Some(e) if nested.iter().any(|n| n == e) => {
+                if !inner
+                    .get(e)
+                    .is_some_and(|ks| ks.iter().any(|k| k == connector))
+                {
+                    return undeclared(e);
+                }
+                Ok(End::System(format!("{prefix}{e}."), connector.to_string()))
+            }
+            Some(e) => Ok(End::Component(
+                format!("{prefix}{e}"),
+                connector.to_string(),
+            )),
         }
-        Some(e) => End::Component(format!("{prefix}{e}"), connector.to_string()),
     };
     for con in system.children_in("Connections", Ns::Ssd, "Connection") {
         let t = transformations(con, at)?;
         raw.push(RawConnection {
-            from: end(con.attr("startElement"), need(con, "startConnector", at)?),
-            to: end(con.attr("endElement"), need(con, "endConnector", at)?),
+            from: end(
+                con.attr("startElement"),
+                need(con, "startConnector", at)?,
+                con.line,
+            )?,
+            to: end(
+                con.attr("endElement"),
+                need(con, "endConnector", at)?,
+                con.line,
+            )?,
             transformation: t.linear,
             mapping: t.mapping,
             suppress: con.attr("suppressUnitConversion") == Some("true"),
@@ -338,6 +393,29 @@ fn collect(
         });
     }
     Ok(())
+}
+
+/// The type of component the master runs: an FMU (`application/x-fmu-sharedlibrary`, the
+/// default). An SSD used as a component (`application/x-ssp-definition`) or an SSP package
+/// (`application/x-ssp-package`) is refused by name and type, before its source is read.
+fn refuse_unsupported_type(c: &Node, at: &dyn Fn(usize) -> String) -> Result<(), String> {
+    let kind = c.attr("type").unwrap_or("application/x-fmu-sharedlibrary");
+    if kind == "application/x-fmu-sharedlibrary" {
+        return Ok(());
+    }
+    let name = crate::quote::clip(c.attr("name").unwrap_or_default());
+    let hint = match kind {
+        "application/x-ssp-definition" | "application/x-ssp-package" => {
+            ": the master runs FMU components only; write that system as an ssd:System \
+             nested in this one"
+        }
+        _ => ": the master runs FMU components only (application/x-fmu-sharedlibrary)",
+    };
+    Err(format!(
+        "{}: component '{name}' is of type {}{hint}",
+        at(c.line),
+        crate::quote::clip(kind)
+    ))
 }
 
 /// The parameter bindings of `system` itself, given to its `components` (those of the
@@ -353,7 +431,7 @@ fn system_bindings(
     components: &mut [ComponentDesc],
 ) -> Result<(), String> {
     for binding in system.children_in("ParameterBindings", Ns::Ssd, "ParameterBinding") {
-        for (name, value, line) in binding_values(binding, at, dir)? {
+        for (name, value, line, unit) in binding_values(binding, at, dir)? {
             let full = format!("{prefix}{name}");
             let owner = components
                 .iter_mut()
@@ -374,7 +452,7 @@ fn system_bindings(
                 ));
             };
             let variable = full[owner.name.len() + 1..].to_string();
-            owner.parameters.push((variable, value, line));
+            owner.parameters.push((variable, value, line, unit));
         }
     }
     Ok(())

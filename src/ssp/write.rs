@@ -166,6 +166,7 @@ fn write_parameter<W: io::Write>(
         ParamValue::Integer(v) => ("ssv:Integer", v.to_string()),
         ParamValue::Boolean(v) => ("ssv:Boolean", v.to_string()),
         ParamValue::String(v) => ("ssv:String", v.clone()),
+        ParamValue::Enumeration(v) => ("ssv:Enumeration", v.clone()),
     };
     w.create_element("ssv:Parameter")
         .with_attribute(("name", name))
@@ -427,7 +428,7 @@ mod tests {
         let c = sys.components.iter().find(|c| c.name == component).unwrap();
         c.parameters
             .iter()
-            .map(|(n, v, _)| (n.clone(), v.clone()))
+            .map(|(n, v, ..)| (n.clone(), v.clone()))
             .collect()
     }
 
