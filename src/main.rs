@@ -145,14 +145,16 @@ enum Cmd {
     ///
     /// SPEC is a TOML file (JSON when it ends in .json): the system (a shipped one by name,
     /// e.g. `uneven_pi`, or a path relative to SPEC), `stop`, `step`, `seed`, `samples`,
-    /// `max_runs`, `metrics`, `settle_threshold` and `[[parameters]]`, each with a `name`
-    /// (or a list of names set to one value) and one of `grid = { from, to, count }`,
-    /// `values = [...]`, `uniform = { low, high }`, `log_uniform = { low, high }`,
-    /// `normal = { mean, sd }`. The runs (samples times the points of every grid and list)
-    /// may be at most `max_runs`: 1000000 unless the spec raises it, to at most 100000000.
-    /// Every name, type and range is checked before the first run. The system is unpacked
-    /// and checked once, each thread loads its own FMU instances, and each run starts from
-    /// fmi2Reset. A run that fails gets its message in the `error` column.
+    /// `max_runs`, `metrics`, `settle_threshold`, the model-exchange solver's `solver`,
+    /// `rtol`, `atol`, `solver_step` and `event_iterations` (as `simulate`'s options), and
+    /// `[[parameters]]`, each with a `name` (or a list of names set to one value) and one
+    /// of `grid = { from, to, count }`, `values = [...]`, `uniform = { low, high }`,
+    /// `log_uniform = { low, high }`, `normal = { mean, sd }`. The runs (samples times the
+    /// points of every grid and list) may be at most `max_runs`: 1000000 unless the spec
+    /// raises it, to at most 100000000. Every name, type and range is checked before the
+    /// first run. The system is unpacked and checked once, each thread loads its own FMU
+    /// instances, and each run starts from fmi2Reset. A run that fails gets its message in
+    /// the `error` column.
     #[command(after_long_help = diffdrive::sweep::metrics::help_text())]
     Sweep {
         spec: PathBuf,

@@ -1,10 +1,13 @@
 """The differential-drive robot's FMUs, its co-simulation master and its sweep engine,
 run in the calling process.
 
-- ``Simulation(path, stop=None, step=None, record=None, allow_outside_sources=False)``: a
+- ``Simulation(path, stop=None, step=None, record=None, allow_outside_sources=False, *,
+  solver=None, rtol=None, atol=None, solver_step=None, event_iterations=None)``: a
   loaded SSP system; each ``run(parameters)`` starts from fmi2Reset and returns time and
   the recorded variables as numpy arrays. An unpacked ``SystemStructure.ssd`` may name
-  files outside its folder only with ``allow_outside_sources=True``.
+  files outside its folder only with ``allow_outside_sources=True``. The keywords after
+  ``*`` set how model-exchange components are integrated, as ``diffdrive simulate``'s
+  ``--solver``, ``--rtol``, ``--atol``, ``--solver-step`` and ``--event-iterations``.
 - ``sweep(spec, client=None)``: one row of metrics per run of a sweep specification, on
   the local cores or over a ``dask.distributed.Client``, as a pandas DataFrame.
 - ``fmu_path(name)``, ``ssp_path(name)``: the FMUs and systems shipped in the package.

@@ -24,7 +24,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
 
 use diffdrive::interrupt;
-use diffdrive::master::{Options, Setting, Simulation};
+use diffdrive::master::{Method, Options, Setting, Simulation, SolverOptions};
 use diffdrive::ssp::ParamValue;
 use diffdrive::sweep::{self, RunRow, Spec, Study, Worker};
 
@@ -142,7 +142,14 @@ struct PySimulation {
 #[pymethods]
 impl PySimulation {
     #[new]
-    #[pyo3(signature = (path, stop=None, step=None, record=None, allow_outside_sources=false))]
+    /// `solver`, `rtol`, `atol`, `solver_step` and `event_iterations` set how the
+    /// model-exchange components are integrated, as `diffdrive simulate`'s options of
+    /// those names do (None: its defaults).
+    #[pyo3(signature = (
+        path, stop=None, step=None, record=None, allow_outside_sources=false, *,
+        solver=None, rtol=None, atol=None, solver_step=None, event_iterations=None
+    ))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         path: PathBuf,
@@ -150,12 +157,30 @@ impl PySimulation {
         step: Option<f64>,
         record: Option<Vec<String>>,
         allow_outside_sources: bool,
+        solver: Option<&str>,
+        rtol: Option<f64>,
+        atol: Option<f64>,
+        solver_step: Option<f64>,
+        event_iterations: Option<usize>,
     ) -> PyResult<PySimulation> {
+        let defaults = SolverOptions::default();
+        let solver = SolverOptions {
+            method: match solver {
+                Some(s) => s.parse::<Method>().map_err(PyValueError::new_err)?,
+                None => defaults.method,
+            },
+            rtol,
+            atol,
+            fixed_step: solver_step,
+            max_event_iterations: event_iterations.unwrap_or(defaults.max_event_iterations),
+        };
+        solver.check().map_err(PyValueError::new_err)?;
         let options = Options {
             stop_time: stop,
             step,
             record,
             sources_outside: allow_outside_sources,
+            solver,
             ..Options::default()
         };
         // Unpacking and loading the FMUs: seconds for a large system, without the GIL.

@@ -116,6 +116,11 @@ pub fn map_spec(map: &Map, system: &str, grid: u64) -> Spec {
         settle_threshold: 0.01,
         // y outermost: run k is the cell (k / grid, k % grid).
         parameters: vec![axis(&map.y), axis(&map.x)],
+        solver: None,
+        rtol: None,
+        atol: None,
+        solver_step: None,
+        event_iterations: None,
         dir: PathBuf::new(),
     }
 }

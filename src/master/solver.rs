@@ -72,6 +72,29 @@ pub struct SolverOptions {
     pub max_event_iterations: usize,
 }
 
+impl SolverOptions {
+    /// Refuses settings no run can use, naming them as the sweep specification and the
+    /// Python package do (`rtol`, `atol`, `solver_step`, `event_iterations`; the command
+    /// line's parsers refuse them before this).
+    pub fn check(&self) -> Result<(), String> {
+        for (name, value) in [
+            ("rtol", self.rtol),
+            ("atol", self.atol),
+            ("solver_step", self.fixed_step),
+        ] {
+            if let Some(v) = value
+                && !(v.is_finite() && v > 0.0)
+            {
+                return Err(format!("{name} = {v} must be a positive number"));
+            }
+        }
+        if self.max_event_iterations == 0 {
+            return Err("event_iterations = 0 must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
 impl Default for SolverOptions {
     fn default() -> Self {
         SolverOptions {

@@ -82,6 +82,7 @@ impl Study {
     pub fn new(spec: Spec) -> Result<Study> {
         let runs = spec.runs()?;
         let metrics = MetricSet::new(spec.metrics.as_deref(), spec.settle_threshold)?;
+        let solver = spec.solver_options()?;
         let system = spec.system_path();
         if !system.is_file() {
             bail!(
@@ -99,6 +100,7 @@ impl Study {
             stop_time: spec.stop,
             step: spec.step,
             record: Some(metrics.record.clone()),
+            solver,
             ..Options::default()
         };
         let structure = System::open(&system)

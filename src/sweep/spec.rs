@@ -8,6 +8,8 @@
 //! samples = 1                   # random draws per grid point
 //! max_runs = 1000000            # the bound on the runs (at most MAX_RUNS)
 //! metrics = ["final_position_error", "max:robot.i_R"]
+//! rtol = 1e-8                   # model-exchange components: as `diffdrive simulate`'s
+//!                               # --solver, --rtol, --atol, --solver-step, --event-iterations
 //!
 //! [[parameters]]
 //! name = "robot.tau_zR"
@@ -28,6 +30,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
 
+use crate::master::{Method, SolverOptions};
 use crate::random::{rng, uniform};
 use crate::ssp::ParamValue;
 
@@ -63,6 +66,24 @@ pub struct Spec {
     pub settle_threshold: f64,
     #[serde(default)]
     pub parameters: Vec<ParamSpec>,
+    /// How the system's model-exchange components are integrated, as `diffdrive simulate`
+    /// takes it (`--solver`, `--rtol`, `--atol`, `--solver-step`, `--event-iterations`):
+    /// `bdf` (the default), `euler` or `rk4`.
+    #[serde(default)]
+    pub solver: Option<String>,
+    /// `bdf`: the relative tolerance; default: the smallest DefaultExperiment tolerance
+    /// of the model-exchange FMUs, else 1e-6.
+    #[serde(default)]
+    pub rtol: Option<f64>,
+    /// `bdf`: the absolute tolerance, times each state's nominal; default: `rtol`.
+    #[serde(default)]
+    pub atol: Option<f64>,
+    /// `euler`, `rk4`: the fixed step [s]; default: the communication step.
+    #[serde(default)]
+    pub solver_step: Option<f64>,
+    /// The most event iterations at one instant before a run stops as chattering.
+    #[serde(default)]
+    pub event_iterations: Option<usize>,
     /// Where the specification came from: relative system paths start there.
     #[serde(skip)]
     pub dir: PathBuf,
@@ -369,6 +390,27 @@ impl Spec {
         })
     }
 
+    /// The model-exchange solver's settings, checked; the defaults of `diffdrive
+    /// simulate` where the specification gives none.
+    pub fn solver_options(&self) -> Result<SolverOptions> {
+        let defaults = SolverOptions::default();
+        let method = match &self.solver {
+            None => defaults.method,
+            Some(s) => s.parse::<Method>().map_err(|e| anyhow!("solver: {e}"))?,
+        };
+        let options = SolverOptions {
+            method,
+            rtol: self.rtol,
+            atol: self.atol,
+            fixed_step: self.solver_step,
+            max_event_iterations: self
+                .event_iterations
+                .unwrap_or(defaults.max_event_iterations),
+        };
+        options.check().map_err(|e| anyhow!(e))?;
+        Ok(options)
+    }
+
     /// The system file: a shipped system by name, else a path from the specification's
     /// directory.
     pub fn system_path(&self) -> PathBuf {
@@ -492,7 +534,8 @@ fn stream_seed(seed: u64, param: u64, run: u64) -> u64 {
 
 #[cfg(test)]
 mod tests {
-    use super::{between, grid_point};
+    use super::{Spec, between, grid_point};
+    use crate::master::{Method, SolverOptions};
 
     /// Fractions from 0 to the largest uniform below 1, and some between.
     const FRACTIONS: [f64; 6] = [
@@ -552,5 +595,56 @@ mod tests {
             grid_point(0.4, 0.6, 7, 3).to_bits(),
             (0.4 + (0.6f64 - 0.4) * 3.0 / 6.0).to_bits()
         );
+    }
+
+    #[test]
+    fn the_solver_settings_are_the_simulate_options_and_checked_by_name() {
+        let parse = |text: &str| Spec::parse(text, false).unwrap_or_else(|e| panic!("{e:#}"));
+        let plain = parse("system = \"pi_loop_all_me\"\n");
+        // The shipped model-exchange systems are shipped names like the others.
+        assert!(plain.names_shipped_system());
+        assert!(plain.system_path().ends_with("pi_loop_all_me.ssp"));
+        assert_eq!(plain.solver_options().unwrap(), SolverOptions::default());
+        let given = parse(
+            "system = \"pi_loop_me\"\nsolver = \"rk4\"\nrtol = 1e-8\natol = 1e-10\n\
+             solver_step = 1e-4\nevent_iterations = 7\n",
+        );
+        assert_eq!(
+            given.solver_options().unwrap(),
+            SolverOptions {
+                method: Method::Rk4,
+                rtol: Some(1e-8),
+                atol: Some(1e-10),
+                fixed_step: Some(1e-4),
+                max_event_iterations: 7,
+            }
+        );
+        // Through JSON (the Python package, Dask workers) as through TOML.
+        let json = Spec::parse(&given.to_json(), true).unwrap();
+        assert_eq!(
+            json.solver_options().unwrap(),
+            given.solver_options().unwrap()
+        );
+        for (field, message) in [
+            (
+                "solver = \"cvode\"",
+                "solver: unknown solver 'cvode': one of bdf, euler, rk4",
+            ),
+            ("rtol = 0.0", "rtol = 0 must be a positive number"),
+            ("atol = -1e-6", "atol = -0.000001 must be a positive number"),
+            (
+                "solver_step = nan",
+                "solver_step = NaN must be a positive number",
+            ),
+            (
+                "event_iterations = 0",
+                "event_iterations = 0 must be at least 1",
+            ),
+        ] {
+            let spec = parse(&format!("system = \"pi_loop_me\"\n{field}\n"));
+            let e = spec.solver_options().unwrap_err();
+            assert_eq!(format!("{e:#}"), message, "{field}");
+        }
+        assert!(Spec::parse("system = \"x\"\nevent_iterations = -1\n", false).is_err());
     }
 }
