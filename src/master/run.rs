@@ -58,6 +58,9 @@ impl Simulation {
         let every = self.options.record_every.max(1) as u64;
         let full = self.times.full_steps;
         let mut stopped_index = None;
+        // Countdowns to the next recorded point and the next poll, instead of a division
+        // at every point.
+        let (mut to_record, mut to_poll) = (0, 1000);
         for k in 0..=n {
             // The grid t0 + k h, then the stop time itself after a shorter last step.
             let t = if k <= full { t0 + k as f64 * h } else { stop };
@@ -72,18 +75,25 @@ impl Simulation {
                 self.sample(t, sink)?;
                 break;
             }
-            if k % every == 0 || k == n {
+            if to_record == 0 || k == n {
                 self.sample(t, sink)?;
+                to_record = every;
             }
+            to_record -= 1;
             if k == n {
                 break;
             }
             let h = if k < full { h } else { stop - t };
             stopped_index = self.step_all(t, h)?;
+            if has_exchange && stopped_index.is_none() {
+                stopped_index = self.advance_exchange(t, h)?;
+            }
             if stopped_index.is_some() {
                 break;
             }
-            if k % 1000 == 0 {
+            to_poll -= 1;
+            if to_poll == 0 {
+                to_poll = 1000;
                 if interrupt::interrupted() {
                     bail!("interrupted at t = {t} s");
                 }
@@ -186,13 +196,19 @@ impl Simulation {
                 return Ok(Some(i));
             }
         }
-        if let Some(ex) = &mut self.exchange
-            && let Some(stopped) = ex.advance(&mut self.components, &mut self.eval, t, t + h)?
-        {
-            self.stopped = Some(stopped);
-            return Ok(Some(usize::MAX));
-        }
         Ok(None)
+    }
+
+    /// The model-exchange components from `t` to `t + h`; `Some` when one of them asked
+    /// to end the run.
+    fn advance_exchange(&mut self, t: f64, h: f64) -> Result<Option<usize>> {
+        let Some(ex) = &mut self.exchange else {
+            return Ok(None);
+        };
+        let stopped = ex.advance(&mut self.components, &mut self.eval, t, t + h)?;
+        let asked = stopped.is_some();
+        self.stopped = stopped.or(self.stopped.take());
+        Ok(asked.then_some(usize::MAX))
     }
 
     /// fmi2Terminate of every FMU but one that ended the run with fmi2Error (it takes no
