@@ -58,9 +58,9 @@ impl Simulation {
         let every = self.options.record_every.max(1) as u64;
         let full = self.times.full_steps;
         let mut stopped_index = None;
-        // Countdowns to the next recorded point and the next poll, instead of a division
-        // at every point.
-        let (mut to_record, mut to_poll) = (0, 1000);
+        // Countdowns to the next recorded point and the next poll (at k = 0, then every
+        // 1000 points), instead of a division at every point.
+        let (mut to_record, mut to_poll) = (0, 1);
         for k in 0..=n {
             // The grid t0 + k h, then the stop time itself after a shorter last step.
             let t = if k <= full { t0 + k as f64 * h } else { stop };
