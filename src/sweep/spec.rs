@@ -71,8 +71,8 @@ pub struct Spec {
     /// `bdf` (the default), `euler` or `rk4`.
     #[serde(default)]
     pub solver: Option<String>,
-    /// `bdf`: the relative tolerance; default: the smallest DefaultExperiment tolerance
-    /// of the model-exchange FMUs, else 1e-6.
+    /// `bdf`: the relative tolerance; default: as `diffdrive simulate --rtol` (the system
+    /// file's annotation, else the model-exchange FMUs' DefaultExperiment, else 1e-6).
     #[serde(default)]
     pub rtol: Option<f64>,
     /// `bdf`: the absolute tolerance, times each state's nominal; default: `rtol`.
