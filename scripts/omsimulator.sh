@@ -11,7 +11,9 @@
 # system's org.openmodelica annotation (oms:FixedStepMaster, 1 ms) and is given the stop
 # time of its DefaultExperiment; the master takes the same 1 ms step here. Exit status 1 when
 # OMSimulator fails on a system or a position differs by more than $TOLERANCE (default
-# 1e-6 m).
+# 1e-6 m). When every system passes, the runs become OMSimulator's records in
+# tests/compatibility/outside.json (scripts/compatibility.py outside), which
+# docs/compatibility.md shows.
 set -euo pipefail
 
 if [ "$#" -ne 1 ]; then
@@ -44,6 +46,8 @@ trap 'rm -rf "$WORK"' EXIT
 "$OMS" --version 2>/dev/null | head -n 1 || true
 
 status=0
+cs_ok=()
+me_ok=()
 printf '%-22s %-10s %22s %22s %12s\n' system tool x y "|dpos| [m]"
 for ssp in "${systems[@]}"; do
     name="$(basename "$ssp" .ssp)"
@@ -94,6 +98,8 @@ if abs(mt - ot) > 1e-9 or not d <= tol:
     sys.exit(f"{name}: OMSimulator and the master differ by {d:.3e} m")
 EOF
         status=1
+    else
+        cs_ok+=("$name")
     fi
 done
 
@@ -175,6 +181,31 @@ if len(instants) < 5000 or not worst <= tol:
     sys.exit(f"{name}: OMSimulator's model exchange and the master differ by {worst:.3e} m")
 EOF
         status=1
+    else
+        me_ok+=("$name")
     fi
 done
+if [ "$status" -eq 0 ]; then
+    version="$("$OMS" --version 2>/dev/null | head -n 1 | sed -n 's/^OMSimulator v\([^ ]*\)-linux.*/\1/p')"
+    python3 - "${version:-unknown}" "$TOLERANCE" "$TOLERANCE_ME" "${cs_ok[*]}" "${me_ok[*]}" \
+        >"$WORK/records.json" <<'EOF'
+import datetime
+import json
+import sys
+
+version, tol, tol_me, cs, me = sys.argv[1:6]
+date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d")
+common = dict(importer="OMSimulator", version=version, platform="linux64",
+              test="scripts/omsimulator.sh", date=date)
+records = [dict(common, interface="SSP", subject=f"{n}.ssp",
+                check=f"the .ssp as it is, 1 ms: final position equals the master's within {tol} m")
+           for n in cs.split()]
+records += [dict(common, interface="model exchange", subject=f"{n}.ssp",
+                 check="rebuilt as a strongly coupled system (CVODE, rtol 1e-8): the path equals "
+                       f"the master's within {tol_me} m at the sample instants")
+            for n in me.split()]
+json.dump(records, sys.stdout)
+EOF
+    python3 "$ROOT/scripts/compatibility.py" outside OMSimulator "$WORK/records.json"
+fi
 exit "$status"

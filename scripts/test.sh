@@ -2,7 +2,8 @@
 # The project's test command: lint, package the FMUs (linux64 and win64), run the Rust
 # tests (the win64 binaries under Wine among them) and the third-party importer tests
 # (FMPy, libcosim, fmu-manipulation-toolbox, xmllint) and the Python package's (Dask).
-# Run it from any directory; it installs what is missing (Debian packages, .venv).
+# Run it from any directory; it installs what is missing (Debian packages, .venv). Its last
+# stage checks docs/compatibility.md against the records of the importer tests that ran.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -151,10 +152,25 @@ done_stage
 
 # ---------------------------------------------------------------------------
 heading "cargo test --release"
+# The records of docs/compatibility.md come from this run's passing tests only.
+TARGET="${CARGO_TARGET_DIR:-$ROOT/target}"
+case "$TARGET" in /*) ;; *) TARGET="$ROOT/$TARGET" ;; esac
+rm -rf "$TARGET/compatibility/runs"
 cargo test --release
 done_stage
 
 # ---------------------------------------------------------------------------
 heading "pytest tests/python (importers, diffdrive on Dask)"
 .venv/bin/python -m pytest tests/python -q
+done_stage
+
+# ---------------------------------------------------------------------------
+heading "docs/compatibility.md against this run's records"
+# The page lists what the tests above ran and passed; it fails here when it differs
+# (after a change: python3 scripts/compatibility.py write, and commit the page).
+if [ "${DIFFDRIVE_SKIP_WINE:-}" = 1 ]; then
+    python3 scripts/compatibility.py check --ignore Wine
+else
+    python3 scripts/compatibility.py check
+fi
 done_stage

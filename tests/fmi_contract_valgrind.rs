@@ -221,4 +221,16 @@ fn co_simulation_and_model_exchange_are_clean_under_memcheck() {
         }
     }
     assert_eq!(runs, 2 * FMUS.len());
+    let version = common::compat::tool_version(&valgrind);
+    for interface in ["co-simulation", "model exchange"] {
+        let record = common::compat::Record {
+            importer: "valgrind memcheck",
+            version: &version,
+            interface,
+            platform: "linux64",
+            check: "the C driver's contract run: no memcheck error, no definite leak",
+            test: file!(),
+        };
+        common::compat::record(&record, FMUS.iter().map(|(name, _)| *name));
+    }
 }

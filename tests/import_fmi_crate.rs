@@ -25,6 +25,25 @@ const GAIN: f64 = 21.23;
 const R: f64 = 0.025;
 const H: f64 = 1e-3;
 
+/// What the tests check, as docs/compatibility.md lists it.
+const CS_CHECK: &str = "steady state, current limit, straight line, turn, feedthrough";
+const ME_CHECK: &str =
+    "RK4 with events follows co-simulation; Jacobian; a controller's time events";
+
+/// A record of docs/compatibility.md: the `fmi` crate ran `check` on these FMUs.
+fn compat(interface: &str, check: &str, subjects: &[&str]) {
+    let version = common::compat::locked_version("fmi");
+    let record = common::compat::Record {
+        importer: "fmi (Rust crate)",
+        version: &version,
+        interface,
+        platform: "linux64",
+        check,
+        test: file!(),
+    };
+    common::compat::record(&record, subjects.iter().copied());
+}
+
 fn import(model_name: &str) -> Fmi2Import {
     fmi::import::from_path(common::fmu_file(model_name))
         .unwrap_or_else(|e| panic!("the fmi crate cannot import {model_name}.fmu: {e}"))
@@ -100,6 +119,11 @@ fn model_description_parses_in_the_fmi_crate() {
         let exp = md.default_experiment.as_ref().expect("DefaultExperiment");
         assert_eq!(exp.step_size, Some(1e-3));
     }
+    compat(
+        "description",
+        "the model description parses",
+        &["WheelDrive", "DiffDriveRobot"],
+    );
 }
 
 #[test]
@@ -136,6 +160,7 @@ fn wheel_steady_state_is_21_23_rad_s_per_volt() {
         assert!((get(&mut inst, u_applied) - volts).abs() < 1e-12);
         Common::terminate(&mut inst).expect("fmi2Terminate");
     }
+    compat("co-simulation", CS_CHECK, &["WheelDrive"]);
 }
 
 #[test]
@@ -156,6 +181,7 @@ fn wheel_current_limit_holds() {
         peak = peak.max(current);
     }
     assert!(peak > 0.99, "the limit is active at first: peak {peak} A");
+    compat("co-simulation", CS_CHECK, &["WheelDrive"]);
 }
 
 #[test]
@@ -187,6 +213,7 @@ fn robot_equal_voltages_drive_a_straight_line() {
         "x = {last_x}"
     );
     Common::terminate(&mut inst).expect("fmi2Terminate");
+    compat("co-simulation", CS_CHECK, &["DiffDriveRobot"]);
 }
 
 #[test]
@@ -203,6 +230,7 @@ fn robot_turns_left_and_outputs_follow_inputs_at_once() {
     set(&mut inst, &[(u_r, 1.0)]);
     assert!((get(&mut inst, u_r_applied) - 1.0).abs() < 1e-12);
     Common::terminate(&mut inst).expect("fmi2Terminate");
+    compat("co-simulation", CS_CHECK, &["DiffDriveRobot"]);
 }
 
 // ---- model exchange ----
@@ -372,6 +400,11 @@ fn plants_in_model_exchange_follow_their_co_simulation() {
             );
         }
     }
+    compat(
+        "model exchange",
+        ME_CHECK,
+        &["WheelDrive", "DiffDriveRobot"],
+    );
 }
 
 /// The Jacobian through the crate's fmi2GetDirectionalDerivative, one state column at a
@@ -422,6 +455,7 @@ fn the_jacobian_through_the_crate_is_the_differences_of_the_derivatives() {
     }
     // A wrong length is refused by the FMU, not by the crate.
     assert!(me.get_derivatives(&mut vec![0.0; nx + 1]).is_err());
+    compat("model exchange", ME_CHECK, &["WheelDrive"]);
 }
 
 /// The PI controller through the crate's model exchange: a time event every Ts = 2 ms, at
@@ -474,4 +508,5 @@ fn a_sampled_controller_takes_its_time_events_through_the_crate() {
         "model exchange against co-simulation at the samples"
     );
     assert!(me_u.windows(2).any(|w| w[0] != w[1]), "{me_u:?}");
+    compat("model exchange", ME_CHECK, &["PiWheelController"]);
 }

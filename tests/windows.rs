@@ -204,6 +204,20 @@ fn wine() -> Option<&'static Wine> {
 }
 
 /// A path as Wine names it: Unix `/` is drive Z:.
+/// A record of docs/compatibility.md: a win64 run under this Wine passed `check`.
+fn compat(wine: &Wine, interface: &str, check: &str, subjects: &[String]) {
+    let version = common::compat::tool_version(&wine.wine);
+    let record = common::compat::Record {
+        importer: "Wine",
+        version: &version,
+        interface,
+        platform: "win64",
+        check,
+        test: file!(),
+    };
+    common::compat::record(&record, subjects);
+}
+
 fn wine_path(p: &Path) -> String {
     assert!(p.is_absolute(), "{}", p.display());
     format!("Z:{}", p.display()).replace('/', "\\")
@@ -420,6 +434,13 @@ fn the_fmi_contract_holds_under_wine_as_on_linux() {
             );
         }
     }
+    let names: Vec<String> = packaged_fmus().into_iter().map(|(name, _)| name).collect();
+    compat(
+        wine,
+        "co-simulation",
+        "the C driver's calls and outputs equal its Linux run",
+        &names,
+    );
 }
 
 /// The inputs the model-exchange run sets (the driver drops them to a quarter halfway): the
@@ -533,6 +554,13 @@ fn model_exchange_under_wine_as_on_linux() {
             assert!(lin_out.contains("\nok jacobian-column-0\n"), "{lin_out}");
         }
     }
+    let names: Vec<String> = packaged_fmus().into_iter().map(|(name, _)| name).collect();
+    compat(
+        wine,
+        "model exchange",
+        "the C driver's calls and outputs equal its Linux run",
+        &names,
+    );
 }
 
 /// Every Real column of the master's CSV against the driver's: the largest difference.
@@ -700,6 +728,12 @@ fn loop_under_wine(system: &str, tolerance: f64) {
     assert!(
         worst <= tolerance,
         "{system}: the win64 run differs from the Linux master by {worst:e} (allowed {tolerance:e})"
+    );
+    compat(
+        wine,
+        "SSP",
+        "the win64 master's run equals the Linux master's to 1e-12",
+        &[format!("{system}.ssp")],
     );
 }
 

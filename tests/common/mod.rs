@@ -6,8 +6,10 @@
 //! tests only are included with `#[path]` by those tests: `test_fmu.rs` (the C test FMU that
 //! most `ssp_*` tests run), `scenario.rs` (the plant's accuracy scenario), `me_fmu.rs` (the C
 //! model-exchange FMUs) and `fuzz/` (the FMI call-sequence fuzzer of the two
-//! `fmi_contract_fuzz_*` tests).
+//! `fmi_contract_fuzz_*` tests). `compat.rs` writes the records of docs/compatibility.md.
 #![allow(dead_code)]
+
+pub mod compat;
 
 use std::path::{Path, PathBuf};
 

@@ -96,3 +96,73 @@ def any_fmu(request) -> Path:
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
     return REPO_ROOT
+
+
+# The records of docs/compatibility.md (scripts/compatibility.py): a test names what it
+# checked through the `compat` fixture, and the record is written only when it passes.
+sys.path.insert(0, str(REPO_ROOT / "scripts"))
+import compatibility  # noqa: E402
+
+_PENDING = pytest.StashKey[list]()
+
+
+def distribution_version(distribution: str) -> str:
+    from importlib.metadata import version
+
+    return version(distribution)
+
+
+def xmllint_version() -> str:
+    """libxml2's version as `xmllint --version` gives it (20914 -> 2.9.14)."""
+    import re
+    import subprocess
+
+    out = subprocess.run(["xmllint", "--version"], capture_output=True, text=True).stderr
+    m = re.search(r"libxml version (\d+)", out)
+    assert m, out
+    n = int(m.group(1))
+    return f"libxml2 {n // 10000}.{n // 100 % 100}.{n % 100}"
+
+
+# The version each importer of the records is shown with.
+VERSIONS = {
+    "FMPy": lambda: distribution_version("fmpy"),
+    "libcosim": lambda: "libcosimpy " + distribution_version("libcosimpy"),
+    "fmu-manipulation-toolbox": lambda: distribution_version("fmu-manipulation-toolbox"),
+    "xmllint": xmllint_version,
+}
+
+
+class Compat:
+    def __init__(self, item):
+        self.item = item
+
+    def record(self, importer, interface, check, subjects, platform="linux64", result=None):
+        """What this test checked with which importer, for docs/compatibility.md: written
+        when the test passes. A subject is a model name, an .fmu or an .ssp path."""
+        test = Path(str(self.item.fspath)).relative_to(REPO_ROOT).as_posix()
+        if isinstance(subjects, (str, Path)):
+            subjects = [subjects]
+        for subject in subjects:
+            if isinstance(subject, Path):
+                subject = subject.stem if subject.suffix == ".fmu" else subject.name
+            rec = dict(importer=importer, version=VERSIONS[importer](), interface=interface,
+                       platform=platform, check=check, subject=subject, test=test)
+            if result is not None:
+                rec["result"] = result
+            self.item.stash.setdefault(_PENDING, []).append(rec)
+
+
+@pytest.fixture
+def compat(request) -> Compat:
+    return Compat(request.node)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    if report.when == "call" and report.passed:
+        for rec in item.stash.get(_PENDING, []):
+            compatibility.write_record(rec, TARGET_DIR / "compatibility" / "runs")
+

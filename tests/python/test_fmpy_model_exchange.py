@@ -30,6 +30,9 @@ from me_loop_scipy import SYSTEMS, System, run_system
 RTOL_CVODE = 1e-8  # FMPy's relative_tolerance for CVode
 CHECK_CVODE = 1e-5  # ME CVode against CS, relative to the signal's largest magnitude
 TIMINGS = {}
+# What the tests below check, as docs/compatibility.md lists it.
+ME_CHECK = "`simulate_fmu` in model exchange (CVode, Euler) equals co-simulation; events located"
+LOOP_CHECK = "`FMU2Model` under SciPy's Radau: the loop's path equals the master's to 1e-6 m"
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -168,7 +171,7 @@ def wheel(wheel_fmu):
     return runs
 
 
-def test_wheel_run_visits_every_mode_of_the_driver(wheel):
+def test_wheel_run_visits_every_mode_of_the_driver(wheel, compat):
     """The steps drive the ME run through the clamp and both sides of the current limit."""
     me, p = after_events(wheel["cvode"]), wheel["parameters"]
     u = np.interp(me["time"], WHEEL_INPUT["time"], WHEEL_INPUT["u"])
@@ -179,17 +182,19 @@ def test_wheel_run_visits_every_mode_of_the_driver(wheel):
     clamped = (me["time"] > 0.1) & (me["time"] < 0.2) & ~limited_high
     assert clamped.any() and np.all(me["u_applied"][clamped] == p["U_max"])
     assert np.max(np.abs(me["i"])) <= p["I_max"] * (1 + 1e-6)
+    compat.record("FMPy", "model exchange", ME_CHECK, "WheelDrive")
 
 
-def test_wheel_cvode_equals_co_simulation(wheel):
+def test_wheel_cvode_equals_co_simulation(wheel, compat):
     cs = wheel["cs"]
     me = on_grid(wheel["cvode"], cs["time"])
     err = relative_error(me, cs, WHEEL_STATES)
     print(f"WheelDrive ME CVode (rtol {RTOL_CVODE:g}) vs CS, relative:", err)
     assert max(err.values()) <= CHECK_CVODE, err
+    compat.record("FMPy", "model exchange", ME_CHECK, "WheelDrive")
 
 
-def test_wheel_euler_first_order(wheel):
+def test_wheel_euler_first_order(wheel, compat):
     """Explicit Euler at steps below the electrical mode's stability limit 2 T1: the
     speed's error against CS is first order in the step (halves with it) and small. The
     current's largest error is in its 23 us transients, where h/T1 = 0.4 .. 0.9 is not yet
@@ -204,6 +209,7 @@ def test_wheel_euler_first_order(wheel):
     assert errors[1e-5]["omega"] < 1e-4 and errors[1e-5]["i"] < 0.05, errors
     assert 1.6 < errors[2e-5]["omega"] / errors[1e-5]["omega"] < 2.4, errors
     assert errors[2e-5]["i"] > errors[1e-5]["i"], errors
+    compat.record("FMPy", "model exchange", ME_CHECK, "WheelDrive")
 
 
 def test_wheel_euler_step_too_long_fails_with_the_fmus_message(wheel_fmu):
@@ -228,7 +234,7 @@ def test_wheel_euler_step_too_long_fails_with_the_fmus_message(wheel_fmu):
     assert "is not a finite number" in errors[-1] and "step too long" in errors[-1], errors
 
 
-def test_wheel_limiter_events_located(wheel):
+def test_wheel_limiter_events_located(wheel, compat):
     """CVode locates the current limiter's switches through the event indicators: FMPy's
     ME result has an event at each zero of the CS trajectory's limiter margin, inside the
     CS rows where u_applied leaves (or enters) the limiter."""
@@ -244,9 +250,10 @@ def test_wheel_limiter_events_located(wheel):
     for t_me, (t_cs, lo, hi) in zip(me_events, crossings):
         assert abs(t_me - t_cs) < 1e-7, (t_me, t_cs)
         assert any(a <= t_me <= b for a, b in brackets), (t_me, brackets)
+    compat.record("FMPy", "model exchange", ME_CHECK, "WheelDrive")
 
 
-def test_wheel_steady_state_in_model_exchange(wheel_fmu):
+def test_wheel_steady_state_in_model_exchange(wheel_fmu, compat):
     """1 V stays inside the driver's limits, so the wheel is the linear system of eq. (19):
     ME follows its closed-form step response and settles at Z = 21.23 rad/s per V (36)."""
     p = start_values(wheel_fmu)
@@ -263,6 +270,7 @@ def test_wheel_steady_state_in_model_exchange(wheel_fmu):
     assert np.max(np.abs(r["omega"] - closed_form)) <= 1e-6 * z
     assert r["omega"][-1] == pytest.approx(21.23, rel=5e-4)
     assert z == pytest.approx(21.23, rel=5e-4)
+    compat.record("FMPy", "model exchange", ME_CHECK, "WheelDrive")
 
 
 # ------------------------------------------------------------------------ DiffDriveRobot
@@ -287,16 +295,17 @@ def robot(robot_fmu):
     }
 
 
-def test_robot_cvode_equals_co_simulation(robot):
+def test_robot_cvode_equals_co_simulation(robot, compat):
     cs = robot["cs"]
     err = relative_error(on_grid(robot["cvode"], cs["time"]), cs, ROBOT_STATES)
     print(f"DiffDriveRobot ME CVode (rtol {RTOL_CVODE:g}) vs CS, relative:", err)
     assert max(err.values()) <= CHECK_CVODE, err
     # the run turns the robot: both coordinates and the heading move
     assert min(np.ptp(cs[n]) for n in ("x", "y", "phi")) > 1e-3
+    compat.record("FMPy", "model exchange", ME_CHECK, "DiffDriveRobot")
 
 
-def test_robot_euler_within_its_first_order_error(robot):
+def test_robot_euler_within_its_first_order_error(robot, compat):
     cs = robot["cs"]
     euler_err = relative_error(on_grid(robot["euler"], cs["time"]), cs, ROBOT_STATES)
     cvode_err = relative_error(on_grid(robot["cvode"], cs["time"]), cs, ROBOT_STATES)
@@ -306,9 +315,10 @@ def test_robot_euler_within_its_first_order_error(robot):
         assert euler_err[name] < 1e-3, euler_err
         assert euler_err[name] > 10 * cvode_err[name], "Euler's error, not the reference's"
     assert max(euler_err["i_R"], euler_err["i_L"]) < 0.1
+    compat.record("FMPy", "model exchange", ME_CHECK, "DiffDriveRobot")
 
 
-def test_robot_limiter_events_located(robot):
+def test_robot_limiter_events_located(robot, compat):
     p = robot["parameters"]
     inputs = input_events(ROBOT_INPUT)
     me_events = [t for t in event_times(robot["cvode"]) if min(abs(t - e) for e in inputs) > 1e-9]
@@ -322,6 +332,7 @@ def test_robot_limiter_events_located(robot):
     for t_me, (t_cs, lo, hi) in zip(me_events, crossings):
         assert abs(t_me - t_cs) < 1e-7, (t_me, t_cs)
         assert any(a <= t_me <= b for a, b in brackets), (t_me, brackets)
+    compat.record("FMPy", "model exchange", ME_CHECK, "DiffDriveRobot")
 
 
 # ------------------------------------------------------------------- sampled controllers
@@ -389,7 +400,7 @@ def instant_index(t, ts):
     return np.where(np.abs(t - k * ts) <= 1e-9 * ts, k, -1).astype(int)
 
 
-def test_sampled_time_events_at_the_sample_instants(sampled):
+def test_sampled_time_events_at_the_sample_instants(sampled, compat):
     ts = sampled["ts"]
     inputs = input_events(sampled["input"])
     for solver in ("me", "euler"):
@@ -398,9 +409,10 @@ def test_sampled_time_events_at_the_sample_instants(sampled):
         assert list(k) == list(range(1, SAMPLES + 1)), (solver, events)
         # the instants themselves, as k Ts, not an accumulated sum
         assert np.max(np.abs(np.array(events) - k * ts)) <= 1e-15 * SAMPLES
+    compat.record("FMPy", "model exchange", ME_CHECK, sampled["model"])
 
 
-def test_sampled_outputs_held_between_instants(sampled):
+def test_sampled_outputs_held_between_instants(sampled, compat):
     """In ME the outputs change only at k Ts (FMPy's first row at an instant already
     shows the new sample: at the instant the output follows its inputs), and they do
     change at most instants."""
@@ -412,6 +424,7 @@ def test_sampled_outputs_held_between_instants(sampled):
             k = instant_index(r["time"][changed], ts)
             assert np.all(k >= 1), (solver, name, r["time"][changed][k < 1])
             assert len(set(k)) >= SAMPLES // 2, (solver, name, len(set(k)))
+    compat.record("FMPy", "model exchange", ME_CHECK, sampled["model"])
 
 
 def held_values(r, ts, name):
@@ -424,7 +437,7 @@ def held_values(r, ts, name):
     return held
 
 
-def test_sampled_model_exchange_equals_co_simulation(sampled):
+def test_sampled_model_exchange_equals_co_simulation(sampled, compat):
     """The value held after each sample instant, and the ME row at the instant after its
     event, equal co-simulation's to 1e-12."""
     ts, worst = sampled["ts"], 0.0
@@ -444,6 +457,7 @@ def test_sampled_model_exchange_equals_co_simulation(sampled):
             for k, v in zip(k_at[at], a[name][at]):
                 assert v == pytest.approx(cs[k], rel=1e-12, abs=1e-12), (solver, name, k)
     print(f"{sampled['model']}: max |ME - CS| of the held outputs {worst:.1e}")
+    compat.record("FMPy", "model exchange", ME_CHECK, sampled["model"])
 
 
 def test_pi_model_exchange_equals_the_difference_equation():
@@ -507,7 +521,7 @@ def test_a_sampled_output_changes_only_at_its_event(tmp_path):
 
 
 @pytest.mark.parametrize("solver", ["CVode", "Euler"])
-def test_line_reference_model_exchange(solver):
+def test_line_reference_model_exchange(solver, compat):
     """The reference's outputs are functions of time: ME equals CS and the closed-form
     line, and its time event falls where it stops, off the output grid."""
     fmu = fmu_file("LineReference")
@@ -529,12 +543,13 @@ def test_line_reference_model_exchange(solver):
     stopped = a["time"] >= p["duration"]
     assert np.ptp(a["x_ref"][stopped]) == 0.0 and np.ptp(a["y_ref"][stopped]) == 0.0
     assert np.all(np.diff(a["x_ref"][~stopped]) > 0.0), "it moves until it stops"
+    compat.record("FMPy", "model exchange", ME_CHECK, "LineReference")
 
 
 # ---------------------------------------------------------------- closed loops, SciPy ME
 
 
-def test_robot_jacobian_is_the_derivatives_slope(robot_fmu, tmp_path):
+def test_robot_jacobian_is_the_derivatives_slope(robot_fmu, tmp_path, compat):
     """The Jacobian the loops hand to Radau, from fmi2GetDirectionalDerivative, equals
     central differences of fmi2GetDerivatives on either side of the current limit."""
     from fmpy import extract
@@ -578,6 +593,7 @@ def test_robot_jacobian_is_the_derivatives_slope(robot_fmu, tmp_path):
         fmu.terminate()
     finally:
         fmu.freeInstance()
+    compat.record("FMPy", "model exchange", ME_CHECK, "DiffDriveRobot")
 
 LOOPS = {"pi_loop": ("pi_R", "pi_L"), "neural_loop": ("nn_R", "nn_L")}
 LOOP_STOP = 10.0
@@ -639,7 +655,7 @@ def test_me_loop_has_every_sample_instant(closed_loop):
         assert set(range(1, round(LOOP_STOP / ts) + 1)) <= set(k), model
 
 
-def test_me_loop_path_equals_the_cs_master(closed_loop):
+def test_me_loop_path_equals_the_cs_master(closed_loop, compat):
     """The same sampled-data loop: the robot's path at the wheel controllers' sample
     instants equals the master's to 1e-6 m."""
     me, cs = closed_loop["me"], closed_loop["cs"]
@@ -656,6 +672,7 @@ def test_me_loop_path_equals_the_cs_master(closed_loop):
           for c in LOOPS[closed_loop["name"]]}
     print(f"{closed_loop['name']}: max |ME - CS master| of the motor voltages {du} V")
     assert max(du.values()) <= 1e-4, du
+    compat.record("FMPy", "model exchange", LOOP_CHECK, closed_loop["name"] + ".ssp")
 
 
 def test_me_loop_difference_is_the_masters_step(closed_loop):

@@ -25,6 +25,11 @@ T2 = 0.1394  # slow (mechanical) time constant, s
 I_MAX = 1.0
 H = 1e-3
 
+# What the tests below check, as docs/compatibility.md lists it.
+WHEEL_CHECK = "`simulate_fmu`: the motor gain, time constant and current limit of the model"
+ROBOT_CHECK = "`simulate_fmu`: straight line, left turn, current limit and brake torque"
+CLI_CHECK = "`fmpy simulate` at output intervals of 0.1 ms and 0.1 s"
+
 
 def sim(fmu, stop_time, **kwargs):
     kwargs.setdefault("output_interval", H)
@@ -59,36 +64,40 @@ def wheel_1v(wheel_fmu):
     return sim(wheel_fmu, 2.0, input=constant_input(2.0, u=1.0))
 
 
-def test_wheel_steady_state_speed(wheel_1v):
+def test_wheel_steady_state_speed(wheel_1v, compat):
     t, omega = wheel_1v["time"], wheel_1v["omega"]
     assert np.all(np.isfinite(omega))
     assert t[-1] == pytest.approx(2.0)
     after = t >= 1.5  # more than 10 time constants
     assert np.all(np.abs(omega[after] - GAIN) <= 0.005 * GAIN), omega[after][[0, -1]]
     assert np.max(omega) <= GAIN * 1.005, "overshoot: the response is overdamped"
+    compat.record("FMPy", "co-simulation", WHEEL_CHECK, "WheelDrive")
 
 
-def test_wheel_steady_state_current(wheel_1v):
+def test_wheel_steady_state_current(wheel_1v, compat):
     omega, i = wheel_1v["omega"][-1], wheel_1v["i"][-1]
     expected = B_E * omega / (N * K_TAU)  # friction torque carried by the motor
     assert expected == pytest.approx(0.01891, rel=0.01)
     assert i == pytest.approx(expected, rel=0.01)
+    compat.record("FMPy", "co-simulation", WHEEL_CHECK, "WheelDrive")
 
 
-def test_wheel_time_constant(wheel_1v):
+def test_wheel_time_constant(wheel_1v, compat):
     t, omega = wheel_1v["time"], wheel_1v["omega"]
     final = omega[-1]
     t63 = crossing_time(t, omega, (1.0 - math.exp(-1.0)) * final)
     assert t63 == pytest.approx(T2, rel=0.03)
+    compat.record("FMPy", "co-simulation", WHEEL_CHECK, "WheelDrive")
 
 
-def test_wheel_start_values_same_as_input(wheel_fmu, wheel_1v):
+def test_wheel_start_values_same_as_input(wheel_fmu, wheel_1v, compat):
     """u set as a start value instead of an input signal gives the same trajectory."""
     res = sim(wheel_fmu, 2.0, start_values={"u": 1.0})
     assert np.allclose(res["omega"], wheel_1v["omega"], rtol=1e-9, atol=1e-9)
+    compat.record("FMPy", "co-simulation", WHEEL_CHECK, "WheelDrive")
 
 
-def test_wheel_applied_voltage_and_current_limit(wheel_fmu):
+def test_wheel_applied_voltage_and_current_limit(wheel_fmu, compat):
     res = sim(wheel_fmu, 1.0, start_values={"u": 4.0})
     t, i, ua = res["time"], res["i"], res["u_applied"]
     after = t >= 1e-3
@@ -96,12 +105,13 @@ def test_wheel_applied_voltage_and_current_limit(wheel_fmu):
     assert np.max(i[after][:20]) >= 0.99 * I_MAX, "the current limit is not reached"
     assert ua[1] < 4.0 - 0.5, "the limit does not reduce the applied voltage at first"
     assert ua[-1] == pytest.approx(4.0), "the limit is released at speed"
+    compat.record("FMPy", "co-simulation", WHEEL_CHECK, "WheelDrive")
 
 
 # ------------------------------------------------------------------------ DiffDriveRobot
 
 
-def test_robot_straight_line(robot_fmu):
+def test_robot_straight_line(robot_fmu, compat):
     res = sim(robot_fmu, 3.0, start_values={"u_R": 2.0, "u_L": 2.0, "phi0": 0.0})
     t, x, y, phi = res["time"], res["x"], res["y"], res["phi"]
     assert np.all(np.isfinite(x))
@@ -115,9 +125,10 @@ def test_robot_straight_line(robot_fmu):
     assert res["v"][-1] == pytest.approx(R * 2.0 * GAIN, rel=0.005)
     # the distance is the integral of the speed
     assert x[-1] == pytest.approx(np.trapezoid(res["v"], t), rel=1e-3)
+    compat.record("FMPy", "co-simulation", ROBOT_CHECK, "DiffDriveRobot")
 
 
-def test_robot_turns_left(robot_fmu):
+def test_robot_turns_left(robot_fmu, compat):
     res = sim(robot_fmu, 2.0, input=constant_input(2.0, u_R=3.0, u_L=1.5))
     phi, omega = res["phi"], res["omega"]
     assert np.all(np.diff(phi) >= 0.0) and phi[-1] > 0.5
@@ -129,9 +140,10 @@ def test_robot_turns_left(robot_fmu):
     assert omega[-1] == pytest.approx(R * (wr - wl) / (2 * B), rel=1e-6)
     assert res["v"][-1] == pytest.approx(R * (wr + wl) / 2, rel=1e-6)
     assert wr > wl > 0.0
+    compat.record("FMPy", "co-simulation", ROBOT_CHECK, "DiffDriveRobot")
 
 
-def test_robot_current_limit_held_and_active(robot_fmu):
+def test_robot_current_limit_held_and_active(robot_fmu, compat):
     res = sim(robot_fmu, 1.0, start_values={"u_R": 4.0, "u_L": 4.0})
     t = res["time"]
     after = t >= 1e-3
@@ -142,9 +154,10 @@ def test_robot_current_limit_held_and_active(robot_fmu):
     assert res["u_R_applied"][1] < 4.0 - 0.5
     # without the limit the initial current would be u / R_a = 2.1 A
     assert 4.0 / R_A > 2.0
+    compat.record("FMPy", "co-simulation", ROBOT_CHECK, "DiffDriveRobot")
 
 
-def test_robot_lower_current_limit(robot_fmu):
+def test_robot_lower_current_limit(robot_fmu, compat):
     res = sim(robot_fmu, 1.0, start_values={"u_R": 4.0, "u_L": 4.0, "I_max": 0.5})
     t, i = res["time"], res["i_R"]
     after = t >= 1e-3
@@ -153,9 +166,10 @@ def test_robot_lower_current_limit(robot_fmu):
     # a lower limit means a slower start
     ref = sim(robot_fmu, 1.0, start_values={"u_R": 4.0, "u_L": 4.0})
     assert res["v"][100] < ref["v"][100] * 0.9
+    compat.record("FMPy", "co-simulation", ROBOT_CHECK, "DiffDriveRobot")
 
 
-def test_robot_brake_torque(robot_fmu):
+def test_robot_brake_torque(robot_fmu, compat):
     base = {"u_R": 2.0, "u_L": 2.0}
     free = sim(robot_fmu, 2.0, start_values=base)
     braked = sim(robot_fmu, 2.0, start_values={**base, "tau_zR": 0.01})
@@ -163,12 +177,13 @@ def test_robot_brake_torque(robot_fmu):
     assert braked["omega_R"][-1] < braked["omega_L"][-1]
     assert braked["omega"][-1] < 0.0, "braking the right wheel turns the robot right"
     assert braked["phi"][-1] < 0.0
+    compat.record("FMPy", "co-simulation", ROBOT_CHECK, "DiffDriveRobot")
 
 
 # ------------------------------------------------------------------ FMU2Slave by hand
 
 
-def test_fmu2slave_by_hand(robot_fmu, tmp_path):
+def test_fmu2slave_by_hand(robot_fmu, tmp_path, compat):
     md = read_model_description(str(robot_fmu))
     vr = value_references(robot_fmu)
     unzipdir = extract(str(robot_fmu), unzipdir=str(tmp_path / "robot"))
@@ -214,6 +229,9 @@ def test_fmu2slave_by_hand(robot_fmu, tmp_path):
     finally:
         fmu.freeInstance()
     shutil.rmtree(unzipdir, ignore_errors=True)
+    compat.record("FMPy", "co-simulation",
+                  "`FMU2Slave` by hand: feedthrough during initialization, 50 steps",
+                  "DiffDriveRobot")
 
 
 # -------------------------------------------------------- fmpy simulate (command line)
@@ -236,15 +254,16 @@ def fmpy_simulate(fmu, tmp_path, interval, stop, start_values):
 
 
 @pytest.mark.parametrize("interval", [1e-4, 0.1])
-def test_cli_wheel_step_sizes(wheel_fmu, tmp_path, interval):
+def test_cli_wheel_step_sizes(wheel_fmu, tmp_path, interval, compat):
     res = fmpy_simulate(wheel_fmu, tmp_path, interval, 2.0, {"u": 1.0})
     assert np.all(np.isfinite(np.column_stack(list(res.values()))))
     assert len(res["time"]) == round(2.0 / interval) + 1
     assert res["omega"][-1] == pytest.approx(GAIN, rel=0.005)
+    compat.record("FMPy", "co-simulation", CLI_CHECK, "WheelDrive")
 
 
 @pytest.mark.parametrize("interval", [1e-4, 0.1])
-def test_cli_robot_step_sizes(robot_fmu, tmp_path, interval):
+def test_cli_robot_step_sizes(robot_fmu, tmp_path, interval, compat):
     res = fmpy_simulate(robot_fmu, tmp_path, interval, 1.0, {"u_R": 3.0, "u_L": 1.5})
     assert np.all(np.isfinite(np.column_stack(list(res.values()))))
     # the same end point as the 1 ms reference: constant inputs, so the step size must
@@ -252,3 +271,4 @@ def test_cli_robot_step_sizes(robot_fmu, tmp_path, interval):
     ref = sim(robot_fmu, 1.0, start_values={"u_R": 3.0, "u_L": 1.5})
     for name in ("x", "y", "phi", "omega_R", "omega_L"):
         assert res[name][-1] == pytest.approx(ref[name][-1], rel=1e-3, abs=1e-6), name
+    compat.record("FMPy", "co-simulation", CLI_CHECK, "DiffDriveRobot")

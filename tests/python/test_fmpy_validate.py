@@ -18,12 +18,14 @@ from conftest import read_model_description_xml, venv_tool
 FMI2_XSD = Path(fmpy.__file__).parent / "schema" / "fmi2" / "fmi2ModelDescription.xsd"
 
 
-def test_fmpy_validate_api(any_fmu):
+def test_fmpy_validate_api(any_fmu, compat):
     problems = validate_fmu(str(any_fmu))
     assert problems == [], "\n".join(problems)
+    compat.record("FMPy", "description", "`validate_fmu`: no problem",
+                  any_fmu, platform="any")
 
 
-def test_fmpy_reads_display_units(any_fmu):
+def test_fmpy_reads_display_units(any_fmu, compat):
     """FMPy reads every variable's display unit from the description's unit definitions,
     with FMI's convention display = factor * value + offset: a quarter turn is 90 deg and
     2 pi / 60 rad/s is 1 rpm."""
@@ -46,17 +48,21 @@ def test_fmpy_reads_display_units(any_fmu):
         if v.unit == "rad":
             assert v.displayUnit == "deg", v.name
     assert seen > 0, f"{any_fmu.name} declares no display unit"
+    compat.record("FMPy", "description",
+                  "display units read with their factors (deg, rpm)", any_fmu, platform="any")
 
 
-def test_fmpy_validate_cli(any_fmu):
+def test_fmpy_validate_cli(any_fmu, compat):
     proc = subprocess.run(
         [venv_tool("fmpy"), "validate", str(any_fmu)], capture_output=True, text=True, timeout=120
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "No problems found" in proc.stdout
+    compat.record("FMPy", "description",
+                  "`fmpy validate`: no problem, exit status 0", any_fmu, platform="any")
 
 
-def test_xmllint_fmi2_schema(any_fmu, tmp_path):
+def test_xmllint_fmi2_schema(any_fmu, tmp_path, compat):
     assert FMI2_XSD.is_file(), FMI2_XSD
     md = tmp_path / "modelDescription.xml"
     md.write_bytes(read_model_description_xml(any_fmu))
@@ -68,9 +74,12 @@ def test_xmllint_fmi2_schema(any_fmu, tmp_path):
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "validates" in proc.stderr
+    compat.record("xmllint", "description",
+                  "modelDescription.xml against the FMI 2.0 XSD (FMPy's copy): valid", any_fmu,
+                  platform="any")
 
 
-def test_fmutool_check(any_fmu):
+def test_fmutool_check(any_fmu, compat):
     proc = subprocess.run(
         [venv_tool("fmutool"), "-input", str(any_fmu), "-check"],
         capture_output=True,
@@ -82,6 +91,9 @@ def test_fmutool_check(any_fmu):
     assert "ERROR" not in output, output
     assert "compliant with FMI-2.0" in output, output
     assert "No semantic error" in output, output
+    compat.record("fmu-manipulation-toolbox", "description",
+                  "`fmutool -check`: compliant with FMI-2.0, no semantic error", any_fmu,
+                  platform="any")
 
 
 def test_zip_layout(any_fmu):

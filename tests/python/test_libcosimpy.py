@@ -57,16 +57,21 @@ class Run:
         return values[0] if len(names) == 1 else values
 
 
-def test_variables_seen_by_libcosim(wheel_fmu, robot_fmu):
+# What the tests below check, as docs/compatibility.md lists it.
+CHECKS = "variables listed; steady state, time constant, input changed, straight line, turn"
+
+
+def test_variables_seen_by_libcosim(wheel_fmu, robot_fmu, compat):
     for fmu, expected in ((wheel_fmu, {"u", "omega", "i", "u_applied", "I_max"}),
                           (robot_fmu, {"u_R", "u_L", "x", "y", "phi", "i_R", "tau_zR"})):
         run = Run(fmu, fmu.stem.lower())
         names = {v.name.decode() for v in run.execution.slave_variables(run.index)}
         assert expected <= names, expected - names
         assert len(names) == len(run.vr)
+    compat.record("libcosim", "co-simulation", CHECKS, [wheel_fmu, robot_fmu])
 
 
-def test_wheel_steady_state(wheel_fmu):
+def test_wheel_steady_state(wheel_fmu, compat):
     run = Run(wheel_fmu, "wheel")
     run.initial(u=1.0)
     # sample the start of the transient step by step
@@ -84,9 +89,10 @@ def test_wheel_steady_state(wheel_fmu):
     t63 = t[k - 1] + (level - omega[k - 1]) * (t[k] - t[k - 1]) / (omega[k] - omega[k - 1])
     assert t63 == pytest.approx(T2, rel=0.03)
     assert all(b >= a for a, b in zip(omega, omega[1:])), "the speed rises monotonically"
+    compat.record("libcosim", "co-simulation", CHECKS, wheel_fmu)
 
 
-def test_wheel_input_changed_during_run(wheel_fmu):
+def test_wheel_input_changed_during_run(wheel_fmu, compat):
     run = Run(wheel_fmu, "wheel")
     run.initial(u=1.0)
     run.until(2.0)
@@ -96,9 +102,10 @@ def test_wheel_input_changed_during_run(wheel_fmu):
     omega, u_applied = run.get("omega", "u_applied")
     assert omega == pytest.approx(2.0 * GAIN, rel=0.005)
     assert u_applied == pytest.approx(2.0)
+    compat.record("libcosim", "co-simulation", CHECKS, wheel_fmu)
 
 
-def test_robot_straight_line(robot_fmu):
+def test_robot_straight_line(robot_fmu, compat):
     run = Run(robot_fmu, "robot")
     run.initial(u_R=2.0, u_L=2.0)
     xs = []
@@ -112,11 +119,13 @@ def test_robot_straight_line(robot_fmu):
     # 2 s at up to 1.06 m/s after a ~0.14 s start
     assert v == pytest.approx(0.025 * 2.0 * GAIN, rel=0.01)
     assert 1.7 < xs[-1] < 2.0 * 0.025 * 2.0 * GAIN
+    compat.record("libcosim", "co-simulation", CHECKS, robot_fmu)
 
 
-def test_robot_turns_left(robot_fmu):
+def test_robot_turns_left(robot_fmu, compat):
     run = Run(robot_fmu, "robot")
     run.initial(u_R=3.0, u_L=1.5)
     run.until(1.0)
     phi, omega, wr, wl = run.get("phi", "omega", "omega_R", "omega_L")
     assert phi > 0.0 and omega > 0.0 and wr > wl
+    compat.record("libcosim", "co-simulation", CHECKS, robot_fmu)

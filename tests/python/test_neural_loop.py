@@ -77,9 +77,12 @@ def test_fmpy_neural_loop_converges(fmpy_neural):
         assert 0.1 < peak <= 1.0 + 1e-6, (wheel, peak)
 
 
-def test_fmpy_neural_loop_equals_the_master(fmpy_neural, master_neural):
+def test_fmpy_neural_loop_equals_the_master(fmpy_neural, master_neural, compat):
     assert len(master_neural["time"]) == len(fmpy_neural) == N + 1
     worst = {name: float(np.max(np.abs(master_neural[name] - fmpy_neural[name])))
              for name in ("time", *RECORD)}
     print("max |master - FMPy neural loop|:", worst)
     assert max(worst.values()) <= 1e-9, worst
+    compat.record("FMPy", "co-simulation",
+                  "the neural loop wired from `FMU2Slave`s equals the master to 1e-9",
+                  "neural_loop.ssp")

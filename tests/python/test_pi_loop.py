@@ -85,7 +85,7 @@ def test_fmpy_loop_reaches_the_final_posture(fmpy_loop):
     assert distance < 1e-3 and heading < 1e-3, (distance, heading)
 
 
-def test_fmpy_loop_equals_the_master(fmpy_loop, master):
+def test_fmpy_loop_equals_the_master(fmpy_loop, master, compat):
     """The same Gauss-Seidel schedule from Python gives the master's numbers."""
     assert len(master["time"]) == len(fmpy_loop) == N + 1
     worst = {}
@@ -93,6 +93,8 @@ def test_fmpy_loop_equals_the_master(fmpy_loop, master):
         worst[name] = float(np.max(np.abs(master[name] - fmpy_loop[name])))
     print("max |master - FMPy loop|:", worst)
     assert max(worst.values()) <= 1e-9, worst
+    compat.record("FMPy", "co-simulation",
+                  "the PI loop wired from `FMU2Slave`s equals the master to 1e-9", "pi_loop.ssp")
 
 
 def time_series(observer, slave, vr, n):
@@ -106,7 +108,7 @@ def time_series(observer, slave, vr, n):
     return np.array(values0 + values)
 
 
-def test_libcosim_runs_the_ssp(ssp_file, master, tmp_path):
+def test_libcosim_runs_the_ssp(ssp_file, master, tmp_path, compat):
     """libcosim loads the SSD as it is (its connections, the parameter bindings, the OSP
     step annotation) and converges to the same posture. Its fixed-step algorithm is
     Jacobi: it steps every FMU, then transfers the outputs, so each connection delays by
@@ -146,9 +148,12 @@ def test_libcosim_runs_the_ssp(ssp_file, master, tmp_path):
     print(f"libcosim: max position deviation from the master {deviation[k]:.3e} m at "
           f"t = {k * STEP:.3f} s; final rho {run['navigator.rho'][-1]:.3e} m")
     assert 1e-9 < deviation[k] < 0.03
+    compat.record("libcosim", "SSP",
+                  "`from_ssp_file`: bindings applied, reaches the goal; Jacobi, within 0.03 m "
+                  "of the master", ssp_file)
 
 
-def test_fmpy_ssp_runner(ssp_file):
+def test_fmpy_ssp_runner(ssp_file, compat):
     """FMPy's `simulate_ssp` on the same file, as far as its limits allow.
 
     How it differs from the master, and why:
@@ -181,3 +186,5 @@ def test_fmpy_ssp_runner(ssp_file):
     assert abs(r["robot.phi"][-1] - GOAL[2]) < 1e-2
     print(f"FMPy simulate_ssp: end (x, y, phi) = ({r['robot.x'][-1]:.6f}, {r['robot.y'][-1]:.6f}, "
           f"{r['robot.phi'][-1]:.6f}); axle midpoint {distance[-1]:.2e} m from the goal")
+    compat.record("FMPy", "SSP", "`simulate_ssp`: reaches the goal", ssp_file,
+                  result="passes; ignores the parameter bindings (Jacobi)")

@@ -21,7 +21,7 @@ SYSTEMS = sorted((TARGET_DIR / "ssp").glob("*.ssp"))
 
 
 @pytest.mark.parametrize("ssp", SYSTEMS, ids=[p.stem for p in SYSTEMS])
-def test_ssd_is_valid_and_carries_the_openmodelica_annotation(ssp, tmp_path):
+def test_ssd_is_valid_and_carries_the_openmodelica_annotation(ssp, tmp_path, compat):
     with zipfile.ZipFile(ssp) as zf:
         ssd = tmp_path / "SystemStructure.ssd"
         ssd.write_bytes(zf.read("SystemStructure.ssd"))
@@ -33,6 +33,9 @@ def test_ssd_is_valid_and_carries_the_openmodelica_annotation(ssp, tmp_path):
     assert master is not None
     assert master.get("description") == "oms-ma"
     assert float(master.get("stepSize")) == 0.001
+    compat.record("xmllint", "SSP",
+                  "SystemStructure.ssd against the SSP 1.0 XSD (FMPy's copy): valid", ssp,
+                  platform="any")
 
 
 def test_every_example_is_shipped():
