@@ -10,6 +10,20 @@ fn ssp(name: &str) -> std::path::PathBuf {
     common::ssp_file(name)
 }
 
+/// A record of docs/compatibility.md: the project's master ran these systems.
+fn compat(systems: &[&str]) {
+    let version = env!("CARGO_PKG_VERSION");
+    let record = common::compat::Record {
+        importer: "diffdrive simulate (this project's master)",
+        version,
+        interface: "SSP",
+        platform: "linux64",
+        check: "co-simulation: the loop reaches the final posture",
+        test: file!(),
+    };
+    common::compat::record(&record, systems.iter().map(|s| format!("{s}.ssp")));
+}
+
 #[test]
 fn the_neural_loop_converges_to_the_final_posture() {
     let rec = run_loop(&ssp("neural_loop"), Controller::Neural).unwrap();
@@ -33,6 +47,7 @@ fn the_neural_loop_converges_to_the_final_posture() {
         );
         assert!(peak > 0.1, "peak current {peak}: the motors barely ran");
     }
+    compat(&["neural_loop"]);
 }
 
 #[test]
@@ -41,6 +56,7 @@ fn the_pi_loop_converges_within_the_current_limit() {
     let s = summarize_loop(&rec, Controller::Pi, "pi_loop").unwrap();
     assert!(s.rho_10.unwrap() < 1e-3, "{:?}", s.rho_10);
     assert!(s.peak_i.0 <= s.i_max + 1e-6 && s.peak_i.1 <= s.i_max + 1e-6);
+    compat(&["pi_loop"]);
 }
 
 #[test]
@@ -59,4 +75,5 @@ fn the_uneven_load_brakes_the_right_wheel_and_both_loops_still_converge() {
             s.rho_10
         );
     }
+    compat(&["uneven_pi", "uneven_neural_shared"]);
 }

@@ -374,6 +374,18 @@ fn the_loops_with_the_plant_in_model_exchange_equal_the_co_simulation_loops() {
             "{me}: {close} at 1e-8 against {loose} at 1e-6"
         );
     }
+    let record = common::compat::Record {
+        importer: "diffdrive simulate (this project's master)",
+        version: env!("CARGO_PKG_VERSION"),
+        interface: "model exchange",
+        platform: "linux64",
+        check: "its BDF: equals the co-simulation loop within 5e-6 m at rtol 1e-8",
+        test: file!(),
+    };
+    common::compat::record(
+        &record,
+        ["pi_loop_me.ssp", "pi_loop_all_me.ssp", "neural_loop_me.ssp"],
+    );
 }
 
 #[test]
