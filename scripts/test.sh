@@ -127,22 +127,12 @@ cargo clippy --all-targets -- -D warnings
 done_stage
 
 # ---------------------------------------------------------------------------
-TARGET="${CARGO_TARGET_DIR:-$ROOT/target}"
-case "$TARGET" in /*) ;; *) TARGET="$ROOT/$TARGET" ;; esac
-heading "cargo test --release --no-run (the tests, and the CLI the next stage runs)"
-# One release build of the dependency graph: `cargo run --release` would build it once more
-# without the features the dev-dependencies add, which `cargo test` needs (4 of its 7
-# minutes on a fresh clone here). The CLI of this build packages the FMUs below.
-cargo test --release --no-run
-done_stage
-
-# ---------------------------------------------------------------------------
-heading "diffdrive package (linux64, win64)"
+heading "cargo run --release -- package (linux64, win64)"
 # The committed descriptions must be current: package rewrites a stale one, which a clean
 # checkout then shows as a change.
 dirty_before="$(git status --porcelain -- modelDescription 2>/dev/null || true)"
 # Every platform this machine can build; a missing win64 toolchain is an error here.
-DIFFDRIVE_PLATFORMS=linux64,win64 "$TARGET/release/diffdrive" package
+DIFFDRIVE_PLATFORMS=linux64,win64 cargo run --release -- package
 if [ -z "$dirty_before" ] && ! git diff --quiet -- modelDescription 2>/dev/null; then
     git diff --stat -- modelDescription
     echo "modelDescription/ was stale (package rewrote the files above): commit them" >&2
@@ -163,6 +153,8 @@ done_stage
 # ---------------------------------------------------------------------------
 heading "cargo test --release"
 # The records of docs/compatibility.md come from this run's passing tests only.
+TARGET="${CARGO_TARGET_DIR:-$ROOT/target}"
+case "$TARGET" in /*) ;; *) TARGET="$ROOT/$TARGET" ;; esac
 rm -rf "$TARGET/compatibility/runs"
 cargo test --release
 done_stage
