@@ -51,8 +51,9 @@ impl Wiring {
     }
 }
 
-/// The slots of the connections that take the previous point's value: each reads a slot
-/// of its own, a copy of its output's slot taken at the end of each evaluation.
+/// The slots of the delayed connections (`--loops delay`): each reads a slot of its own,
+/// filled by a Get of its output at the start of each evaluation, before any Set of that
+/// point (the output as the last step, or Initialization Mode, left it).
 struct DelaySlots {
     outputs: Vec<VarRef>,
     slot: HashMap<VarRef, usize>,
@@ -89,10 +90,11 @@ pub(super) struct Evaluation {
     pub(super) texts: Vec<String>,
     /// Scratch space for one Get or Set batch, so a communication point allocates nothing.
     pub(super) batch: Vec<f64>,
-    /// (output slot, delayed slot) copied at the end of each evaluation.
-    delay_copies: Vec<(usize, usize)>,
-    /// Reads of the delayed and iterated outputs in Initialization Mode, before the first
-    /// evaluation.
+    /// The Gets of the delayed connections' outputs into their delayed slots, run at the
+    /// start of each evaluation (not part of `actions`: between the points the
+    /// model-exchange part of the plan leaves a delayed connection as it was).
+    delay_gets: Vec<Action>,
+    /// Reads of the iterated outputs in Initialization Mode, before the first evaluation.
     pub(super) seed_gets: Vec<RecordGet>,
     /// The outputs whose connections take the previous point's value (`delay_loops`).
     pub(super) delayed: Vec<String>,
@@ -121,7 +123,7 @@ impl Evaluation {
         );
         let mut actions = with_slots(order, &wiring, &slot_of, &delays);
         let mut seed_gets = Vec::new();
-        let delayed = seed_delayed(system, &delays, &mut seed_gets);
+        let (delayed, delay_gets) = delayed_gets(system, &delays);
         let loops = match iterate {
             // Without loops there is nothing to iterate: one pass, as without the option.
             Some(settings) if !cut.is_empty() => {
@@ -149,11 +151,7 @@ impl Evaluation {
             slots: vec![0.0; slot_count],
             texts: vec![String::new(); slot_count],
             batch: vec![0.0; slot_count + wiring.source_of.len()],
-            delay_copies: delays
-                .outputs
-                .iter()
-                .map(|o| (slot_of[o], delays.slot[o]))
-                .collect(),
+            delay_gets,
             seed_gets,
             delayed,
             loops,
@@ -161,10 +159,10 @@ impl Evaluation {
         Ok((eval, recorder))
     }
 
-    /// Runs the plan once: every Get and every Set whose values changed, then the delayed
-    /// copies.
+    /// Runs the plan once: the Gets of the delayed outputs, then every Get and every Set
+    /// whose values changed.
     pub(super) fn evaluate(&mut self, components: &mut [Component]) -> Result<()> {
-        for action in &mut self.actions {
+        for action in self.delay_gets.iter_mut().chain(&mut self.actions) {
             run_action(
                 action,
                 components,
@@ -173,18 +171,11 @@ impl Evaluation {
                 &mut self.texts,
             )?;
         }
-        for &(from, to) in &self.delay_copies {
-            self.slots[to] = self.slots[from];
-            // A String's text slot (both are empty for numbers: nothing to copy).
-            if self.texts[to] != self.texts[from] {
-                self.texts[to] = self.texts[from].clone();
-            }
-        }
         Ok(())
     }
 
     /// Runs the actions `which` (indices into the plan, in its order), without the
-    /// delayed copies: the model-exchange components' part of the plan between the
+    /// delayed Gets: the model-exchange components' part of the plan between the
     /// communication points. Whether any Set sent a changed value.
     pub(super) fn evaluate_part(
         &mut self,
@@ -235,8 +226,9 @@ impl Evaluation {
                 .collect::<Vec<_>>()
                 .join(", ")
         };
-        self.actions
+        self.delay_gets
             .iter()
+            .chain(&self.actions)
             .map(|a| {
                 let (what, component, kind, vrs) = match a {
                     Action::Get {
@@ -410,22 +402,41 @@ fn with_slots(
         .collect()
 }
 
-/// The outputs of delayed connections are read once in Initialization Mode, so their
-/// inputs start from the FMUs' initial outputs; their names.
-fn seed_delayed(
-    system: &System,
-    delays: &DelaySlots,
-    seed_gets: &mut Vec<RecordGet>,
-) -> Vec<String> {
-    let mut names = Vec::new();
+/// The delayed outputs' names, and their Gets into the delayed slots. Read at the start
+/// of every evaluation, before the point's Sets, a delayed input takes its output as the
+/// FMU was left by the step to this point (in Initialization Mode, as the FMU was entered;
+/// at the start time, as Initialization Mode left it): its state at this point, with the
+/// inputs of the point before. This is the Jacobi exchange of libcosim's fixed-step
+/// algorithm; an output without feedthrough is then not delayed at all.
+fn delayed_gets(system: &System, delays: &DelaySlots) -> (Vec<String>, Vec<Action>) {
+    let names = delays.outputs.iter().map(|o| system.name_of(*o)).collect();
+    // One batch per component and type, in the components' order.
+    let mut of: Vec<(usize, Vec<u32>, Vec<usize>)> = Vec::new();
     for &(u, index) in &delays.outputs {
-        names.push(system.name_of((u, index)));
         let slot = delays.slot[&(u, index)];
-        for (kind, vrs, slots, _) in by_type(system, u, &[index], &[slot]) {
-            seed_gets.push((u, kind, vrs, slots));
+        match of.iter_mut().find(|(v, _, _)| *v == u) {
+            Some((_, indices, slots)) => {
+                indices.push(index);
+                slots.push(slot);
+            }
+            None => of.push((u, vec![index], vec![slot])),
         }
     }
-    names
+    of.sort_by_key(|(u, _, _)| *u);
+    let gets = of
+        .into_iter()
+        .flat_map(|(u, indices, slots)| {
+            by_type(system, u, &indices, &slots)
+                .into_iter()
+                .map(move |(kind, vrs, slots, _)| Action::Get {
+                    kind,
+                    component: u,
+                    vrs,
+                    slots,
+                })
+        })
+        .collect();
+    (names, gets)
 }
 
 /// The outputs of iterated loops are read once in Initialization Mode too: the first pass

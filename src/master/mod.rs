@@ -132,6 +132,8 @@ pub struct Simulation {
     recorder: Recorder,
     times: Times,
     options: Options,
+    /// The values of the last [`Simulation::reset`], set again after fmi2SetupExperiment.
+    settings: Vec<Setting>,
     /// Set by [`Simulation::run`] when an FMU asked to end the run before the stop time.
     pub stopped: Option<Stopped>,
 }
@@ -217,6 +219,7 @@ impl Simulation {
             recorder,
             times,
             options,
+            settings: Vec::new(),
             stopped: None,
         })
     }

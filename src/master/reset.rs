@@ -15,8 +15,8 @@ use crate::ssp::system::{Binding, with_article};
 /// [`Simulation::setting`]: set after the system file's bindings at each [`Simulation::reset`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct Setting {
-    component: usize,
-    binding: Binding,
+    pub(super) component: usize,
+    pub(super) binding: Binding,
     pub name: String,
     pub value: ParamValue,
 }
@@ -108,6 +108,7 @@ impl Simulation {
             let c = &mut self.components[s.component];
             bind(&mut c.instance, &c.fmu, &c.name, &s.binding)?;
         }
+        self.settings = settings.to_vec();
         self.eval.clear();
         self.stopped = None;
         Ok(())

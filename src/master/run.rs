@@ -4,6 +4,7 @@
 use anyhow::{Context, Result, anyhow, bail};
 
 use super::exchange::AtPoint;
+use super::load::bind;
 use super::{MAX_IN_MEMORY_BYTES, Simulation, Stopped};
 use crate::fmi2::types::{Status, fmi2Warning};
 use crate::importer::Interface;
@@ -38,12 +39,9 @@ impl Simulation {
     /// taken. Returns `Err("interrupted")` soon after Ctrl-C or SIGTERM.
     pub fn run(&mut self, sink: &mut dyn RowSink) -> Result<()> {
         interrupt::check()?;
-        let (t0, h) = (self.times.start_time, self.times.step);
+        let h = self.times.step;
+        let (t0, stop) = self.times.experiment();
         let n = self.steps();
-        let stop = match self.times.last_step {
-            Some(_) => self.times.stop_time,
-            None => t0 + n as f64 * h,
-        };
         self.stopped = None;
         self.initialize(t0, stop)?;
         // A model-exchange component may ask to end the run in its initial event: the
@@ -110,11 +108,22 @@ impl Simulation {
     }
 
     /// Setup and Initialization Mode, with the first evaluation (iterated where loops are).
+    /// The bindings and the reset's settings, set when the components were loaded or
+    /// reset, are set again after fmi2SetupExperiment (as FMPy sets start values after it,
+    /// and libcosim again in Initialization Mode): some FMUs (20-sim's) return every
+    /// parameter to its start value in fmi2SetupExperiment.
     fn initialize(&mut self, t0: f64, stop: f64) -> Result<()> {
-        for u in &mut self.components {
+        for (i, u) in self.components.iter_mut().enumerate() {
             u.instance
                 .setup_experiment(t0, Some(stop))
                 .with_context(|| format!("component '{}'", u.name))?;
+            for b in &self.system.components[i].bindings {
+                bind(&mut u.instance, &u.fmu, &u.name, b)
+                    .map_err(|e| anyhow!("{}: {e}", self.system.desc.at(b.line)))?;
+            }
+            for s in self.settings.iter().filter(|s| s.component == i) {
+                bind(&mut u.instance, &u.fmu, &u.name, &s.binding)?;
+            }
             u.instance
                 .enter_initialization_mode()
                 .with_context(|| format!("component '{}'", u.name))?;

@@ -94,6 +94,16 @@ impl Times {
         (all && span > 0.0 && span.is_finite()).then_some(span / 500.0)
     }
 
+    /// The start and stop times given to fmi2SetupExperiment: the stop time itself after a
+    /// shorter last step, else the end of the last full step.
+    pub(super) fn experiment(&self) -> (f64, f64) {
+        let stop = match self.last_step {
+            Some(_) => self.stop_time,
+            None => self.start_time + self.full_steps as f64 * self.step,
+        };
+        (self.start_time, stop)
+    }
+
     /// The communication points after the start.
     pub(super) fn steps(&self) -> u64 {
         self.full_steps + u64::from(self.last_step.is_some())
