@@ -88,8 +88,9 @@ enum Cmd {
         strict: bool,
         /// What to do with an algebraic loop (outputs that depend on each other without
         /// delay through the connections): `refuse` (the default) names the variables on
-        /// it; `delay` breaks it, every connection inside the loop taking the value of the
-        /// previous communication point (as FMPy and libcosim do); `iterate` solves it at
+        /// it; `delay` breaks it, every connection inside the loop taking its output as the
+        /// step to the point left it, before the point's inputs are set (as libcosim and
+        /// FMPy do); `iterate` solves it at
         /// each communication point, Initialization Mode included, by fixed-point
         /// iteration: passes of the evaluation (Gauss-Seidel on the loop's inputs, the
         /// connections inside it taking the latest value read) until every loop variable
@@ -299,8 +300,8 @@ fn run(cli: Cli) -> Result<()> {
             let written = writing.elapsed().as_secs_f64();
             if !sim.delayed().is_empty() {
                 eprintln!(
-                    "note: --loops delay: the connections from {} take the previous communication \
-                     point's value",
+                    "note: --loops delay: the connections from {} take their output as the \
+                     step to each point left it",
                     sim.delayed().join(", ")
                 );
             }

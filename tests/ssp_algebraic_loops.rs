@@ -63,7 +63,7 @@ fn algebraic_loops_are_refused_naming_their_variables_or_delayed_on_request() {
         assert_eq!(ay[k], 0.5 * au[k]);
     }
     // The first point starts from the initial outputs (u = 1: a.y = 0.5, b.y = 1).
-    assert_eq!((au[0], bu[0]), (0.5, 0.5));
+    assert_eq!((au[0], bu[0]), (1.0, 0.5));
     let tmp = tempfile::tempdir().unwrap();
     let out = sys.dir.path().join("out.csv");
     let args = [
@@ -230,4 +230,55 @@ fn iterated_loops_that_diverge_or_cannot_save_state_are_refused() {
         ..Options::default()
     };
     run(&sys, options);
+}
+
+/// `--loops delay` hands a delayed input its output as the step to the point left it, read
+/// before any Set of the point (libcosim's Jacobi exchange): for w = x + u, the x of this
+/// point with the u of the point before, not the whole output of the point before. And a
+/// binding outlives an FMU that sets its parameters back in fmi2SetupExperiment (20-sim's
+/// FMUs do), as it does in FMPy and libcosim.
+#[test]
+fn a_delayed_input_takes_its_output_after_the_step_and_bindings_outlive_setup() {
+    // a.w = a.x + a.u -> b.u, b.w = b.x + b.u -> a.u: a loop through state and feedthrough.
+    let elements = format!(
+        "{}\n{}",
+        component("a", &[("u", "2"), ("p_setup", "5")]),
+        component("b", &[("u", "1")]),
+    );
+    let body = in_system(
+        &elements,
+        r#"<ssd:Connection startElement="a" startConnector="w" endElement="b" endConnector="u"/>
+           <ssd:Connection startElement="b" startConnector="w" endElement="a" endConnector="u"/>"#,
+        r#"<ssd:DefaultExperiment startTime="0" stopTime="1"/>"#,
+    );
+    let sys = system(&body);
+    let options = Options {
+        step: Some(0.1),
+        delay_loops: true,
+        record: Some(
+            ["a.u", "a.x", "b.u", "b.x", "a.p_setup"]
+                .map(String::from)
+                .to_vec(),
+        ),
+        ..Options::default()
+    };
+    let mut sim = Simulation::load(&sys.ssd, options).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(sim.delayed(), vec!["a.w", "b.w"]);
+    let rec = sim.run_in_memory().unwrap_or_else(|e| panic!("{e:#}"));
+    let col = |n: &str| rec.column(n).unwrap();
+    let (au, ax, bu, bx) = (col("a.u"), col("a.x"), col("b.u"), col("b.x"));
+    assert_eq!(rec.rows.len(), 11);
+    // The first point: the outputs in Initialization Mode, with the bound inputs (x = 0).
+    assert_eq!((au[0], bu[0]), (1.0, 2.0));
+    for k in 1..rec.rows.len() {
+        assert_eq!(bu[k], ax[k] + au[k - 1], "b.u at point {k}");
+        assert_eq!(au[k], bx[k] + bu[k - 1], "a.u at point {k}");
+        // A whole step staler, the output of the point before, would differ by u h.
+        assert_ne!(bu[k], ax[k - 1] + au[k - 1], "b.u at point {k}");
+    }
+    assert!(
+        col("a.p_setup").iter().all(|&p| p == 5.0),
+        "the binding was lost in fmi2SetupExperiment: {:?}",
+        col("a.p_setup")
+    );
 }

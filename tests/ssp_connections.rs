@@ -188,8 +188,9 @@ fn strings_cross_connections_and_are_recorded_as_quoted_text() {
     for t in &sink.texts {
         assert_eq!(t, &vec![text.to_string(), text.to_string()]);
     }
-    // The binding's Set, then the connection's once: an unchanged String is not sent again.
-    assert_eq!(sink.rows.last().unwrap()[2], 2.0);
+    // The binding's Set at load and again after fmi2SetupExperiment, then the connection's
+    // once: an unchanged String is not sent again.
+    assert_eq!(sink.rows.last().unwrap()[2], 3.0);
     // The in-memory recording keeps the numbers.
     let rec = sim.run_in_memory().unwrap_or_else(|e| panic!("{e:#}"));
     assert_eq!(rec.header, vec!["time", "a.y", "b.string_sets"]);
@@ -217,8 +218,8 @@ fn strings_cross_connections_and_are_recorded_as_quoted_text() {
     );
 
     // A String loop (s_out = s both ways) broken by --loops delay: each connection takes
-    // the text of the evaluation before (Initialization Mode's first), so "x" and "" trade
-    // places at every point.
+    // the text its output had when the point began (Initialization Mode's at the first),
+    // so "x" and "" trade places at every point, the first included.
     let body = two_components(
         r#"<ssd:Connection startElement="a" startConnector="s_out" endElement="b" endConnector="s"/>
            <ssd:Connection startElement="b" startConnector="s_out" endElement="a" endConnector="s"/>"#,
@@ -236,7 +237,7 @@ fn strings_cross_connections_and_are_recorded_as_quoted_text() {
     let mut sink = TextSink::default();
     sim.run(&mut sink).unwrap_or_else(|e| panic!("{e:#}"));
     for (k, t) in sink.texts.iter().enumerate() {
-        let (a, b) = if k % 2 == 0 { ("x", "") } else { ("", "x") };
+        let (a, b) = if k % 2 == 0 { ("", "x") } else { ("x", "") };
         assert_eq!(t, &vec![a.to_string(), b.to_string()], "point {k}");
     }
 }

@@ -91,9 +91,21 @@ pub(super) struct Evaluation {
     /// Scratch space for one Get or Set batch, so a communication point allocates nothing.
     pub(super) batch: Vec<f64>,
     /// The Gets of the delayed connections' outputs into their delayed slots, run at the
-    /// start of each evaluation (not part of `actions`: between the points the
+    /// start of the first evaluation of each point (not part of `actions`: between the points the
     /// model-exchange part of the plan leaves a delayed connection as it was).
     delay_gets: Vec<Action>,
+    /// Whether the next evaluation reads the delayed outputs: once per communication point
+    /// (the first evaluation after a step, or at the start), so a point evaluated again
+    /// (Initialization Mode, then the start point; an event) does not feed the delayed
+    /// inputs it has just set back through the FMUs a second time.
+    delays_due: bool,
+    /// Set by the master while the FMUs are in Initialization Mode: the delayed
+    /// connections' Sets wait for the outputs Initialization Mode leaves, so their inputs
+    /// keep their bound or start values there (libcosim transfers nothing before
+    /// fmi2ExitInitializationMode either).
+    pub(super) initializing: bool,
+    /// Which actions are Sets that read a delayed slot.
+    reads_delayed: Vec<bool>,
     /// Reads of the iterated outputs in Initialization Mode, before the first evaluation.
     pub(super) seed_gets: Vec<RecordGet>,
     /// The outputs whose connections take the previous point's value (`delay_loops`).
@@ -133,6 +145,7 @@ impl Evaluation {
             _ => None,
         };
         let slot_count = wiring.outputs.len() + delays.outputs.len();
+        let delayed_slots = wiring.outputs.len()..slot_count;
         let recorder = Recorder::build(
             system,
             &mut actions,
@@ -145,6 +158,13 @@ impl Evaluation {
             .into_iter()
             .flat_map(|a| typed(system, a, &wiring.map_of))
             .collect();
+        let reads_delayed = actions
+            .iter()
+            .map(|a| match a {
+                Action::Set { slots, .. } => slots.iter().any(|s| delayed_slots.contains(s)),
+                _ => false,
+            })
+            .collect();
         let slot_count = recorder.slot_count;
         let eval = Evaluation {
             actions,
@@ -152,6 +172,9 @@ impl Evaluation {
             texts: vec![String::new(); slot_count],
             batch: vec![0.0; slot_count + wiring.source_of.len()],
             delay_gets,
+            delays_due: true,
+            initializing: false,
+            reads_delayed,
             seed_gets,
             delayed,
             loops,
@@ -162,7 +185,30 @@ impl Evaluation {
     /// Runs the plan once: the Gets of the delayed outputs, then every Get and every Set
     /// whose values changed.
     pub(super) fn evaluate(&mut self, components: &mut [Component]) -> Result<()> {
-        for action in self.delay_gets.iter_mut().chain(&mut self.actions) {
+        if self.initializing {
+            for (action, _) in self
+                .actions
+                .iter_mut()
+                .zip(&self.reads_delayed)
+                .filter(|(_, reads)| !**reads)
+            {
+                run_action(
+                    action,
+                    components,
+                    &mut self.batch,
+                    &mut self.slots,
+                    &mut self.texts,
+                )?;
+            }
+            return Ok(());
+        }
+        let delayed: &mut [Action] = if self.delays_due {
+            &mut self.delay_gets
+        } else {
+            &mut []
+        };
+        self.delays_due = false;
+        for action in delayed.iter_mut().chain(&mut self.actions) {
             run_action(
                 action,
                 components,
@@ -197,7 +243,14 @@ impl Evaluation {
 
     /// Forgets what was sent and read: nothing of the previous run may decide what the
     /// next one sends or reads.
+    /// The components stepped: the next evaluation is of a new point.
+    #[inline]
+    pub(super) fn stepped(&mut self) {
+        self.delays_due = true;
+    }
+
     pub(super) fn clear(&mut self) {
+        self.delays_due = true;
         for action in &mut self.actions {
             if let Action::Set {
                 last, last_text, ..

@@ -89,6 +89,7 @@ impl Simulation {
             if stopped_index.is_some() {
                 break;
             }
+            self.eval.stepped();
             to_poll -= 1;
             if to_poll == 0 {
                 to_poll = 1000;
@@ -136,7 +137,10 @@ impl Simulation {
             &mut eval.slots,
             &mut eval.texts,
         )?;
-        self.settle(t0)?;
+        self.eval.initializing = true;
+        let settled = self.settle(t0);
+        self.eval.initializing = false;
+        settled?;
         for u in &mut self.components {
             u.instance
                 .exit_initialization_mode()

@@ -19,6 +19,9 @@
  *  12 stop_status Integer parameter, start 2: the status of the step that reaches stop_at
  *            (2 fmi2Discard, 3 fmi2Error)
  *  13 offset Real parameter, start 0
+ *  16 p_setup Real parameter, start 0, set back to 0 by fmi2SetupExperiment (as 20-sim's
+ *            FMUs set every parameter back to its start value there)
+ *  17 w      Real output, w = x + u (state and direct feedthrough)
  * FMU states (fmi2GetFMUstate, SetFMUstate, FreeFMUstate) are copies of the instance;
  * fmi2GetInteger of vr 14 counts the fmi2SetFMUstate calls, of vr 15 the fmi2SetString calls.
  */
@@ -32,7 +35,7 @@ typedef struct {
     fmi2CallbackFunctions cb;
     char name[64];
     double time;
-    double u, x, gain, stop_at, offset;
+    double u, x, gain, stop_at, offset, p_setup;
     int k, steps, b, terminated, stop_status, restores, string_sets;
     char s[256];
 } Instance;
@@ -88,6 +91,7 @@ EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_defined, 
                                       fmi2Real start, fmi2Boolean stop_defined, fmi2Real stop) {
     (void)tol_defined; (void)tol; (void)stop_defined; (void)stop;
     ((Instance *)c)->time = start;
+    ((Instance *)c)->p_setup = 0.0;
     return fmi2OK;
 }
 EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }
@@ -106,6 +110,8 @@ EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], si
         case 4: v[i] = inst->stop_at; break;
         case 11: v[i] = inst->time; break;
         case 13: v[i] = inst->offset; break;
+        case 16: v[i] = inst->p_setup; break;
+        case 17: v[i] = inst->x + inst->u; break;
         default: log_msg(inst, fmi2Error, "no such Real"); return fmi2Error;
         }
     }
@@ -119,6 +125,7 @@ EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], si
         case 3: inst->gain = v[i]; break;
         case 4: inst->stop_at = v[i]; break;
         case 13: inst->offset = v[i]; break;
+        case 16: inst->p_setup = v[i]; break;
         default: log_msg(inst, fmi2Error, "cannot set this Real"); return fmi2Error;
         }
     }

@@ -70,6 +70,8 @@ pub fn model_description(d: &Declared) -> String {
     } else {
         ("", "", "")
     };
+    // w, the last variable: its index follows the Enumerations when they are declared.
+    let w_index = if d.enumerations { 22 } else { 20 };
     let experiment = d
         .step_size
         .map(|h| format!("  <DefaultExperiment stepSize=\"{h}\"/>\n"))
@@ -97,6 +99,8 @@ pub fn model_description(d: &Declared) -> String {
     <ScalarVariable name="offset" valueReference="13" causality="parameter" variability="tunable"><Real start="0"/></ScalarVariable>
     <ScalarVariable name="restores" valueReference="14" causality="local" variability="discrete" description="the fmi2SetFMUstate calls"><Integer/></ScalarVariable>
     <ScalarVariable name="string_sets" valueReference="15" causality="local" variability="discrete" description="the fmi2SetString calls"><Integer/></ScalarVariable>
+    <ScalarVariable name="p_setup" valueReference="16" causality="parameter" variability="fixed" description="set back to its start value by fmi2SetupExperiment"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="w" valueReference="17" causality="output" variability="continuous" description="x + u"><Real/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -106,7 +110,8 @@ pub fn model_description(d: &Declared) -> String {
       <Unknown index="9" dependencies="8"/>
       <Unknown index="11" dependencies="10"/>
       <Unknown index="12" dependencies=""/>
-{enum_outputs}    </Outputs>
+{enum_outputs}      <Unknown index="{w_index}" dependencies="1"/>
+    </Outputs>
   </ModelStructure>
 </fmiModelDescription>
 "#,
