@@ -71,6 +71,7 @@ fn started_on_the_goal(name: &str) -> (tempfile::TempDir, PathBuf) {
             std::fs::copy(common::fmu_file(fmu), resources.join(format!("{fmu}.fmu"))).unwrap();
         }
     }
+    diffdrive::package::copy_shared_parameters(dir.path()).unwrap();
     let path = dir.path().join("SystemStructure.ssd");
     std::fs::write(&path, ssd).unwrap();
     (dir, path)

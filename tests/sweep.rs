@@ -515,6 +515,7 @@ fn nested_pi_loop(dir: &std::path::Path, depth: usize) -> PathBuf {
     let end = ssd
         .find("</ssd:Elements>")
         .expect("the root's elements end");
+    diffdrive::package::copy_shared_parameters(dir).unwrap();
     let path = dir.join("SystemStructure.ssd");
     std::fs::write(&path, format!("{}{chain}\n{}", &ssd[..end], &ssd[end..])).unwrap();
     path

@@ -76,6 +76,7 @@ fn run_per_wheel_models(out: &Path, tau: (f64, f64)) -> Result<Recording> {
         std::fs::copy(&from, res.join(format!("{name}.fmu")))
             .with_context(|| format!("copying {}", from.display()))?;
     }
+    crate::package::copy_shared_parameters(dir.path())?;
     let path = dir.path().join("SystemStructure.ssd");
     write_text(&path, &ssd)?;
     run_loop(&path, Controller::Neural)

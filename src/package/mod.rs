@@ -482,12 +482,87 @@ pub fn ssp_dir() -> PathBuf {
     target_dir().join("ssp")
 }
 
+/// The folder of the parameter sets (`.ssv`) the shipped systems share: in each archive it
+/// is `resources/parameters/`, where their bindings' `source=` names them.
+pub const SHARED_PARAMETERS: &str = "parameters";
+
+/// A folder laid out as an archive's root with the shared parameter sets under
+/// `resources/parameters/`, so a shipped SSD's `source=` references resolve (and are read
+/// and checked) as they will inside its `.ssp`.
+struct SharedParameters {
+    stage: tempfile::TempDir,
+    /// `systems/parameters`, the name messages give instead of the staged copy.
+    origin: PathBuf,
+}
+
+impl SharedParameters {
+    fn stage(systems: &Path) -> Result<SharedParameters> {
+        let stage = tempfile::tempdir()?;
+        copy_shared_parameters(stage.path())?;
+        Ok(SharedParameters {
+            stage,
+            origin: systems.join(SHARED_PARAMETERS),
+        })
+    }
+
+    /// The SSD at `ssd_path` read with its parameter files.
+    fn parse(&self, xml: &str, ssd_path: &Path) -> Result<crate::ssp::SystemDesc> {
+        let within = crate::ssp::Within::folder(self.stage.path().to_path_buf(), false);
+        crate::ssp::SystemDesc::parse_in(xml, ssd_path, &within).map_err(|e| {
+            let staged = self.stage.path().join("resources").join(SHARED_PARAMETERS);
+            anyhow::anyhow!(e.replace(
+                &staged.display().to_string(),
+                &self.origin.display().to_string()
+            ))
+        })
+    }
+
+    /// The archive entries (`resources/parameters/x.ssv`) of the parameter files `desc`
+    /// read, each once, with their bytes.
+    fn entries(&self, desc: &crate::ssp::SystemDesc) -> Result<Vec<(String, Vec<u8>)>> {
+        let mut files = desc.parameter_files.clone();
+        files.sort();
+        files.dedup();
+        files
+            .iter()
+            .map(|f| {
+                let rel = f.strip_prefix(self.stage.path())?;
+                let name: Vec<String> = rel
+                    .components()
+                    .map(|c| c.as_os_str().to_string_lossy().into_owned())
+                    .collect();
+                Ok((name.join("/"), std::fs::read(f)?))
+            })
+            .collect()
+    }
+}
+
+/// Copies the shared parameter sets (`systems/parameters/*.ssv`) into `dir/resources/
+/// parameters/`, where a shipped SSD written into `dir` beside its FMUs finds them.
+pub fn copy_shared_parameters(dir: &Path) -> Result<()> {
+    let origin = workspace_root().join("systems").join(SHARED_PARAMETERS);
+    let into = dir.join("resources").join(SHARED_PARAMETERS);
+    std::fs::create_dir_all(&into).with_context(|| format!("creating {}", into.display()))?;
+    for entry in
+        std::fs::read_dir(&origin).with_context(|| format!("reading {}", origin.display()))?
+    {
+        let path = entry?.path();
+        if path.is_file() {
+            std::fs::copy(&path, into.join(path.file_name().unwrap()))
+                .with_context(|| format!("copying {}", path.display()))?;
+        }
+    }
+    Ok(())
+}
+
 /// Every `systems/<name>/SystemStructure.ssd` as `target/ssp/<name>.ssp`, with the FMUs
-/// its components name (from `target/fmu`) under `resources/`.
+/// its components name (from `target/fmu`) and the shared parameter files its bindings
+/// name (from `systems/parameters/`) under `resources/`.
 pub fn write_shipped_systems() -> Result<Vec<PathBuf>> {
     let systems = workspace_root().join("systems");
     let mut written = Vec::new();
     std::fs::create_dir_all(ssp_dir())?;
+    let shared = SharedParameters::stage(&systems)?;
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(&systems)?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.join("SystemStructure.ssd").is_file())
@@ -496,8 +571,7 @@ pub fn write_shipped_systems() -> Result<Vec<PathBuf>> {
     for dir in dirs {
         let ssd_path = dir.join("SystemStructure.ssd");
         let xml = std::fs::read_to_string(&ssd_path)?;
-        let desc =
-            crate::ssp::SystemDesc::parse(&xml, &ssd_path).map_err(|e| anyhow::anyhow!(e))?;
+        let desc = shared.parse(&xml, &ssd_path)?;
         let name = dir.file_name().unwrap().to_string_lossy().into_owned();
         let out = ssp_dir().join(format!("{name}.ssp"));
         let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
@@ -506,6 +580,10 @@ pub fn write_shipped_systems() -> Result<Vec<PathBuf>> {
             .last_modified_time(zip::DateTime::default());
         zip.start_file("SystemStructure.ssd", options)?;
         zip.write_all(xml.as_bytes())?;
+        for (entry, bytes) in shared.entries(&desc)? {
+            zip.start_file(entry, options)?;
+            zip.write_all(&bytes)?;
+        }
         let mut sources: Vec<&str> = desc.components.iter().map(|c| c.source.as_str()).collect();
         sources.sort_unstable();
         sources.dedup();

@@ -424,6 +424,15 @@ mod tests {
         std::fs::read_to_string(&path).unwrap()
     }
 
+    /// A shipped system's text read as the packaged archive holds it: its shared
+    /// parameter files under `resources/parameters/` of a folder.
+    fn parse_shipped(xml: &str) -> SystemDesc {
+        let dir = tempfile::tempdir().unwrap();
+        crate::package::copy_shared_parameters(dir.path()).unwrap();
+        let within = crate::ssp::Within::folder(dir.path().to_path_buf(), false);
+        SystemDesc::parse_in(xml, Path::new("SystemStructure.ssd"), &within).unwrap()
+    }
+
     fn parameters(sys: &SystemDesc, component: &str) -> Vec<(String, ParamValue)> {
         let c = sys.components.iter().find(|c| c.name == component).unwrap();
         c.parameters
@@ -438,16 +447,16 @@ mod tests {
         let right = "/w/<R> & \"R\".json";
         let out = bind_weights_file(&ssd, "nn_R", Path::new(right)).unwrap();
         let out = bind_weights_file(&out, "nn_L", Path::new("/w/L.json")).unwrap();
-        let sys = SystemDesc::parse(&out, Path::new("SystemStructure.ssd")).unwrap();
+        let sys = parse_shipped(&out);
         let file = |v: &str| vec![("weights_file".to_string(), ParamValue::String(v.into()))];
         assert_eq!(parameters(&sys, "nn_R"), file(right));
         assert_eq!(parameters(&sys, "nn_L"), file("/w/L.json"));
         // The robot's own bindings are untouched; binding it again adds to them.
-        let before = SystemDesc::parse(&ssd, Path::new("SystemStructure.ssd")).unwrap();
+        let before = parse_shipped(&ssd);
         assert_eq!(parameters(&sys, "robot"), parameters(&before, "robot"));
         assert_eq!(sys.connections, before.connections);
         let robot = bind_parameters(&ssd, "robot", "more", &[("k", ParamValue::Real(2.5))]);
-        let robot = SystemDesc::parse(&robot.unwrap(), Path::new("s.ssd")).unwrap();
+        let robot = parse_shipped(&robot.unwrap());
         let mut expected = parameters(&before, "robot");
         expected.push(("k".into(), ParamValue::Real(2.5)));
         assert_eq!(parameters(&robot, "robot"), expected);

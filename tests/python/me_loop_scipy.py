@@ -59,6 +59,14 @@ def event_tolerance(t):
     return 1e-9 * max(1.0, abs(t))
 
 
+def shared_parameter_file(ssd, source):
+    """A binding's `source=` of a shipped SSD in the repository: the archive's
+    resources/parameters/ is systems/parameters/; anything else is beside the SSD."""
+    if source.startswith("resources/parameters/"):
+        return SYSTEMS / "parameters" / source[len("resources/parameters/"):]
+    return Path(ssd).parent / source
+
+
 class System:
     """What an SSD says: components (instance -> FMU model name), connections
     (source, output, destination, input) and parameter values (instance -> {name: value})."""
@@ -67,20 +75,27 @@ class System:
         root = ET.parse(ssd).getroot()
         system = root.find("ssd:System", NS)
         self.name = system.get("name")
-        self.components, self.parameters = {}, {}
+        self.components, self.parameters, self.booleans, self.integers = {}, {}, {}, {}
         for comp in system.find("ssd:Elements", NS).findall("ssd:Component", NS):
             name = comp.get("name")
             self.components[name] = Path(comp.get("source")).stem
-            values = {}
+            values, booleans, integers = {}, {}, {}
             for binding in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+                sets = [binding]
                 if binding.get("source"):
-                    raise NotImplementedError(f"{name}: parameter file {binding.get('source')}")
-                for p in binding.iterfind(".//ssv:Parameter", NS):
+                    sets.append(ET.parse(shared_parameter_file(ssd, binding.get("source"))).getroot())
+                for p in (p for s in sets for p in s.iterfind(".//ssv:Parameter", NS)):
                     real = p.find("ssv:Real", NS)
-                    if real is None:
-                        raise NotImplementedError(f"{name}.{p.get('name')}: not a Real")
-                    values[p.get("name")] = float(real.get("value"))
+                    if real is not None:
+                        values[p.get("name")] = float(real.get("value"))
+                    elif (b := p.find("ssv:Boolean", NS)) is not None:
+                        booleans[p.get("name")] = b.get("value") in ("true", "1")
+                    elif (i := p.find("ssv:Integer", NS)) is not None:
+                        integers[p.get("name")] = int(i.get("value"))
+                    else:
+                        raise NotImplementedError(f"{name}.{p.get('name')}: not a Real, Boolean or Integer")
             self.parameters[name] = values
+            self.booleans[name], self.integers[name] = booleans, integers
         self.connections = [
             tuple(c.get(a + b) for a in ("start", "end") for b in ("Element", "Connector"))
             for c in system.find("ssd:Connections", NS).findall("ssd:Connection", NS)
@@ -238,6 +253,10 @@ class Loop:
             values = {**self.system.parameters.get(name, {}), **(parameters or {}).get(name, {})}
             if values:
                 unit.fmu.setReal([unit.vr[n] for n in values], list(values.values()))
+            for setter, typed in ((unit.fmu.setBoolean, self.system.booleans),
+                                  (unit.fmu.setInteger, self.system.integers)):
+                if typed.get(name):
+                    setter([unit.vr[n] for n in typed[name]], list(typed[name].values()))
         for unit in self.units.values():
             unit.fmu.setupExperiment(tolerance=rtol, startTime=0.0, stopTime=stop_time)
             unit.fmu.enterInitializationMode()

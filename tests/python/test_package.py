@@ -133,17 +133,18 @@ def test_simulation_run_is_the_cli_run_to_the_bit(pi_loop, pi_loop_csv):
 
 
 def ssd_with_mass(tmp_path: Path, mass: float) -> Path:
-    """systems/pi_loop with the robot's M bound to `mass` in the SSD, beside its FMUs."""
+    """systems/pi_loop beside its FMUs, the robot's M in its robot.ssv set to `mass`."""
     repo = Path(__file__).resolve().parents[2]
     ssd = (repo / "systems" / "pi_loop" / "SystemStructure.ssd").read_text()
-    binding = '<ssv:Parameter name="tau_zL"><ssv:Real value="0"/></ssv:Parameter>'
-    assert ssd.count(binding) == 1
-    ssd = ssd.replace(
-        binding, binding + f'\n<ssv:Parameter name="M"><ssv:Real value="{mass!r}"/></ssv:Parameter>'
-    )
     (tmp_path / "resources").mkdir()
-    for source in set(re.findall(r'source="resources/([^"]+)"', ssd)):
+    for source in set(re.findall(r'source="resources/([^"/]+\.fmu)"', ssd)):
         shutil.copy(FMU_DIR / source, tmp_path / "resources" / source)
+    shutil.copytree(repo / "systems" / "parameters", tmp_path / "resources" / "parameters")
+    robot = tmp_path / "resources" / "parameters" / "robot.ssv"
+    shipped = '<ssv:Parameter name="M"><ssv:Real value="0.5"/>'
+    assert robot.read_text().count(shipped) == 1
+    robot.write_text(robot.read_text().replace(
+        shipped, f'<ssv:Parameter name="M"><ssv:Real value="{mass!r}"/>'))
     path = tmp_path / "SystemStructure.ssd"
     path.write_text(ssd)
     return path

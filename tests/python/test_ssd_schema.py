@@ -39,3 +39,21 @@ def test_every_example_is_shipped():
     systems = Path(__file__).resolve().parents[2] / "systems"
     names = {p.parent.name for p in systems.glob("*/SystemStructure.ssd")}
     assert names and names == {p.stem for p in SYSTEMS}
+
+
+SSV_XSD = SSD_XSD.parent / "SystemStructureParameterValues.xsd"
+
+
+@pytest.mark.parametrize("ssp", SYSTEMS, ids=[p.stem for p in SYSTEMS])
+def test_parameter_files_are_valid_and_inside_the_archive(ssp, tmp_path):
+    """Every `ParameterBinding source=` names an entry of the archive (relative to the SSD at
+    its root), and each such .ssv is valid against the SSP 1.0 schema."""
+    with zipfile.ZipFile(ssp) as zf:
+        root = ET.fromstring(zf.read("SystemStructure.ssd"))
+        sources = {b.get("source") for b in root.iter(f"{SSD}ParameterBinding") if b.get("source")}
+        assert sources, "no parameter file bound"
+        for source in sorted(sources):
+            assert source in zf.namelist(), source
+            ssv = tmp_path / Path(source).name
+            ssv.write_bytes(zf.read(source))
+            subprocess.run(["xmllint", "--noout", "--schema", str(SSV_XSD), str(ssv)], check=True)
