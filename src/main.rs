@@ -149,8 +149,10 @@ enum Cmd {
     /// SPEC is a TOML file (JSON when it ends in .json): the system (a shipped one by name,
     /// e.g. `uneven_pi`, or a path relative to SPEC), `stop`, `step`, `seed`, `samples`,
     /// `max_runs`, `metrics`, `settle_threshold`, the model-exchange solver's `solver`,
-    /// `rtol`, `atol`, `solver_step` and `event_iterations` (as `simulate`'s options), and
-    /// `[[parameters]]`, each with a `name` (or a list of names set to one value) and one
+    /// `rtol`, `atol`, `solver_step` and `event_iterations` (as `simulate`'s options),
+    /// `[[parameter_sets]]`, base values from an .ssv file (`source`, relative to SPEC; its
+    /// names `component.variable`, or with `prefix`, a string or a list, in front), set
+    /// over the system's bindings and before the swept ones, and `[[parameters]]`, each with a `name` (or a list of names set to one value) and one
     /// of `grid = { from, to, count }`, `values = [...]`, `uniform = { low, high }`,
     /// `log_uniform = { low, high }`, `normal = { mean, sd }`. The runs (samples times the
     /// points of every grid and list) may be at most `max_runs`: 1000000 unless the spec

@@ -126,10 +126,43 @@ fn param_value(name: &str, v: &Bound<'_, PyAny>) -> PyResult<ParamValue> {
     }
 }
 
+/// The base parameter sets of `Simulation(parameters=...)`: one `.ssv` path (its names
+/// `component.variable`), or a list of paths and `(path, prefix)` pairs, the prefix a str
+/// or a list of str (the set applied once per prefix).
+fn parameter_sets(p: &Bound<'_, PyAny>) -> PyResult<Vec<(PathBuf, Vec<String>)>> {
+    let bad = || {
+        PyValueError::new_err(
+            "parameters: a .ssv path, or a list of paths and (path, prefix) pairs, the \
+             prefix a str or a list of str",
+        )
+    };
+    if let Ok(path) = p.extract::<PathBuf>() {
+        return Ok(vec![(path, Vec::new())]);
+    }
+    let mut sets = Vec::new();
+    for item in p.try_iter().map_err(|_| bad())? {
+        let item = item?;
+        if let Ok(path) = item.extract::<PathBuf>() {
+            sets.push((path, Vec::new()));
+            continue;
+        }
+        let (path, prefix): (PathBuf, Bound<'_, PyAny>) = item.extract().map_err(|_| bad())?;
+        let prefixes = if let Ok(one) = prefix.extract::<String>() {
+            vec![one]
+        } else {
+            prefix.extract::<Vec<String>>().map_err(|_| bad())?
+        };
+        sets.push((path, prefixes));
+    }
+    Ok(sets)
+}
+
 /// A loaded system that runs many times, each run from `fmi2Reset` with its own values.
 #[pyclass(frozen, module = "diffdrive._diffdrive", name = "Simulation")]
 struct PySimulation {
     sim: Mutex<Simulation>,
+    /// The values of the base parameter sets (`parameters=`), set before each run's own.
+    base: Vec<Setting>,
     // What the getters answer, kept outside the lock so they answer during a run.
     header: Vec<String>,
     step: f64,
@@ -147,7 +180,8 @@ impl PySimulation {
     /// those names do (None: its defaults).
     #[pyo3(signature = (
         path, stop=None, step=None, record=None, allow_outside_sources=false, *,
-        solver=None, rtol=None, atol=None, solver_step=None, event_iterations=None
+        solver=None, rtol=None, atol=None, solver_step=None, event_iterations=None,
+        parameters=None
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -162,7 +196,12 @@ impl PySimulation {
         atol: Option<f64>,
         solver_step: Option<f64>,
         event_iterations: Option<usize>,
+        parameters: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PySimulation> {
+        let sets = match parameters {
+            Some(p) => parameter_sets(p)?,
+            None => Vec::new(),
+        };
         let defaults = SolverOptions::default();
         let solver = SolverOptions {
             method: match solver {
@@ -187,7 +226,12 @@ impl PySimulation {
         let sim = py
             .detach(|| Simulation::load(&path, options))
             .map_err(value_error)?;
+        let mut base = Vec::new();
+        for (file, prefixes) in &sets {
+            base.extend(sim.parameter_file(file, prefixes).map_err(value_error)?);
+        }
         Ok(PySimulation {
+            base,
             header: sim.header(),
             step: sim.step(),
             stop_time: sim.stop_time(),
@@ -207,7 +251,7 @@ impl PySimulation {
         parameters: Option<&Bound<'py, PyDict>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let mut sim = exclusive(&self.sim, "Simulation")?;
-        let mut settings: Vec<Setting> = Vec::new();
+        let mut settings: Vec<Setting> = self.base.clone();
         if let Some(parameters) = parameters {
             for (k, v) in parameters.iter() {
                 let name: String = k.extract().map_err(|_| {

@@ -114,6 +114,7 @@ pub fn map_spec(map: &Map, system: &str, grid: u64) -> Spec {
         max_runs: None,
         metrics: Some(METRICS.map(String::from).to_vec()),
         settle_threshold: 0.01,
+        parameter_sets: Vec::new(),
         // y outermost: run k is the cell (k / grid, k % grid).
         parameters: vec![axis(&map.y), axis(&map.x)],
         solver: None,

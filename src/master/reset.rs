@@ -2,7 +2,9 @@
 //! stay loaded and the instances stay allocated), the system file's bindings are set again,
 //! then the run's own parameter values ([`Setting`]).
 
-use anyhow::{Result, anyhow, bail};
+use std::path::Path;
+
+use anyhow::{Context, Result, anyhow, bail};
 
 use super::Simulation;
 use super::load::{bind, instantiate};
@@ -86,6 +88,59 @@ impl Simulation {
         })
     }
 
+    /// The values of a parameter file (`.ssv`) as settings: a base parameter set, applied
+    /// over the system file's bindings (and before a run's own values). With no
+    /// `prefixes` its names are `component.variable`; each prefix (`robot.`) is put in
+    /// front of every name, so one set may serve several components. A malformed file, an
+    /// unknown name, a value of the wrong type or out of range, and a `unit=` other than
+    /// the variable's own are refused naming the file, the line and the value.
+    pub fn parameter_file(&self, path: &Path, prefixes: &[String]) -> Result<Vec<Setting>> {
+        let parameters = crate::ssp::read_parameter_file(path).map_err(|e| anyhow!(e))?;
+        let whole = [String::new()];
+        let prefixes = if prefixes.is_empty() {
+            &whole[..]
+        } else {
+            prefixes
+        };
+        let mut settings = Vec::with_capacity(parameters.len() * prefixes.len());
+        for prefix in prefixes {
+            for p in &parameters {
+                let full = format!("{prefix}{}", p.name);
+                let at = || {
+                    format!(
+                        "{}:{}: parameter '{}' = {}{}",
+                        path.display(),
+                        p.line,
+                        p.name,
+                        shown(&p.value),
+                        if prefix.is_empty() {
+                            String::new()
+                        } else {
+                            format!(" (prefix '{prefix}')")
+                        }
+                    )
+                };
+                let setting = self.setting(&full, p.value.clone()).with_context(at)?;
+                if let Some(unit) = &p.unit {
+                    let own = self.system.description(setting.component).variables
+                        [setting.binding.variable]
+                        .unit
+                        .as_deref()
+                        .unwrap_or("");
+                    if unit != own {
+                        return Err(anyhow!(
+                            "unit=\"{unit}\" is not the variable's unit \"{own}\": a base \
+                             parameter set gives values in the variables' own units"
+                        ))
+                        .with_context(at);
+                    }
+                }
+                settings.push(setting);
+            }
+        }
+        Ok(settings)
+    }
+
     /// Returns every component to its state right after loading, then sets `settings`:
     /// `fmi2Reset`, the system file's bindings again, the settings. A component whose
     /// fmi2Reset fails is instantiated anew from its loaded binary.
@@ -111,5 +166,17 @@ impl Simulation {
         self.eval.clear();
         self.stopped = None;
         Ok(())
+    }
+}
+
+/// A value as a message quotes it.
+fn shown(v: &ParamValue) -> String {
+    match v {
+        ParamValue::Real(x) => format!("{x}"),
+        ParamValue::Integer(i) => format!("{i}"),
+        ParamValue::Boolean(b) => format!("{b}"),
+        ParamValue::String(t) | ParamValue::Enumeration(t) => {
+            format!("\"{}\"", crate::quote::clip(t))
+        }
     }
 }

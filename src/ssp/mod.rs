@@ -10,5 +10,5 @@ mod tree;
 pub mod write;
 
 pub use desc::*;
-pub use params::{MAX_FILE_BYTES, Within, read_bounded};
+pub use params::{FileParameter, MAX_FILE_BYTES, Within, read_bounded, read_parameter_file};
 pub use system::System;

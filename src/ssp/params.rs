@@ -108,6 +108,44 @@ pub(super) fn read_file(
     }))
 }
 
+/// A parameter of a standalone parameter file: its name as the file gives it, its value,
+/// its line and the `unit=` of a Real.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FileParameter {
+    pub name: String,
+    pub value: ParamValue,
+    pub line: usize,
+    pub unit: Option<String>,
+}
+
+/// The parameters of a `.ssv` file read on its own (a sweep's or a Python simulation's
+/// base set), in order; a malformed file, a value not of its type and a name given twice
+/// are refused naming the file and the line.
+pub fn read_parameter_file(path: &Path) -> Result<Vec<FileParameter>, String> {
+    let xml = read_bounded(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let set = read_tree(&xml, path, "ParameterSet", Ns::Ssv)?;
+    let at = |line: usize| format!("{}:{line}", path.display());
+    let mut values = Vec::new();
+    parameter_set(&set, &at, &mut values)?;
+    let mut out: Vec<FileParameter> = Vec::with_capacity(values.len());
+    for (name, value, line, unit) in values {
+        if let Some(first) = out.iter().find(|p| p.name == name) {
+            return Err(format!(
+                "{}: parameter '{name}' is given a second time (first at line {})",
+                at(line),
+                first.line
+            ));
+        }
+        out.push(FileParameter {
+            name,
+            value,
+            line,
+            unit,
+        });
+    }
+    Ok(out)
+}
+
 /// Renames (and for Reals, transforms) bound values by an `ssm:ParameterMapping`: an entry
 /// maps a name of the parameter source to a parameter of the component, optionally through
 /// an ssc:LinearTransformation; unmapped values keep their names. Returns, per value,

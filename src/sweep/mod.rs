@@ -35,6 +35,8 @@ pub struct Study {
     /// The system checked once, shared by every worker: each loads its binaries only.
     structure: Arc<System>,
     options: Options,
+    /// The values of the base parameter sets, checked once, set before each run's own.
+    base: Vec<Setting>,
 }
 
 /// One run's row: its parameter values and metrics (in [`Study::columns`] order after
@@ -106,15 +108,23 @@ impl Study {
         let structure = System::open(&system)
             .map(Arc::new)
             .with_context(|| load_context(&system, &metrics))?;
-        let study = Study {
+        let mut study = Study {
             spec,
             runs,
             metrics,
             system,
             structure,
             options,
+            base: Vec::new(),
         };
         let sim = study.load()?;
+        for set in &study.spec.parameter_sets {
+            let path = study.spec.parameter_set_path(set);
+            let settings = sim
+                .parameter_file(&path, &set.prefixes())
+                .context("parameter_sets")?;
+            study.base.extend(settings);
+        }
         for (names, axis) in &study.runs.axes {
             let probes: Vec<ParamValue> = match axis {
                 // Every point lies between the ends.
@@ -148,6 +158,12 @@ impl Study {
     pub fn input_files(&self, spec: &Path) -> Vec<PathBuf> {
         let mut files = vec![spec.to_path_buf()];
         files.extend(self.structure.input_files(&self.system));
+        files.extend(
+            self.spec
+                .parameter_sets
+                .iter()
+                .map(|set| self.spec.parameter_set_path(set)),
+        );
         files
     }
 
@@ -235,7 +251,7 @@ impl<'p> Worker<'p> {
             );
         }
         let values = study.runs.values(k);
-        let mut settings: Vec<Setting> = Vec::new();
+        let mut settings: Vec<Setting> = study.base.clone();
         let mut error = None;
         for ((names, _), v) in study.runs.axes.iter().zip(&values) {
             for name in names {

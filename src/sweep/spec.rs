@@ -11,6 +11,10 @@
 //! rtol = 1e-8                   # model-exchange components: as `diffdrive simulate`'s
 //!                               # --solver, --rtol, --atol, --solver-step, --event-iterations
 //!
+//! [[parameter_sets]]           # base values: a .ssv file, relative to this file
+//! source = "robot_heavy.ssv"    # its names are component.variable, or with
+//! prefix = "robot."             # a prefix (or a list of them) in front of each
+//!
 //! [[parameters]]
 //! name = "robot.tau_zR"
 //! grid = { from = 0.0, to = 6e-3, count = 20 }
@@ -19,6 +23,9 @@
 //! name = ["robot.U_max", "pi_R.U_max", "pi_L.U_max"]   # one value for all three
 //! uniform = { low = 4.0, high = 6.0 }
 //! ```
+//!
+//! A run's values, last one winning: the system file's own bindings, then the
+//! `parameter_sets` in order, then the swept `parameters`.
 //!
 //! The runs are the grid points (the `grid` and `values` parameters, the first one
 //! outermost) times `samples`; a random parameter's value in run k is drawn from a stream
@@ -64,6 +71,10 @@ pub struct Spec {
     /// The settling threshold of `settling_time` [m].
     #[serde(default = "settle_default")]
     pub settle_threshold: f64,
+    /// Base parameter sets (`.ssv` files): applied over the system's own bindings, in
+    /// order, before the swept parameters.
+    #[serde(default)]
+    pub parameter_sets: Vec<ParameterSetSpec>,
     #[serde(default)]
     pub parameters: Vec<ParamSpec>,
     /// How the system's model-exchange components are integrated, as `diffdrive simulate`
@@ -132,6 +143,28 @@ pub struct Uniform {
 pub struct Normal {
     pub mean: f64,
     pub sd: f64,
+}
+
+/// A base parameter set: an `.ssv` file, relative to the specification's directory, whose
+/// names are `component.variable`, or a component's own names with `prefix` (one, or a
+/// list: the set is applied once per prefix) in front.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ParameterSetSpec {
+    pub source: String,
+    #[serde(default)]
+    pub prefix: Option<Names>,
+}
+
+impl ParameterSetSpec {
+    /// The prefixes, none for component-qualified names.
+    pub fn prefixes(&self) -> Vec<String> {
+        match &self.prefix {
+            None => Vec::new(),
+            Some(Names::One(p)) => vec![p.clone()],
+            Some(Names::Many(p)) => p.clone(),
+        }
+    }
 }
 
 /// One swept parameter: its variable(s) and exactly one of the ways to give its values.
@@ -420,6 +453,11 @@ impl Spec {
         let dir = std::env::var_os("DIFFDRIVE_SSP_DIR")
             .map_or_else(crate::package::ssp_dir, PathBuf::from);
         dir.join(format!("{}.ssp", self.system))
+    }
+
+    /// The file of a base parameter set, from the specification's directory.
+    pub fn parameter_set_path(&self, set: &ParameterSetSpec) -> PathBuf {
+        self.dir.join(&set.source)
     }
 
     /// Whether `system` is a bare name (no separator, no extension): a shipped system.

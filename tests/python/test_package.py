@@ -504,3 +504,44 @@ def test_a_worker_killed_mid_sweep_loses_no_row(client):
     # The nanny started a new process in the killed one's place.
     client.wait_for_workers(2, timeout=30)
     assert pids[victim] not in client.run(os.getpid).values()
+
+
+SSV = """<?xml version="1.0" encoding="UTF-8"?>
+<ssv:ParameterSet version="1.0" name="base"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">
+  <ssv:Parameters>
+    <ssv:Parameter name="{name}"><ssv:Real value="{value}"/></ssv:Parameter>
+  </ssv:Parameters>
+</ssv:ParameterSet>
+"""
+
+
+def test_simulation_takes_a_base_parameter_set(tmp_path):
+    """`Simulation(parameters=...)`: an .ssv over the system's bindings (component.variable
+    names, or a component's own with a prefix), before the values given to `run`."""
+    heavy = tmp_path / "heavy.ssv"
+    heavy.write_text(SSV.format(name="robot.M", value=0.8))
+    robot = tmp_path / "robot_heavy.ssv"
+    robot.write_text(SSV.format(name="M", value=0.8))
+    path, record = str(diffdrive.ssp_path("pi_loop")), ["robot.x", "robot.M"]
+    plain = diffdrive.Simulation(path, stop=STOP, record=record).run()
+    given = diffdrive.Simulation(path, stop=STOP, record=record).run({"robot.M": 0.8})
+    based_sim = diffdrive.Simulation(path, stop=STOP, record=record, parameters=str(heavy))
+    based = based_sim.run()
+    prefixed = diffdrive.Simulation(path, stop=STOP, record=record, parameters=[(robot, "robot.")]).run()
+    assert plain["robot.M"][0] == 0.5 and based["robot.M"][0] == 0.8
+    assert not np.array_equal(plain["robot.x"], based["robot.x"])
+    assert_bits_equal(based["robot.x"], given["robot.x"], "robot.x")
+    assert_bits_equal(prefixed["robot.x"], given["robot.x"], "robot.x")
+    # A run's own values come last; the base set holds for every run.
+    assert_bits_equal(based_sim.run({"robot.M": 0.5})["robot.x"], plain["robot.x"], "robot.x")
+    assert_bits_equal(based_sim.run()["robot.x"], based["robot.x"], "robot.x")
+    bad = tmp_path / "bad.ssv"
+    bad.write_text(SSV.format(name="robot.M", value=-1))
+    with pytest.raises(ValueError, match=r"bad.ssv:5: parameter 'robot.M' = -1"):
+        diffdrive.Simulation(path, stop=STOP, parameters=bad)
+    bad.write_text(SSV.format(name="robot.Mass", value=1))
+    with pytest.raises(ValueError, match=r"bad.ssv:5: parameter 'robot.Mass' = 1.*no variable 'Mass'"):
+        diffdrive.Simulation(path, stop=STOP, parameters=[bad])
+    with pytest.raises(ValueError, match="a .ssv path, or a list"):
+        diffdrive.Simulation(path, stop=STOP, parameters=[(bad, 3)])

@@ -14,6 +14,8 @@ The robot starts at [0.5 0 pi]; the reference moves from the origin along pi/4 a
 
 import csv
 import math
+import re
+import shutil
 import subprocess
 import zipfile
 
@@ -181,3 +183,68 @@ def test_fmpy_ssp_runner(ssp_file):
     assert abs(r["robot.phi"][-1] - GOAL[2]) < 1e-2
     print(f"FMPy simulate_ssp: end (x, y, phi) = ({r['robot.x'][-1]:.6f}, {r['robot.y'][-1]:.6f}, "
           f"{r['robot.phi'][-1]:.6f}); axle midpoint {distance[-1]:.2e} m from the goal")
+
+
+def libcosim_final(directory, stop=3.0):
+    """libcosim's run of an unpacked system: (robot.x, robot.y, navigator.rho) at `stop`,
+    and the values its instances hold of the parameters the sets bind."""
+    execution = CosimExecution.from_ssp_file(str(directory))
+    index = {name: execution.slave_index_from_instance_name(name)
+             for name in ("robot", "navigator", "pi_R")}
+    names = {name: {v.name.decode(): v.reference for v in execution.slave_variables(i)}
+             for name, i in index.items()}
+    observer = CosimObserver.create_last_value()
+    assert execution.add_observer(observer=observer)
+    assert execution.simulate_until(target_time=round(stop * 1e9)), "simulate_until failed"
+    get = lambda c, *v: observer.last_real_values(index[c], [names[c][n] for n in v])  # noqa: E731
+    return {"robot": get("robot", "x", "y", "x0", "M"), "navigator": get("navigator", "rho", "k_rho"),
+            "pi_R": get("pi_R", "pole_re")}
+
+
+def test_libcosim_applies_the_parameter_files_it_reads(ssp_file, tmp_path):
+    """The shipped sets (resources/parameters/*.ssv) through libcosim: with them its run is
+    the run of the system without them (the sets hold the FMUs' start values), and a
+    changed navigator.ssv or pi.ssv changes it. libcosim applies only a component's first
+    ParameterBinding, so the robot gets its inline start posture (its first), robot.ssv
+    and drive.ssv (second and third) stay at the start values: a changed robot.ssv does not
+    reach it (docs/master.md, the shipped parameter sets)."""
+    log_output_level(CosimLogLevel.ERROR)
+
+    def unpacked(name, edit=None):
+        d = tmp_path / name
+        with zipfile.ZipFile(ssp_file) as zf:
+            zf.extractall(d)
+        if edit:
+            edit(d)
+        return d
+
+    def replace(path, old, new):
+        text = path.read_text()
+        assert text.count(old) == 1, (path, old)
+        path.write_text(text.replace(old, new))
+
+    def without_files(d):
+        """The system as it was bound before the sets: inline values only."""
+        ssd = d / "SystemStructure.ssd"
+        text = re.sub(r'\s*<ssd:ParameterBinding source="[^"]+"/>', "", ssd.read_text())
+        text = re.sub(r"\s*<ssd:ParameterBindings>\s*</ssd:ParameterBindings>", "", text)
+        ssd.write_text(text)
+        shutil.rmtree(d / "resources" / "parameters")
+
+    shipped = libcosim_final(unpacked("shipped"))
+    inline = libcosim_final(unpacked("inline", without_files))
+    assert shipped == inline, (shipped, inline)
+    assert shipped["robot"][2] == 0.5, "the robot's inline start posture applied"
+    gains = libcosim_final(unpacked("gains", lambda d: replace(
+        d / "resources" / "parameters" / "navigator.ssv",
+        '"k_rho"><ssv:Real value="2"/>', '"k_rho"><ssv:Real value="1"/>')))
+    assert gains["navigator"][1] == 1.0 and shipped["navigator"][1] == 2.0
+    assert gains["robot"][:2] != shipped["robot"][:2], "a slower approach"
+    poles = libcosim_final(unpacked("poles", lambda d: replace(
+        d / "resources" / "parameters" / "pi.ssv",
+        '"pole_re"><ssv:Real value="-15"/>', '"pole_re"><ssv:Real value="-8"/>')))
+    assert poles["pi_R"][0] == -8.0 and poles["robot"][:2] != shipped["robot"][:2]
+    heavy = libcosim_final(unpacked("heavy", lambda d: replace(
+        d / "resources" / "parameters" / "robot.ssv",
+        '"M"><ssv:Real value="0.5"/>', '"M"><ssv:Real value="2"/>')))
+    assert heavy == shipped, "libcosim applies the robot's first binding only"
