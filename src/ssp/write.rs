@@ -460,7 +460,8 @@ mod tests {
         let mut expected = parameters(&before, "robot");
         expected.push(("k".into(), ParamValue::Real(2.5)));
         assert_eq!(parameters(&robot, "robot"), expected);
-        assert_eq!(out.matches("<ssd:ParameterBindings>").count(), 3);
+        // The robot's and the navigator's, and the two new ones.
+        assert_eq!(out.matches("<ssd:ParameterBindings>").count(), 4);
     }
 
     #[test]
