@@ -29,6 +29,13 @@ enum Cmd {
         /// toolchain is installed; the skipped ones are named with the reason).
         #[arg(long, value_delimiter = ',')]
         platforms: Option<Vec<diffdrive::package::Platform>>,
+        /// Then write the FMI cross-check tree of every FMU into DIR (a new or empty
+        /// directory): DIR/fmus/2.0/{cs,me}/<platform>/diffdrive-fmu/<version>/<Model>/
+        /// with the .fmu, its _in.csv, _ref.csv, _ref.opt and a ReadMe.txt, for each
+        /// interface and platform the FMU has. Built beside DIR and renamed into place
+        /// whole.
+        #[arg(long, value_name = "DIR")]
+        cross_check: Option<PathBuf>,
     },
     /// Run an SSP 1.0 system of FMI 2.0 co-simulation FMUs and write the recorded variables to CSV.
     ///
@@ -216,13 +223,29 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Cmd::Package { debug, platforms } => {
+        Cmd::Package {
+            debug,
+            platforms,
+            cross_check,
+        } => {
+            // A DIR that cannot take the tree is refused before anything is built.
+            if let Some(dir) = &cross_check {
+                diffdrive::package::cross_check::check_target(dir)?;
+            }
             let written = match platforms {
                 Some(p) => diffdrive::package::package_for(debug, &p)?,
                 None => diffdrive::package::package(debug)?,
             };
             for path in written {
                 println!("{}", path.display());
+            }
+            if let Some(dir) = &cross_check {
+                let models = diffdrive::package::write_cross_check(dir)?;
+                println!(
+                    "{}: the cross-check tree of {} FMU folders",
+                    dir.display(),
+                    models.len()
+                );
             }
         }
         Cmd::Simulate {

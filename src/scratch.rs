@@ -39,8 +39,37 @@ impl ScratchDir {
         })
     }
 
+    /// A new empty directory in `parent` (on its file system, so it can be renamed into
+    /// place there) whose name starts with `prefix`.
+    pub fn new_in(parent: &Path, prefix: &str) -> std::io::Result<ScratchDir> {
+        let mut live = lock();
+        let dir = tempfile::Builder::new().prefix(prefix).tempdir_in(parent)?;
+        let path = dir.path().to_path_buf();
+        let owner = std::process::id();
+        live.push((path.clone(), owner));
+        drop(live);
+        Ok(ScratchDir {
+            dir: Some(dir),
+            path,
+            owner,
+        })
+    }
+
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// Renames the directory to `target` (a path that does not exist, or an empty
+    /// directory) and keeps it there; on an error it stays a scratch directory, removed
+    /// on drop.
+    pub fn rename_to(mut self, target: &Path) -> std::io::Result<()> {
+        let mut live = lock();
+        std::fs::rename(&self.path, target)?;
+        if let Some(dir) = self.dir.take() {
+            let _ = dir.keep();
+        }
+        live.retain(|(p, _)| *p != self.path);
+        Ok(())
     }
 }
 

@@ -781,6 +781,12 @@ pub fn documentation_html<M: Model>() -> String {
         escape(info.description)
     ));
     html.push_str(info.documentation);
+    // The packager writes the page beside this one (FMI-LS-REF recommends the link).
+    html.push_str(
+        "\n<h2>Reference result</h2>\n<p>A reference experiment and its result ship in \
+         <code>extra/org.fmi-standard.fmi-ls-ref/</code>: see \
+         <a href=\"fmi-ls-ref.html\">fmi-ls-ref.html</a>.</p>",
+    );
     html.push_str(&format!(
         "\n<h2>Interface</h2>\n<p>FMI 2.0 {}, model identifier <code>{}</code>, \
          version {}, GUID <code>{}</code>. Default experiment: {} s to {} s, step {} s.</p>\n",

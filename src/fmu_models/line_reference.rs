@@ -56,6 +56,18 @@ const CENTRE_DEPS: &[u32] = &[
     vr::ANGULAR_SPEED,
 ];
 
+/// The reference result's experiment: no inputs; the default experiment's 10 s.
+pub const EXPERIMENT: super::Experiment = super::Experiment {
+    stop_time: 10.0,
+    times: &[],
+    inputs: &[],
+    about: "<p>No inputs: the generator runs on its own, from its parameters' start \
+        values.</p>\
+        <p>What to expect: the line of Section 5: <code>x_ref</code> and \
+        <code>y_ref</code> grow linearly from the origin at 0.5 m/s along pi/4 for 3 s, \
+        to (1.0607, 1.0607) m, and then hold; <code>phi_ref</code> is pi/4 throughout.</p>",
+};
+
 const DOCUMENTATION: &str = r#"
 <h2>Model</h2>
 <p>The reference posture [x_ref y_ref phi_ref] of the experiment: from (x_start, y_start)

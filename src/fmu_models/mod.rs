@@ -87,10 +87,65 @@ pub struct FmuEntry {
     pub documentation: fn() -> String,
     pub problems: fn() -> Vec<String>,
     pub guid: fn() -> String,
+    /// The experiment of the reference result the packager records and ships in the FMU.
+    pub experiment: &'static Experiment,
 }
 
-const fn entry<M: Model>(crate_name: &'static str) -> FmuEntry {
+/// The experiment of an FMU's reference result (FMI-LS-REF, the FMI cross-check's
+/// `_in.csv`, `_ref.csv`, `_ref.opt`): from the DefaultExperiment's start at its step to
+/// `stop_time`, the inputs continuous and piecewise linear between `times`. Linear
+/// between distinct breakpoints, an input is the same function to an importer that
+/// interpolates its `_in.csv` linearly, sets it at communication points (co-simulation)
+/// or at any time (model exchange).
+#[derive(Debug)]
+pub struct Experiment {
+    /// At most 1000 steps of the DefaultExperiment's step (the cross-check rules warn of
+    /// larger result files).
+    pub stop_time: f64,
+    /// The breakpoints, increasing, from the start time to `stop_time`; empty for an FMU
+    /// without inputs.
+    pub times: &'static [f64],
+    /// Each input by name with its value at every breakpoint.
+    pub inputs: &'static [(&'static str, &'static [f64])],
+    /// What the inputs are and what the outputs should show (an HTML fragment for the
+    /// FMU's documentation/fmi-ls-ref.html).
+    pub about: &'static str,
+}
+
+impl Experiment {
+    /// Input `i` at time `t`: linear between the breakpoints, the end values held
+    /// outside them.
+    pub fn input_at(&self, i: usize, t: f64) -> f64 {
+        interpolate(self.times, self.inputs[i].1, t)
+    }
+}
+
+/// The piecewise-linear function through (`times`, `values`) at `t`, the end values held
+/// outside; at a breakpoint exactly its value. The one formula of the packager's run and
+/// of the tests that run the `_in.csv` again.
+pub fn interpolate(times: &[f64], values: &[f64], t: f64) -> f64 {
+    let n = times.len().min(values.len());
+    if n == 0 {
+        return 0.0;
+    }
+    if t <= times[0] {
+        return values[0];
+    }
+    if t >= times[n - 1] {
+        return values[n - 1];
+    }
+    // The segment [times[k], times[k + 1]) holding t.
+    let k = times[..n].partition_point(|&x| x <= t) - 1;
+    if t == times[k] {
+        return values[k];
+    }
+    let s = (t - times[k]) / (times[k + 1] - times[k]);
+    values[k] + (values[k + 1] - values[k]) * s
+}
+
+const fn entry<M: Model>(crate_name: &'static str, experiment: &'static Experiment) -> FmuEntry {
     FmuEntry {
+        experiment,
         crate_name,
         type_name: std::any::type_name::<M>,
         info: M::info,
@@ -102,12 +157,21 @@ const fn entry<M: Model>(crate_name: &'static str) -> FmuEntry {
 }
 
 pub const ALL: &[FmuEntry] = &[
-    entry::<diffdrive_robot::DiffDriveRobot>("diffdrive_robot"),
-    entry::<wheel_drive::WheelDrive>("wheel_drive"),
-    entry::<pi_wheel_controller::PiWheelController>("pi_wheel_controller"),
-    entry::<posture_navigator::PostureNavigator>("posture_navigator"),
-    entry::<line_reference::LineReference>("line_reference"),
-    entry::<inverse_neural_controller::InverseNeuralController>("inverse_neural_controller"),
+    entry::<diffdrive_robot::DiffDriveRobot>("diffdrive_robot", &diffdrive_robot::EXPERIMENT),
+    entry::<wheel_drive::WheelDrive>("wheel_drive", &wheel_drive::EXPERIMENT),
+    entry::<pi_wheel_controller::PiWheelController>(
+        "pi_wheel_controller",
+        &pi_wheel_controller::EXPERIMENT,
+    ),
+    entry::<posture_navigator::PostureNavigator>(
+        "posture_navigator",
+        &posture_navigator::EXPERIMENT,
+    ),
+    entry::<line_reference::LineReference>("line_reference", &line_reference::EXPERIMENT),
+    entry::<inverse_neural_controller::InverseNeuralController>(
+        "inverse_neural_controller",
+        &inverse_neural_controller::EXPERIMENT,
+    ),
 ];
 
 /// A model with a drive, so that the drive's rows of the variable table are written once.
@@ -263,5 +327,76 @@ impl<P: Plant> PlantSlot<P> {
         plant
             .step(inputs, h)
             .map_err(|e| StepError::Discard(e.to_string()))
+    }
+}
+
+#[cfg(all(test, feature = "tools"))]
+mod experiment_tests {
+    use super::*;
+    use crate::importer::ModelDescription;
+    use crate::importer::description::Causality;
+
+    #[test]
+    fn interpolation_is_linear_between_breakpoints_and_exact_on_them() {
+        let (t, v) = ([0.0, 0.2, 1.0], [0.0, 3.0, 1.0]);
+        assert_eq!(interpolate(&t, &v, -1.0), 0.0);
+        assert_eq!(interpolate(&t, &v, 0.2), 3.0);
+        assert_eq!(interpolate(&t, &v, 0.1), 1.5);
+        assert_eq!(interpolate(&t, &v, 0.6), 2.0);
+        assert_eq!(interpolate(&t, &v, 1.0), 1.0);
+        assert_eq!(interpolate(&t, &v, 7.0), 1.0);
+        assert_eq!(interpolate(&[], &[], 1.0), 0.0);
+    }
+
+    /// Each FMU's experiment names every input of its description once, within its
+    /// range, on increasing breakpoints from the start to the stop time, in at most 1000
+    /// steps of the DefaultExperiment's step that divides it.
+    #[test]
+    fn every_experiment_fits_its_model() {
+        for fmu in ALL {
+            let info = (fmu.info)();
+            let name = info.model_name;
+            let e = fmu.experiment;
+            let md = ModelDescription::parse(&(fmu.model_description)()).unwrap();
+            let mut declared: Vec<&str> = md
+                .variables
+                .iter()
+                .filter(|v| v.causality == Causality::Input)
+                .map(|v| v.name.as_str())
+                .collect();
+            let mut named: Vec<&str> = e.inputs.iter().map(|(n, _)| *n).collect();
+            declared.sort_unstable();
+            named.sort_unstable();
+            assert_eq!(named, declared, "{name}: the experiment's inputs");
+            let d = info.default_experiment;
+            let steps = (e.stop_time - d.start_time) / d.step_size;
+            assert!(
+                (steps - steps.round()).abs() < 1e-9 && steps.round() <= 1000.0 && steps >= 1.0,
+                "{name}: {steps} steps"
+            );
+            if e.inputs.is_empty() {
+                assert!(e.times.is_empty(), "{name}: breakpoints without inputs");
+                continue;
+            }
+            assert_eq!(e.times.first(), Some(&d.start_time), "{name}");
+            assert_eq!(e.times.last(), Some(&e.stop_time), "{name}");
+            assert!(
+                e.times.windows(2).all(|w| w[0] < w[1]),
+                "{name}: the breakpoints must increase (a repeated time is a jump)"
+            );
+            for (input, values) in e.inputs {
+                assert_eq!(values.len(), e.times.len(), "{name}.{input}");
+                let v = md.variable(input).unwrap();
+                for x in *values {
+                    assert!(x.is_finite(), "{name}.{input}");
+                    assert!(v.min.is_none_or(|m| *x >= m), "{name}.{input} = {x}");
+                    assert!(v.max.is_none_or(|m| *x <= m), "{name}.{input} = {x}");
+                }
+            }
+            assert!(
+                e.inputs.iter().any(|(_, v)| v.iter().any(|x| *x != v[0])),
+                "{name}: no input moves"
+            );
+        }
     }
 }

@@ -134,6 +134,26 @@ const Q_DEPS: &[u32] = &join::<13>(&[&[vr::TS, vr::DISCRETIZATION], GAIN_DEPS]);
 /// The first output: the discrete gains and the saturation.
 const U_DEPS: &[u32] = &join::<15>(&[Q_DEPS, &[DRIVE.u_min, DRIVE.u_max]]);
 
+/// The reference result's experiment: the reference ramps to 40 rad/s in 0.3 s; the
+/// measured speed follows it late and settles on it.
+pub const EXPERIMENT: super::Experiment = super::Experiment {
+    stop_time: 1.0,
+    times: &[0.0, 0.1, 0.3, 0.6, 1.0],
+    inputs: &[
+        ("omega_ref", &[0.0, 15.0, 40.0, 40.0, 40.0]),
+        ("omega", &[0.0, 0.0, 20.0, 38.0, 40.0]),
+    ],
+    about: "<p>Inputs: the reference <code>omega_ref</code> ramps from 0 to 15 rad/s in \
+        0.1 s and on to 40 rad/s at 0.3 s, then holds; the measured speed \
+        <code>omega</code> (not a plant's: a given signal, so the controller is tested \
+        alone) stays 0 for 0.1 s, reaches 20 rad/s at 0.3 s, 38 rad/s at 0.6 s and the \
+        reference at 1 s.</p>\
+        <p>What to expect: the command <code>u</code>, held between the samples every \
+        Ts, rises with the error and saturates at U_max = 4 V while the error is large; \
+        the integral part keeps it there a while, and it comes down as the error \
+        closes, to what the integral holds when the error is 0.</p>",
+};
+
 const DOCUMENTATION: &str = r#"
 <h2>Model</h2>
 <p>e(k) = omega_ref(k) - omega(k) (18) and u(k) = u(k-1) + q0 e(k) + q1 e(k-1) (22),

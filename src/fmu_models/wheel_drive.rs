@@ -59,6 +59,25 @@ mod vr {
     ]);
 }
 
+/// The reference result's experiment: the voltage ramps to 3 V in 0.2 s and holds; from
+/// 0.5 s a braking torque ramps to 0.01 N.m at 0.8 s and holds.
+pub const EXPERIMENT: super::Experiment = super::Experiment {
+    stop_time: 1.0,
+    times: &[0.0, 0.2, 0.5, 0.8, 1.0],
+    inputs: &[
+        ("u", &[0.0, 3.0, 3.0, 3.0, 3.0]),
+        ("tau_z", &[0.0, 0.0, 0.0, 0.01, 0.01]),
+    ],
+    about: "<p>Inputs: the commanded voltage <code>u</code> ramps from 0 to 3 V in the \
+        first 0.2 s and holds; the disturbance torque <code>tau_z</code> is 0 until 0.5 s \
+        and ramps to 0.01 N.m (braking) at 0.8 s, then holds.</p>\
+        <p>What to expect: the current <code>i</code> rises to the driver's limit \
+        I_max = 1 A while the wheel accelerates, the applied voltage \
+        <code>u_applied</code> held below <code>u</code> by the current limit; the speed \
+        <code>omega</code> rises with the time constant T2 = 0.14 s towards Z u = 64 rad/s \
+        and, once braked, settles lower, the current higher.</p>",
+};
+
 const DOCUMENTATION: &str = r#"
 <h2>Model</h2>
 <p>J_e domega/dt + B_e omega = N K_tau i - tau_z (14) and

@@ -9,7 +9,11 @@ use anyhow::{Context, Result, bail};
 
 use crate::fmu_models::{ALL, FmuEntry};
 
+pub mod cross_check;
 mod licenses;
+pub mod reference;
+
+pub use cross_check::write_cross_check;
 
 /// The workspace this binary was built from.
 pub fn workspace_root() -> PathBuf {
@@ -278,9 +282,37 @@ fn write_icon(path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Writes one .fmu from its built binaries, one per platform. Entries carry a fixed
-/// timestamp so that the same inputs give the same archive.
-pub fn write_fmu(fmu: &FmuEntry, binaries: &[(Platform, PathBuf)], out: &Path) -> Result<()> {
+/// The files of `fmu/<crate>/resources/`, sorted (none when the folder is absent).
+pub fn resource_files(crate_name: &str) -> Result<Vec<PathBuf>> {
+    let resources = workspace_root()
+        .join("fmu")
+        .join(crate_name)
+        .join("resources");
+    let mut files = Vec::new();
+    if resources.is_dir() {
+        for entry in std::fs::read_dir(&resources)
+            .with_context(|| format!("reading {}", resources.display()))?
+        {
+            let path = entry?.path();
+            if path.is_file() {
+                files.push(path);
+            }
+        }
+    }
+    files.sort();
+    Ok(files)
+}
+
+/// Writes one .fmu from its built binaries, one per platform, with the reference result
+/// (`extra/org.fmi-standard.fmi-ls-ref/`, `documentation/fmi-ls-ref.html`) of a run of
+/// `host_binary`, this machine's build of the same crate. Entries carry a fixed timestamp
+/// so that the same inputs give the same archive.
+pub fn write_fmu(
+    fmu: &FmuEntry,
+    binaries: &[(Platform, PathBuf)],
+    host_binary: &Path,
+    out: &Path,
+) -> Result<()> {
     let problems = (fmu.problems)();
     let info = (fmu.info)();
     if !problems.is_empty() {
@@ -314,23 +346,13 @@ pub fn write_fmu(fmu: &FmuEntry, binaries: &[(Platform, PathBuf)], out: &Path) -
         add(&format!("documentation/licenses/{name}"), &bytes)?;
     }
     add("model.png", &std::fs::read(&icon)?)?;
-    let resources = workspace_root()
-        .join("fmu")
-        .join(fmu.crate_name)
-        .join("resources");
-    let mut resource_files = Vec::new();
-    if resources.is_dir() {
-        for entry in std::fs::read_dir(&resources)? {
-            let path = entry?.path();
-            if path.is_file() {
-                resource_files.push(path);
-            }
-        }
-    }
-    resource_files.sort();
+    let resource_files = resource_files(fmu.crate_name)?;
     for path in &resource_files {
         let name = path.file_name().unwrap().to_string_lossy();
         add(&format!("resources/{name}"), &std::fs::read(path)?)?;
+    }
+    for (name, bytes) in reference::reference_files(fmu, host_binary)? {
+        add(&name, &bytes)?;
     }
     if resource_files.is_empty() {
         zip.add_directory("resources/", options)?;
@@ -447,12 +469,27 @@ pub fn ensure_packaged() -> Result<()> {
     .map_err(|e| anyhow::anyhow!("packaging the FMUs for the tests failed: {e}"))
 }
 
-/// Builds the FMU binaries and writes every .fmu and shipped .ssp.
+/// The binary of an FMU crate as cargo wrote it for `platform`.
+pub fn built_binary(fmu: &FmuEntry, platform: Platform, debug: bool) -> PathBuf {
+    binary_dir(platform, debug).join(platform.cargo_file(fmu.crate_name))
+}
+
+/// Builds the FMU binaries and writes every .fmu and shipped .ssp. The host platform's
+/// binaries are built even when `platforms` leaves them out: the reference results are
+/// runs of them (they are shipped only for the platforms asked for).
 fn package_fmus(debug: bool, platforms: &[Platform]) -> Result<Vec<PathBuf>> {
     if platforms.is_empty() {
         bail!("no platform to build");
     }
-    for &platform in platforms {
+    let host = Platform::host().context(
+        "this host is no FMI 2.0 platform (linux64, win64, darwin64): the reference \
+         results need a run of the FMUs here",
+    )?;
+    let mut build = platforms.to_vec();
+    if !build.contains(&host) {
+        build.push(host);
+    }
+    for &platform in &build {
         let t = std::time::Instant::now();
         build_binaries(platform, debug)?;
         eprintln!(
@@ -463,15 +500,20 @@ fn package_fmus(debug: bool, platforms: &[Platform]) -> Result<Vec<PathBuf>> {
     }
     std::fs::create_dir_all(fmu_dir())?;
     let mut written = Vec::new();
+    let t = std::time::Instant::now();
     for fmu in ALL {
         let binaries: Vec<(Platform, PathBuf)> = platforms
             .iter()
-            .map(|&p| (p, binary_dir(p, debug).join(p.cargo_file(fmu.crate_name))))
+            .map(|&p| (p, built_binary(fmu, p, debug)))
             .collect();
         let out = fmu_path((fmu.info)().model_name);
-        write_fmu(fmu, &binaries, &out)?;
+        write_fmu(fmu, &binaries, &built_binary(fmu, host, debug), &out)?;
         written.push(out);
     }
+    eprintln!(
+        "package: wrote the FMUs with their reference results ({:.2} s)",
+        t.elapsed().as_secs_f64()
+    );
     for ssp in write_shipped_systems()? {
         written.push(ssp);
     }
