@@ -149,9 +149,9 @@ pub const EXPERIMENT: super::Experiment = super::Experiment {
         alone) stays 0 for 0.1 s, reaches 20 rad/s at 0.3 s, 38 rad/s at 0.6 s and the \
         reference at 1 s.</p>\
         <p>What to expect: the command <code>u</code>, held between the samples every \
-        Ts, rises with the error and saturates at U_max = 4 V while the error is large; \
-        the integral part keeps it there a while, and it comes down as the error \
-        closes, to what the integral holds when the error is 0.</p>",
+        Ts, rises with the error to U_max = 4 V within 0.2 s and stays at or just below \
+        it: the integral part, wound up while the measured speed lags, holds it \
+        there.</p>",
 };
 
 const DOCUMENTATION: &str = r#"

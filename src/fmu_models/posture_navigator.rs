@@ -83,10 +83,11 @@ pub const EXPERIMENT: super::Experiment = super::Experiment {
         0.2 rad at 10 s; the reference posture is fixed at <code>x_ref</code> = 1 m, \
         <code>y_ref</code> = 0.5 m, <code>phi_ref</code> = 0.</p>\
         <p>What to expect: the distance <code>rho</code> shrinks from 1.12 m to about \
-        0.28 m, the heading error <code>alpha</code> and the final-heading error \
+        0.29 m, the heading error <code>alpha</code> and the final-heading error \
         <code>beta</code> follow the geometry; <code>v_ref</code> = k_rho rho is held at \
-        v_max = 1 m/s while rho is large and falls with it, <code>omega_ref</code> turns \
-        the robot towards the goal, and the wheel references <code>omega_Rref</code>, \
+        v_max = 1 m/s while rho is large (to about 7.5 s) and falls with it, \
+        <code>omega_ref</code> turns the robot towards the goal and reaches omega_max = \
+        3 rad/s near the end, and the wheel references <code>omega_Rref</code>, \
         <code>omega_Lref</code> are their combination (6). Every output is held between \
         the samples every Ts.</p>",
 };

@@ -71,11 +71,11 @@ pub const EXPERIMENT: super::Experiment = super::Experiment {
     about: "<p>Inputs: the commanded voltage <code>u</code> ramps from 0 to 3 V in the \
         first 0.2 s and holds; the disturbance torque <code>tau_z</code> is 0 until 0.5 s \
         and ramps to 0.01 N.m (braking) at 0.8 s, then holds.</p>\
-        <p>What to expect: the current <code>i</code> rises to the driver's limit \
-        I_max = 1 A while the wheel accelerates, the applied voltage \
-        <code>u_applied</code> held below <code>u</code> by the current limit; the speed \
-        <code>omega</code> rises with the time constant T2 = 0.14 s towards Z u = 64 rad/s \
-        and, once braked, settles lower, the current higher.</p>",
+        <p>What to expect: the current <code>i</code> peaks near 0.86 A at the end of \
+        the ramp (below the driver's 1 A limit, so <code>u_applied</code> equals \
+        <code>u</code>) and falls as the back EMF catches up; the speed \
+        <code>omega</code> rises with the time constant T2 = 0.14 s to about 61 rad/s \
+        and, once braked, settles lower, near 55.5 rad/s, the current higher.</p>",
 };
 
 const DOCUMENTATION: &str = r#"
