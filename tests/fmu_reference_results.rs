@@ -81,6 +81,7 @@ fn parse_manifest(xml: &str) -> Manifest {
             ResolveResult::Bound(ns) => String::from_utf8(ns.as_ref().to_vec()).unwrap(),
             _ => String::new(),
         };
+        let opens = matches!(event, Event::Start(_));
         match event {
             Event::Start(e) | Event::Empty(e) => {
                 let local = String::from_utf8(e.local_name().as_ref().to_vec()).unwrap();
@@ -117,7 +118,7 @@ fn parse_manifest(xml: &str) -> Manifest {
                         .collect();
                     related.push(attrs);
                 }
-                if matches!(event, Event::Start(_)) {
+                if opens {
                     depth += 1;
                 }
             }

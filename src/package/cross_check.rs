@@ -39,7 +39,12 @@ pub fn check_target(dir: &Path) -> Result<()> {
             "--cross-check: {} exists and is not a directory",
             dir.display()
         ),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        // Absent, or under a parent that is a file: the parent check says which.
+        Err(e)
+            if matches!(
+                e.kind(),
+                std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory
+            ) => {}
         Err(e) => bail!("--cross-check: {}: {e}", dir.display()),
     }
     let parent = parent_of(dir);
