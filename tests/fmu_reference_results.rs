@@ -265,7 +265,7 @@ fn every_fmu_carries_a_reference_result_its_binary_reproduces() {
             times.windows(2).all(|w| w[0] < w[1]),
             "{model}: _ref.csv times"
         );
-        assert!(times.len() <= 1001, "{model}: {} rows", times.len());
+        assert!(times.len() <= 1000, "{model}: {} rows", times.len());
         let opts = read(&mut archive, &ref_opt);
         let grid = Grid::new(
             opt(&opts, "StartTime"),
@@ -407,4 +407,56 @@ fn the_cross_check_tree_has_every_interface_and_platform_and_refuses_unfit_targe
     assert_eq!(left.len(), 3, "{left:?}");
     // A second run into the now full tree is refused and changes nothing.
     assert!(diffdrive::package::write_cross_check(&tree).is_err());
+}
+
+/// Each FMU's experiment names every input of its description once, within its
+/// range, on increasing breakpoints from the start to the stop time, in at most 999
+/// steps of the DefaultExperiment's step that divides it.
+#[test]
+fn every_experiment_fits_its_model() {
+    for fmu in ALL {
+        let info = (fmu.info)();
+        let name = info.model_name;
+        let e = fmu.experiment;
+        let md = ModelDescription::parse(&(fmu.model_description)()).unwrap();
+        let mut declared: Vec<&str> = md
+            .variables
+            .iter()
+            .filter(|v| v.causality == Causality::Input)
+            .map(|v| v.name.as_str())
+            .collect();
+        let mut named: Vec<&str> = e.inputs.iter().map(|(n, _)| *n).collect();
+        declared.sort_unstable();
+        named.sort_unstable();
+        assert_eq!(named, declared, "{name}: the experiment's inputs");
+        let d = info.default_experiment;
+        let steps = (e.stop_time - d.start_time) / d.step_size;
+        assert!(
+            (steps - steps.round()).abs() < 1e-9 && steps.round() <= 999.0 && steps >= 1.0,
+            "{name}: {steps} steps"
+        );
+        if e.inputs.is_empty() {
+            assert!(e.times.is_empty(), "{name}: breakpoints without inputs");
+            continue;
+        }
+        assert_eq!(e.times.first(), Some(&d.start_time), "{name}");
+        assert_eq!(e.times.last(), Some(&e.stop_time), "{name}");
+        assert!(
+            e.times.windows(2).all(|w| w[0] < w[1]),
+            "{name}: the breakpoints must increase (a repeated time is a jump)"
+        );
+        for (input, values) in e.inputs {
+            assert_eq!(values.len(), e.times.len(), "{name}.{input}");
+            let v = md.variable(input).unwrap();
+            for x in *values {
+                assert!(x.is_finite(), "{name}.{input}");
+                assert!(v.min.is_none_or(|m| *x >= m), "{name}.{input} = {x}");
+                assert!(v.max.is_none_or(|m| *x <= m), "{name}.{input} = {x}");
+            }
+        }
+        assert!(
+            e.inputs.iter().any(|(_, v)| v.iter().any(|x| *x != v[0])),
+            "{name}: no input moves"
+        );
+    }
 }

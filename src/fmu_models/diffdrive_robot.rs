@@ -115,8 +115,8 @@ mod vr {
 /// to 3 V and the left to 2 V, so the robot drives off on a left-hand curve; from 0.6 s a
 /// braking torque on the left wheel grows to 0.01 N.m and tightens the curve.
 pub const EXPERIMENT: super::Experiment = super::Experiment {
-    stop_time: 1.0,
-    times: &[0.0, 0.2, 0.6, 1.0],
+    stop_time: 0.9,
+    times: &[0.0, 0.2, 0.6, 0.9],
     inputs: &[
         ("u_R", &[0.0, 3.0, 3.0, 3.0]),
         ("u_L", &[0.0, 2.0, 2.0, 2.0]),
@@ -126,13 +126,13 @@ pub const EXPERIMENT: super::Experiment = super::Experiment {
     about: "<p>Inputs: the right motor's voltage <code>u_R</code> ramps from 0 to 3 V and \
         the left's <code>u_L</code> from 0 to 2 V in the first 0.2 s, then both hold; the \
         disturbance torque on the left wheel <code>tau_zL</code> ramps from 0 at 0.6 s to \
-        0.01 N.m at 1 s (it brakes), the right one <code>tau_zR</code> stays 0.</p>\
+        0.01 N.m at 0.9 s (it brakes), the right one <code>tau_zR</code> stays 0.</p>\
         <p>What to expect: the currents <code>i_R</code>, <code>i_L</code> peak near \
         0.85 A and 0.57 A at the end of the ramps (below the 1 A limit, so \
         <code>u_R_applied</code>, <code>u_L_applied</code> equal the commands) and fall as \
         the back EMF catches up; <code>omega_R</code> settles near 59 rad/s above \
         <code>omega_L</code> near 45 rad/s, so <code>omega</code> is about 4.5 rad/s and \
-        the heading <code>phi</code> grows to about 4 rad: the robot drives a tight \
+        the heading <code>phi</code> grows to about 3.5 rad: the robot drives a tight \
         left-hand circle from the origin at about 1.3 m/s, tightened from 0.6 s on as the \
         left wheel is braked.</p>",
 };

@@ -56,9 +56,10 @@ const CENTRE_DEPS: &[u32] = &[
     vr::ANGULAR_SPEED,
 ];
 
-/// The reference result's experiment: no inputs; the default experiment's 10 s.
+/// The reference result's experiment: no inputs; 9 s of the default experiment's 10 (at
+/// most 1000 rows).
 pub const EXPERIMENT: super::Experiment = super::Experiment {
-    stop_time: 10.0,
+    stop_time: 9.0,
     times: &[],
     inputs: &[],
     about: "<p>No inputs: the generator runs on its own, from its parameters' start \

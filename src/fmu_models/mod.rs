@@ -99,8 +99,8 @@ pub struct FmuEntry {
 /// or at any time (model exchange).
 #[derive(Debug)]
 pub struct Experiment {
-    /// At most 1000 steps of the DefaultExperiment's step (the cross-check rules warn of
-    /// larger result files).
+    /// At most 999 steps of the DefaultExperiment's step: at most 1000 rows (the FMI
+    /// cross-check warns of larger result files).
     pub stop_time: f64,
     /// The breakpoints, increasing, from the start time to `stop_time`; empty for an FMU
     /// without inputs.
@@ -330,11 +330,9 @@ impl<P: Plant> PlantSlot<P> {
     }
 }
 
-#[cfg(all(test, feature = "tools"))]
+#[cfg(test)]
 mod experiment_tests {
     use super::*;
-    use crate::importer::ModelDescription;
-    use crate::importer::description::Causality;
 
     #[test]
     fn interpolation_is_linear_between_breakpoints_and_exact_on_them() {
@@ -346,57 +344,5 @@ mod experiment_tests {
         assert_eq!(interpolate(&t, &v, 1.0), 1.0);
         assert_eq!(interpolate(&t, &v, 7.0), 1.0);
         assert_eq!(interpolate(&[], &[], 1.0), 0.0);
-    }
-
-    /// Each FMU's experiment names every input of its description once, within its
-    /// range, on increasing breakpoints from the start to the stop time, in at most 1000
-    /// steps of the DefaultExperiment's step that divides it.
-    #[test]
-    fn every_experiment_fits_its_model() {
-        for fmu in ALL {
-            let info = (fmu.info)();
-            let name = info.model_name;
-            let e = fmu.experiment;
-            let md = ModelDescription::parse(&(fmu.model_description)()).unwrap();
-            let mut declared: Vec<&str> = md
-                .variables
-                .iter()
-                .filter(|v| v.causality == Causality::Input)
-                .map(|v| v.name.as_str())
-                .collect();
-            let mut named: Vec<&str> = e.inputs.iter().map(|(n, _)| *n).collect();
-            declared.sort_unstable();
-            named.sort_unstable();
-            assert_eq!(named, declared, "{name}: the experiment's inputs");
-            let d = info.default_experiment;
-            let steps = (e.stop_time - d.start_time) / d.step_size;
-            assert!(
-                (steps - steps.round()).abs() < 1e-9 && steps.round() <= 1000.0 && steps >= 1.0,
-                "{name}: {steps} steps"
-            );
-            if e.inputs.is_empty() {
-                assert!(e.times.is_empty(), "{name}: breakpoints without inputs");
-                continue;
-            }
-            assert_eq!(e.times.first(), Some(&d.start_time), "{name}");
-            assert_eq!(e.times.last(), Some(&e.stop_time), "{name}");
-            assert!(
-                e.times.windows(2).all(|w| w[0] < w[1]),
-                "{name}: the breakpoints must increase (a repeated time is a jump)"
-            );
-            for (input, values) in e.inputs {
-                assert_eq!(values.len(), e.times.len(), "{name}.{input}");
-                let v = md.variable(input).unwrap();
-                for x in *values {
-                    assert!(x.is_finite(), "{name}.{input}");
-                    assert!(v.min.is_none_or(|m| *x >= m), "{name}.{input} = {x}");
-                    assert!(v.max.is_none_or(|m| *x <= m), "{name}.{input} = {x}");
-                }
-            }
-            assert!(
-                e.inputs.iter().any(|(_, v)| v.iter().any(|x| *x != v[0])),
-                "{name}: no input moves"
-            );
-        }
     }
 }

@@ -67,8 +67,8 @@ const OUTPUT_DEPS: &[u32] = &[
 /// posture, slower than the navigator asks, so every output stays away from its limits
 /// part of the time.
 pub const EXPERIMENT: super::Experiment = super::Experiment {
-    stop_time: 10.0,
-    times: &[0.0, 5.0, 10.0],
+    stop_time: 9.0,
+    times: &[0.0, 5.0, 9.0],
     inputs: &[
         ("x", &[0.0, 0.4, 0.8]),
         ("y", &[0.0, 0.1, 0.3]),
@@ -80,10 +80,10 @@ pub const EXPERIMENT: super::Experiment = super::Experiment {
     about: "<p>Inputs: the robot's posture, given as signals (not a plant's, so the \
         navigator is tested alone): <code>x</code> from 0 to 0.8 m, <code>y</code> from 0 \
         to 0.3 m, the heading <code>phi</code> from 0 to 0.4 rad at 5 s and back to \
-        0.2 rad at 10 s; the reference posture is fixed at <code>x_ref</code> = 1 m, \
+        0.2 rad at 9 s; the reference posture is fixed at <code>x_ref</code> = 1 m, \
         <code>y_ref</code> = 0.5 m, <code>phi_ref</code> = 0.</p>\
         <p>What to expect: the distance <code>rho</code> shrinks from 1.12 m to about \
-        0.29 m, the heading error <code>alpha</code> and the final-heading error \
+        0.37 m, the heading error <code>alpha</code> and the final-heading error \
         <code>beta</code> follow the geometry; <code>v_ref</code> = k_rho rho is held at \
         v_max = 1 m/s while rho is large (to about 7.5 s) and falls with it, \
         <code>omega_ref</code> turns the robot towards the goal and reaches omega_max = \

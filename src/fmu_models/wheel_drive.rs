@@ -59,23 +59,25 @@ mod vr {
     ]);
 }
 
-/// The reference result's experiment: the voltage ramps to 3 V in 0.2 s and holds; from
+/// The reference result's experiment: the voltage ramps from 0.5 V to 3 V in 0.2 s and
+/// holds (from 0.5 V: FMPy's CVode, at its default 500 steps per output interval, stops
+/// in the first millisecond of a ramp from 0 V); from
 /// 0.5 s a braking torque ramps to 0.01 N.m at 0.8 s and holds.
 pub const EXPERIMENT: super::Experiment = super::Experiment {
-    stop_time: 1.0,
-    times: &[0.0, 0.2, 0.5, 0.8, 1.0],
+    stop_time: 0.9,
+    times: &[0.0, 0.2, 0.5, 0.8, 0.9],
     inputs: &[
-        ("u", &[0.0, 3.0, 3.0, 3.0, 3.0]),
+        ("u", &[0.5, 3.0, 3.0, 3.0, 3.0]),
         ("tau_z", &[0.0, 0.0, 0.0, 0.01, 0.01]),
     ],
-    about: "<p>Inputs: the commanded voltage <code>u</code> ramps from 0 to 3 V in the \
+    about: "<p>Inputs: the commanded voltage <code>u</code> ramps from 0.5 V to 3 V in the \
         first 0.2 s and holds; the disturbance torque <code>tau_z</code> is 0 until 0.5 s \
         and ramps to 0.01 N.m (braking) at 0.8 s, then holds.</p>\
         <p>What to expect: the current <code>i</code> peaks near 0.86 A at the end of \
         the ramp (below the driver's 1 A limit, so <code>u_applied</code> equals \
         <code>u</code>) and falls as the back EMF catches up; the speed \
         <code>omega</code> rises with the time constant T2 = 0.14 s to about 61 rad/s \
-        and, once braked, settles lower, near 55.5 rad/s, the current higher.</p>",
+        and, once braked, settles lower, near 56 rad/s, the current higher.</p>",
 };
 
 const DOCUMENTATION: &str = r#"
