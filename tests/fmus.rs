@@ -20,6 +20,8 @@ mod fmi_contract_valgrind;
 mod fmu_crates;
 #[path = "fmu_licenses.rs"]
 mod fmu_licenses;
+#[path = "fmu_reference_results.rs"]
+mod fmu_reference_results;
 #[path = "import_fmi_crate.rs"]
 mod import_fmi_crate;
 #[path = "importer_model_exchange.rs"]

@@ -13,5 +13,7 @@ mod goal_hold;
 mod master_model_exchange;
 #[path = "neural.rs"]
 mod neural;
+#[path = "parameter_sets.rs"]
+mod parameter_sets;
 #[path = "sweep.rs"]
 mod sweep;

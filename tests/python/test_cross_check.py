@@ -47,13 +47,15 @@ def tree(tmp_path_factory) -> Path:
     return root
 
 
-def test_the_tree_is_a_valid_vendor_repository(tree):
+def test_the_tree_is_a_valid_vendor_repository(tree, compat):
     fmu_count, result_count, problems = validate_repo(str(tree))
     assert problems == []
     assert (fmu_count, result_count) == (len(MODEL_NAMES) * VERSION_DIRS, 0)
     version_dirs = sorted(p.relative_to(tree / "fmus" / "2.0").parts[:2]
                           for p in (tree / "fmus" / "2.0").glob("*/*"))
     assert version_dirs == [("cs", "linux64"), ("cs", "win64"), ("me", "linux64"), ("me", "win64")]
+    compat.record("FMPy", "description", "`validate_vendor_repo` of the cross-check tree: no problem",
+                  MODEL_NAMES, platform="linux64, win64")
 
 
 def simulate(options):
@@ -75,7 +77,7 @@ def readme():
     return f"FMPy {fmpy.__version__}'s cross-check runner (tests/python/test_cross_check.py), Python {sys.version}\n"
 
 
-def test_fmpy_cross_check_passes_every_fmu_in_both_interfaces(tree, tmp_path, monkeypatch):
+def test_fmpy_cross_check_passes_every_fmu_in_both_interfaces(tree, tmp_path, monkeypatch, compat):
     monkeypatch.setattr(fmpy_cross_check, "plot_result", lambda *args, **kwargs: None)
     results = tree / "results"
     fmpy_cross_check.cross_check(
@@ -101,3 +103,6 @@ def test_fmpy_cross_check_passes_every_fmu_in_both_interfaces(tree, tmp_path, mo
     fmu_count, result_count, problems = validate_repo(str(tree))
     assert problems == []
     assert (fmu_count, result_count) == (len(MODEL_NAMES) * VERSION_DIRS, len(expected))
+    for kind, interface in (("cs", "co-simulation"), ("me", "model exchange")):
+        compat.record("FMPy", interface, "the cross-check runner against the FMU's reference "
+                      "result: passed", MODEL_NAMES)
