@@ -339,11 +339,17 @@ fn an_interrupt_during_the_load_ends_it_and_leaves_no_temporary_files() {
         .large_file(true);
     zip.start_file("SystemStructure.ssd", opts).unwrap();
     std::io::Write::write_all(&mut zip, big.as_bytes()).unwrap();
-    for e in std::fs::read_dir(unpacked.join("resources")).unwrap() {
-        let path = e.unwrap().path();
-        let name = format!("resources/{}", path.file_name().unwrap().to_string_lossy());
-        zip.start_file(name, opts).unwrap();
-        std::io::Write::write_all(&mut zip, &std::fs::read(&path).unwrap()).unwrap();
+    // The FMUs under resources/, and the parameter sets under resources/parameters/.
+    for dir in ["resources", "resources/parameters"] {
+        for e in std::fs::read_dir(unpacked.join(dir)).unwrap() {
+            let path = e.unwrap().path();
+            if path.is_dir() {
+                continue;
+            }
+            let name = format!("{dir}/{}", path.file_name().unwrap().to_string_lossy());
+            zip.start_file(name, opts).unwrap();
+            std::io::Write::write_all(&mut zip, &std::fs::read(&path).unwrap()).unwrap();
+        }
     }
     zip.finish().unwrap();
     let size = big.len() as u64;
@@ -552,7 +558,11 @@ fn a_failed_run_leaves_the_old_output_whole() {
     let broken = dir.path().join("broken.ssd");
     let whole = std::fs::read_to_string(&ssd).unwrap();
     std::fs::write(&broken, whole.replace("resources/", "missing/")).unwrap();
-    refused(&["simulate", s(&broken), "-o", s(&out)], &["not found"]);
+    // (the first file it misses is a parameter set's)
+    refused(
+        &["simulate", s(&broken), "-o", s(&out)],
+        &["missing/parameters/", "No such file"],
+    );
     // A fit refused after reading its data.
     let data = dir.path().join("short.csv");
     std::fs::write(&data, dataset(120)).unwrap();

@@ -6,6 +6,10 @@
 //! test binary costs seconds to build and link, so the files share one. Cargo.toml lists
 //! the targets (`autotests = false`); `tests/test_targets.rs` checks that none is left out.
 
+// Each file keeps its own `mod common;` (and `#[path]` helpers), as a crate of its own
+// would: the shared helpers are compiled once per file that uses them.
+#![allow(clippy::duplicate_mod)]
+
 #[path = "fmi_contract_calls.rs"]
 mod fmi_contract_calls;
 #[path = "fmi_contract_controllers.rs"]

@@ -5,6 +5,10 @@
 //! test binary costs seconds to build and link, so the files share one. Cargo.toml lists
 //! the targets (`autotests = false`); `tests/test_targets.rs` checks that none is left out.
 
+// Each file keeps its own `mod common;` (and `#[path]` helpers), as a crate of its own
+// would: the shared helpers are compiled once per file that uses them.
+#![allow(clippy::duplicate_mod)]
+
 #[path = "ssp_algebraic_loops.rs"]
 mod ssp_algebraic_loops;
 #[path = "ssp_connections.rs"]

@@ -3,9 +3,9 @@
 //! passed. The format and the page are scripts/compatibility.py's; each record is a file of
 //! its own in `<target>/compatibility/runs/`, as the Python tests write them.
 
+use std::hash::{DefaultHasher, Hash, Hasher};
 use std::path::Path;
 use std::process::Command;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// One passed run: who ran what on which FMUs or systems. `test` is the test file
 /// (`file!()`), `subjects` model names or `<system>.ssp`.
@@ -19,7 +19,6 @@ pub struct Record<'a> {
 }
 
 pub fn record<S: AsRef<str>>(r: &Record, subjects: impl IntoIterator<Item = S>) {
-    static COUNT: AtomicUsize = AtomicUsize::new(0);
     let dir = diffdrive::package::target_dir().join("compatibility/runs");
     std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
     for subject in subjects {
@@ -32,13 +31,15 @@ pub fn record<S: AsRef<str>>(r: &Record, subjects: impl IntoIterator<Item = S>) 
             "subject": subject.as_ref(),
             "test": r.test,
         });
-        let name = format!(
-            "rust-{}-{}.json",
-            std::process::id(),
-            COUNT.fetch_add(1, Ordering::Relaxed)
-        );
+        // Named by its content: the test files sharing a binary each have their own copy
+        // of this module, so a counter would not be unique, and a record written twice is
+        // one record.
+        let text = json.to_string();
+        let mut hasher = DefaultHasher::new();
+        text.hash(&mut hasher);
+        let name = format!("rust-{}-{:016x}.json", std::process::id(), hasher.finish());
         let tmp = dir.join(format!("{name}.tmp"));
-        std::fs::write(&tmp, format!("{json}\n")).unwrap();
+        std::fs::write(&tmp, format!("{text}\n")).unwrap();
         std::fs::rename(&tmp, dir.join(name)).unwrap();
     }
 }
