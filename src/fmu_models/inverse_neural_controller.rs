@@ -57,22 +57,17 @@ mod vr {
 /// The reference result's experiment: the reference ramps to 40 rad/s in 0.3 s; the
 /// measured speed follows it late and settles on it.
 pub const EXPERIMENT: super::Experiment = super::Experiment {
-    stop_time: 1.0,
-    times: &[0.0, 0.1, 0.3, 0.6, 1.0],
-    inputs: &[
-        ("omega_ref", &[0.0, 15.0, 40.0, 40.0, 40.0]),
-        ("omega", &[0.0, 0.0, 20.0, 38.0, 40.0]),
-    ],
-    about: "<p>Inputs: the reference <code>omega_ref</code> ramps from 0 to 15 rad/s in \
-        0.1 s and on to 40 rad/s at 0.3 s, then holds; the measured speed \
-        <code>omega</code> (a given signal, so the controller is tested alone) stays 0 \
-        for 0.1 s, reaches 20 rad/s at 0.3 s, 38 rad/s at 0.6 s and the reference at \
-        1 s.</p>\
-        <p>What to expect: the command <code>u</code>, held between the samples every \
+    stop_time: super::WHEEL_CONTROLLER_STOP,
+    times: super::WHEEL_CONTROLLER_TIMES,
+    inputs: super::WHEEL_CONTROLLER_INPUTS,
+    about: concat!(
+        wheel_controller_inputs_about!(),
+        "<p>What to expect: the command <code>u</code>, held between the samples every \
         Ts, is the trained network's voltage that would take the wheel from \
         <code>omega</code> to <code>omega_ref</code> in one sample: large (saturated at \
         U_max = 4 V) while the measured speed lags, and near the steady voltage of \
-        40 rad/s, about 2 V, once it has caught up.</p>",
+        40 rad/s, about 2 V, once it has caught up.</p>"
+    ),
 };
 
 const DOCUMENTATION: &str = r#"

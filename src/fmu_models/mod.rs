@@ -58,6 +58,27 @@ macro_rules! sampled_time {
 }
 use sampled_time;
 
+/// The inputs of the reference experiment both wheel controllers (the PI and the inverse
+/// neural controller) take, described for their documentation/fmi-ls-ref.html (defined
+/// before the modules that use it: a macro is in scope after its definition).
+macro_rules! wheel_controller_inputs_about {
+    () => {
+        "<p>Inputs: the reference <code>omega_ref</code> ramps from 0 to 15 rad/s in 0.1 s \
+         and on to 40 rad/s at 0.3 s, then holds; the measured speed <code>omega</code> \
+         (not a plant's: a given signal, so the controller is tested alone) stays 0 for \
+         0.1 s, reaches 20 rad/s at 0.3 s, 38 rad/s at 0.6 s and the reference at 1 s.</p>"
+    };
+}
+
+/// The wheel controllers' reference experiment: the reference ramps to 40 rad/s in 0.3 s;
+/// the measured speed follows it late and settles on it.
+const WHEEL_CONTROLLER_STOP: f64 = 1.0;
+const WHEEL_CONTROLLER_TIMES: &[f64] = &[0.0, 0.1, 0.3, 0.6, 1.0];
+const WHEEL_CONTROLLER_INPUTS: &[(&str, &[f64])] = &[
+    ("omega_ref", &[0.0, 15.0, 40.0, 40.0, 40.0]),
+    ("omega", &[0.0, 0.0, 20.0, 38.0, 40.0]),
+];
+
 pub mod diffdrive_robot;
 pub mod inverse_neural_controller;
 pub mod line_reference;

@@ -182,33 +182,24 @@ impl Evaluation {
         Ok((eval, recorder))
     }
 
-    /// Runs the plan once: the Gets of the delayed outputs, then every Get and every Set
-    /// whose values changed.
+    /// Runs the plan once: the Gets of the delayed outputs (at the first evaluation of a
+    /// point, and not in Initialization Mode, where the delayed Sets wait too), then every
+    /// Get and every Set whose values changed.
     pub(super) fn evaluate(&mut self, components: &mut [Component]) -> Result<()> {
-        if self.initializing {
-            for (action, _) in self
-                .actions
-                .iter_mut()
-                .zip(&self.reads_delayed)
-                .filter(|(_, reads)| !**reads)
-            {
-                run_action(
-                    action,
-                    components,
-                    &mut self.batch,
-                    &mut self.slots,
-                    &mut self.texts,
-                )?;
-            }
-            return Ok(());
-        }
-        let delayed: &mut [Action] = if self.delays_due {
+        let initializing = self.initializing;
+        let delayed: &mut [Action] = if self.delays_due && !initializing {
+            self.delays_due = false;
             &mut self.delay_gets
         } else {
             &mut []
         };
-        self.delays_due = false;
-        for action in delayed.iter_mut().chain(&mut self.actions) {
+        let plan = self
+            .actions
+            .iter_mut()
+            .zip(&self.reads_delayed)
+            .filter(|(_, reads)| !(initializing && **reads))
+            .map(|(action, _)| action);
+        for action in delayed.iter_mut().chain(plan) {
             run_action(
                 action,
                 components,
