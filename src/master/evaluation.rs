@@ -108,7 +108,7 @@ pub(super) struct Evaluation {
     reads_delayed: Vec<bool>,
     /// Reads of the iterated outputs in Initialization Mode, before the first evaluation.
     pub(super) seed_gets: Vec<RecordGet>,
-    /// The outputs whose connections take the previous point's value (`delay_loops`).
+    /// The outputs whose connections are delayed (`delay_loops`).
     pub(super) delayed: Vec<String>,
     /// The loops solved by iteration (`iterate_loops`).
     pub(super) loops: Option<LoopSolver>,

@@ -240,7 +240,8 @@ impl Simulation {
         &self.system.unconnected
     }
 
-    /// The outputs whose connections take the previous point's value (`delay_loops`).
+    /// The outputs whose connections are delayed (`delay_loops`): each takes its output as
+    /// the step to the point left it.
     pub fn delayed(&self) -> &[String] {
         &self.eval.delayed
     }

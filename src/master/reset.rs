@@ -6,12 +6,12 @@ use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail};
 
-use super::Simulation;
 use super::load::{bind, instantiate};
+use super::{Component, Simulation};
 use crate::importer::description::{Causality, ValueType, Variability};
 use crate::interrupt;
 use crate::ssp::ParamValue;
-use crate::ssp::system::{Binding, with_article};
+use crate::ssp::system::{Binding, System, with_article};
 
 /// A value for one variable of one component, checked against its FMU's description by
 /// [`Simulation::setting`]: set after the system file's bindings at each [`Simulation::reset`].
@@ -154,14 +154,9 @@ impl Simulation {
                     anyhow!("component '{}': after a failed fmi2Reset: {e:#}", c.name)
                 })?;
             }
-            for b in &structure.bindings {
-                bind(&mut c.instance, &c.fmu, &c.name, b)
-                    .map_err(|e| anyhow!("{}: {e}", self.system.desc.at(b.line)))?;
-            }
         }
-        for s in settings {
-            let c = &mut self.components[s.component];
-            bind(&mut c.instance, &c.fmu, &c.name, &s.binding)?;
+        for (i, c) in self.components.iter_mut().enumerate() {
+            bind_component(c, i, &self.system, settings)?;
         }
         self.settings = settings.to_vec();
         self.eval.clear();
@@ -180,4 +175,22 @@ fn shown(v: &ParamValue) -> String {
             format!("\"{}\"", crate::quote::clip(t))
         }
     }
+}
+
+/// Component `i`'s bindings of the system file, then its settings among `settings` (a
+/// reset's): at a reset, and again after fmi2SetupExperiment.
+pub(super) fn bind_component(
+    c: &mut Component,
+    i: usize,
+    system: &System,
+    settings: &[Setting],
+) -> Result<()> {
+    for b in &system.components[i].bindings {
+        bind(&mut c.instance, &c.fmu, &c.name, b)
+            .map_err(|e| anyhow!("{}: {e}", system.desc.at(b.line)))?;
+    }
+    for s in settings.iter().filter(|s| s.component == i) {
+        bind(&mut c.instance, &c.fmu, &c.name, &s.binding)?;
+    }
+    Ok(())
 }

@@ -4,7 +4,7 @@
 use anyhow::{Context, Result, anyhow, bail};
 
 use super::exchange::AtPoint;
-use super::load::bind;
+use super::reset::bind_component;
 use super::{MAX_IN_MEMORY_BYTES, Simulation, Stopped};
 use crate::fmi2::types::{Status, fmi2Warning};
 use crate::importer::Interface;
@@ -118,13 +118,7 @@ impl Simulation {
             u.instance
                 .setup_experiment(t0, Some(stop))
                 .with_context(|| format!("component '{}'", u.name))?;
-            for b in &self.system.components[i].bindings {
-                bind(&mut u.instance, &u.fmu, &u.name, b)
-                    .map_err(|e| anyhow!("{}: {e}", self.system.desc.at(b.line)))?;
-            }
-            for s in self.settings.iter().filter(|s| s.component == i) {
-                bind(&mut u.instance, &u.fmu, &u.name, &s.binding)?;
-            }
+            bind_component(u, i, &self.system, &self.settings)?;
             u.instance
                 .enter_initialization_mode()
                 .with_context(|| format!("component '{}'", u.name))?;
