@@ -24,26 +24,25 @@ pub struct ScratchDir {
 impl ScratchDir {
     /// A new empty directory whose name starts with `prefix`.
     pub fn new(prefix: &str) -> std::io::Result<ScratchDir> {
-        // Made under the lock, so that no signal's `remove_all` runs between the making and
-        // the listing.
-        let mut live = lock();
-        let dir = tempfile::Builder::new().prefix(prefix).tempdir()?;
-        let path = dir.path().to_path_buf();
-        let owner = std::process::id();
-        live.push((path.clone(), owner));
-        drop(live);
-        Ok(ScratchDir {
-            dir: Some(dir),
-            path,
-            owner,
-        })
+        ScratchDir::made(prefix, |builder| builder.tempdir())
     }
 
     /// A new empty directory in `parent` (on its file system, so it can be renamed into
     /// place there) whose name starts with `prefix`.
     pub fn new_in(parent: &Path, prefix: &str) -> std::io::Result<ScratchDir> {
+        ScratchDir::made(prefix, |builder| builder.tempdir_in(parent))
+    }
+
+    fn made(
+        prefix: &str,
+        make: impl FnOnce(&tempfile::Builder) -> std::io::Result<tempfile::TempDir>,
+    ) -> std::io::Result<ScratchDir> {
+        // Made under the lock, so that no signal's `remove_all` runs between the making and
+        // the listing.
         let mut live = lock();
-        let dir = tempfile::Builder::new().prefix(prefix).tempdir_in(parent)?;
+        let mut builder = tempfile::Builder::new();
+        builder.prefix(prefix);
+        let dir = make(&builder)?;
         let path = dir.path().to_path_buf();
         let owner = std::process::id();
         live.push((path.clone(), owner));

@@ -299,15 +299,18 @@ fn a_bad_base_set_is_refused_by_file_line_and_value_and_nothing_is_written() {
         ),
     );
     let out = dir.path().join("out.csv");
-    let refused = |params: &str, needles: &[&str]| {
-        write(dir.path(), "base.ssv", &ssv(params));
-        let done = Command::new(env!("CARGO_BIN_EXE_diffdrive"))
-            .args(["sweep"])
+    let sweep = || {
+        Command::new(env!("CARGO_BIN_EXE_diffdrive"))
+            .arg("sweep")
             .arg(&spec)
             .arg("-o")
             .arg(&out)
             .output()
-            .unwrap();
+            .unwrap()
+    };
+    let refused = |params: &str, needles: &[&str]| {
+        write(dir.path(), "base.ssv", &ssv(params));
+        let done = sweep();
         let err = String::from_utf8_lossy(&done.stderr);
         assert_eq!(done.status.code(), Some(1), "{params}: {err}");
         for needle in needles {
@@ -350,13 +353,7 @@ fn a_bad_base_set_is_refused_by_file_line_and_value_and_nothing_is_written() {
         &["base.ssv:6: parameter 'robot.M' is given a second time (first at line 5)"],
     );
     std::fs::remove_file(dir.path().join("base.ssv")).unwrap();
-    let done = Command::new(env!("CARGO_BIN_EXE_diffdrive"))
-        .arg("sweep")
-        .arg(&spec)
-        .arg("-o")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let done = sweep();
     let err = String::from_utf8_lossy(&done.stderr);
     assert!(err.contains("base.ssv"), "{err}");
     assert!(!out.exists());

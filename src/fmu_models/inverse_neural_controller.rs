@@ -54,21 +54,15 @@ mod vr {
     pub const U_MAX: u32 = 103;
 }
 
-/// The reference result's experiment: the reference ramps to 40 rad/s in 0.3 s; the
-/// measured speed follows it late and settles on it.
-pub const EXPERIMENT: super::Experiment = super::Experiment {
-    stop_time: super::WHEEL_CONTROLLER_STOP,
-    times: super::WHEEL_CONTROLLER_TIMES,
-    inputs: super::WHEEL_CONTROLLER_INPUTS,
-    about: concat!(
-        wheel_controller_inputs_about!(),
-        "<p>What to expect: the command <code>u</code>, held between the samples every \
+/// The reference result's experiment, the wheel controllers' own.
+pub const EXPERIMENT: super::Experiment = super::wheel_controller_experiment(concat!(
+    wheel_controller_inputs_about!(),
+    "<p>What to expect: the command <code>u</code>, held between the samples every \
         Ts, is the trained network's voltage that would take the wheel from \
         <code>omega</code> to <code>omega_ref</code> in one sample: large (saturated at \
         U_max = 4 V) while the measured speed lags, and near the steady voltage of \
         40 rad/s, about 2 V, once it has caught up.</p>"
-    ),
-};
+));
 
 const DOCUMENTATION: &str = r#"
 <h2>Model</h2>

@@ -71,13 +71,19 @@ macro_rules! wheel_controller_inputs_about {
 }
 
 /// The wheel controllers' reference experiment: the reference ramps to 40 rad/s in 0.3 s;
-/// the measured speed follows it late and settles on it.
-const WHEEL_CONTROLLER_STOP: f64 = 1.0;
-const WHEEL_CONTROLLER_TIMES: &[f64] = &[0.0, 0.1, 0.3, 0.6, 1.0];
-const WHEEL_CONTROLLER_INPUTS: &[(&str, &[f64])] = &[
-    ("omega_ref", &[0.0, 15.0, 40.0, 40.0, 40.0]),
-    ("omega", &[0.0, 0.0, 20.0, 38.0, 40.0]),
-];
+/// the measured speed follows it late and settles on it. `about` is the controller's page
+/// (`wheel_controller_inputs_about!()` and what to expect of it).
+const fn wheel_controller_experiment(about: &'static str) -> Experiment {
+    Experiment {
+        stop_time: 1.0,
+        times: &[0.0, 0.1, 0.3, 0.6, 1.0],
+        inputs: &[
+            ("omega_ref", &[0.0, 15.0, 40.0, 40.0, 40.0]),
+            ("omega", &[0.0, 0.0, 20.0, 38.0, 40.0]),
+        ],
+        about,
+    }
+}
 
 pub mod diffdrive_robot;
 pub mod inverse_neural_controller;

@@ -134,20 +134,14 @@ const Q_DEPS: &[u32] = &join::<13>(&[&[vr::TS, vr::DISCRETIZATION], GAIN_DEPS]);
 /// The first output: the discrete gains and the saturation.
 const U_DEPS: &[u32] = &join::<15>(&[Q_DEPS, &[DRIVE.u_min, DRIVE.u_max]]);
 
-/// The reference result's experiment: the reference ramps to 40 rad/s in 0.3 s; the
-/// measured speed follows it late and settles on it.
-pub const EXPERIMENT: super::Experiment = super::Experiment {
-    stop_time: super::WHEEL_CONTROLLER_STOP,
-    times: super::WHEEL_CONTROLLER_TIMES,
-    inputs: super::WHEEL_CONTROLLER_INPUTS,
-    about: concat!(
-        wheel_controller_inputs_about!(),
-        "<p>What to expect: the command <code>u</code>, held between the samples every \
+/// The reference result's experiment, the wheel controllers' own.
+pub const EXPERIMENT: super::Experiment = super::wheel_controller_experiment(concat!(
+    wheel_controller_inputs_about!(),
+    "<p>What to expect: the command <code>u</code>, held between the samples every \
         Ts, rises with the error to U_max = 4 V within 0.2 s and stays at or just below \
         it: the integral part, wound up while the measured speed lags, holds it \
         there.</p>"
-    ),
-};
+));
 
 const DOCUMENTATION: &str = r#"
 <h2>Model</h2>
